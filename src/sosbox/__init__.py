@@ -1,0 +1,95 @@
+"""sosbox: guaranteed boxes from sum-of-squares certificates.
+
+The names below are imported lazily (PEP 562), so ``import sosbox`` loads
+neither sympy nor any solver.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+from sosbox.errors import (
+    BackendError,
+    ConfigError,
+    DataError,
+    PluginError,
+    SosboxError,
+    SymbolicError,
+)
+
+if TYPE_CHECKING:
+    from sosbox.api import search
+    from sosbox.backends.base import BackendSpec
+    from sosbox.core.box import Box
+    from sosbox.core.certificate import Certificate, verify_certificate
+    from sosbox.core.decisions import Decisions, Status
+    from sosbox.core.settings import Settings
+    from sosbox.core.template import FamilyTemplate, GramTemplate
+    from sosbox.engine.result import Cluster, SearchResult
+    from sosbox.plugins.hookspecs import hookimpl
+    from sosbox.plugins.records import CliCommand, ConstraintFamilySpec
+    from sosbox.splitting.strategies import SplitStrategy
+    from sosbox.symbolic.quadratic import ConstraintFamily, QuadraticConstraint
+
+__version__ = "0.1.0"
+
+_LAZY = {
+    "search": "sosbox.api",
+    "BackendSpec": "sosbox.backends.base",
+    "Box": "sosbox.core.box",
+    "Certificate": "sosbox.core.certificate",
+    "verify_certificate": "sosbox.core.certificate",
+    "Decisions": "sosbox.core.decisions",
+    "Status": "sosbox.core.decisions",
+    "Settings": "sosbox.core.settings",
+    "FamilyTemplate": "sosbox.core.template",
+    "GramTemplate": "sosbox.core.template",
+    "Cluster": "sosbox.engine.result",
+    "SearchResult": "sosbox.engine.result",
+    "hookimpl": "sosbox.plugins.hookspecs",
+    "CliCommand": "sosbox.plugins.records",
+    "ConstraintFamilySpec": "sosbox.plugins.records",
+    "SplitStrategy": "sosbox.splitting.strategies",
+    "ConstraintFamily": "sosbox.symbolic.quadratic",
+    "QuadraticConstraint": "sosbox.symbolic.quadratic",
+}
+
+__all__ = [
+    "BackendError",
+    "BackendSpec",
+    "Box",
+    "Certificate",
+    "CliCommand",
+    "Cluster",
+    "ConfigError",
+    "ConstraintFamily",
+    "ConstraintFamilySpec",
+    "DataError",
+    "Decisions",
+    "FamilyTemplate",
+    "GramTemplate",
+    "PluginError",
+    "QuadraticConstraint",
+    "SearchResult",
+    "Settings",
+    "SosboxError",
+    "SplitStrategy",
+    "Status",
+    "SymbolicError",
+    "__version__",
+    "hookimpl",
+    "search",
+    "verify_certificate",
+]
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'sosbox' has no attribute {name!r}")
+    return getattr(importlib.import_module(module), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

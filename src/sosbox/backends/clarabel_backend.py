@@ -1,0 +1,89 @@
+"""Clarabel through its Python API, one solver object reused for every problem.
+
+Only the right-hand side ``b = svec(P)`` changes between problems, so the
+solver is built once and updated with ``solver.update(b=...)``.  Any status
+other than ``Solved`` is undecided.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from sosbox.backends.lmi import LmiBackend, svec_indices, svec_scale
+from sosbox.core.box import FloatArray
+from sosbox.core.template import FamilyTemplate
+from sosbox.errors import BackendError, ConfigError
+
+__all__ = ["ClarabelBackend", "make_clarabel"]
+
+_DEFAULTS: dict[str, Any] = {"verbose": False, "max_iter": 100, "time_limit": 5.0}
+
+
+class ClarabelBackend(LmiBackend):
+    """The normalised LMI solved by Clarabel (PSD cone: upper triangle, sqrt(2)-scaled)."""
+
+    name = "clarabel"
+
+    def __init__(self, n: int, options: Mapping[str, Any]) -> None:
+        try:
+            import clarabel
+            import scipy.sparse as sp
+        except ImportError as exc:
+            raise BackendError(f"backend 'clarabel' needs the clarabel package: {exc}") from None
+        self._clarabel = clarabel
+        m = n + 1
+        rows, cols = svec_indices(m, "upper")
+        self._rows, self._cols = rows, cols
+        self._scale = svec_scale(rows, cols)
+        n_psd = len(rows)
+        n_var = n + 1  # sigma_1..sigma_n, t
+        A = np.zeros((n + n_psd, n_var))
+        A[np.arange(n), np.arange(n)] = -1.0  # s = sigma >= 0
+        diag_pos = {int(r): k for k, (r, c) in enumerate(zip(rows, cols, strict=True)) if r == c}
+        for j in range(n):
+            A[n + diag_pos[j], j] = -1.0  # +sigma_j at (j, j)
+            A[n + diag_pos[m - 1], j] = 1.0  # -sigma_j at (m, m)
+        for i in range(m):
+            A[n + diag_pos[i], n] = 1.0  # -t I
+        self._A = sp.csc_matrix(A)
+        self._P = sp.csc_matrix((n_var, n_var))
+        self._q = np.zeros(n_var)
+        self._q[n] = -1.0
+        self._cones = [clarabel.NonnegativeConeT(n), clarabel.PSDTriangleConeT(m)]
+        settings = clarabel.DefaultSettings()
+        for key, value in {**_DEFAULTS, **options}.items():
+            if not hasattr(settings, key):
+                raise ConfigError(f"backend 'clarabel': unknown option {key!r}")
+            try:
+                setattr(settings, key, value)
+            except (TypeError, ValueError) as exc:
+                raise ConfigError(f"backend 'clarabel': bad value for {key!r}: {exc}") from None
+        self._settings = settings
+        self._solver: Any = None
+        super().__init__(n, options)
+
+    def _rhs(self, P: FloatArray) -> FloatArray:
+        b = np.zeros(self.n + len(self._rows))
+        b[self.n :] = P[self._rows, self._cols] * self._scale
+        return b
+
+    def _solve(self, P_scaled: FloatArray) -> tuple[bool, FloatArray, float]:
+        b = self._rhs(P_scaled)
+        if self._solver is None:
+            self._solver = self._clarabel.DefaultSolver(
+                self._P, self._q, self._A, b, self._cones, self._settings
+            )
+        else:
+            self._solver.update(b=b)
+        sol = self._solver.solve()
+        ok = sol.status == self._clarabel.SolverStatus.Solved
+        x = np.asarray(sol.x, dtype=float)
+        return ok, x[: self.n], float(x[self.n])
+
+
+def make_clarabel(family: FamilyTemplate, options: Mapping[str, Any]) -> ClarabelBackend:
+    """Factory of the ``clarabel`` backend; options are Clarabel settings."""
+    return ClarabelBackend(family.dim, options)

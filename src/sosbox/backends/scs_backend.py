@@ -1,0 +1,82 @@
+"""SCS through its Python API, one workspace reused via ``solver.update(b=...)``.
+
+SCS's PSD cone packs the lower triangle column by column with sqrt(2)-scaled
+off-diagonals; cones are ordered zero, nonnegative, ..., PSD.  Only status
+``solved`` counts (``solved/inaccurate`` is undecided).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from sosbox.backends.lmi import LmiBackend, svec_indices, svec_scale
+from sosbox.core.box import FloatArray
+from sosbox.core.template import FamilyTemplate
+from sosbox.errors import BackendError, ConfigError
+
+__all__ = ["ScsBackend", "make_scs"]
+
+_DEFAULTS: dict[str, Any] = {"verbose": False, "eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 20000}
+_KNOWN = {
+    "verbose", "eps_abs", "eps_rel", "eps_infeas", "max_iters", "time_limit_secs", "normalize",
+    "scale", "adaptive_scale", "rho_x", "alpha", "acceleration_lookback", "acceleration_interval",
+    "use_indirect", "warm_start",
+}  # fmt: skip
+
+
+class ScsBackend(LmiBackend):
+    """The normalised LMI solved by SCS."""
+
+    name = "scs"
+
+    def __init__(self, n: int, options: Mapping[str, Any]) -> None:
+        try:
+            import scipy.sparse as sp
+            import scs
+        except ImportError as exc:
+            raise BackendError(f"backend 'scs' needs the scs package: {exc}") from None
+        unknown = sorted(set(options) - _KNOWN)
+        if unknown:
+            raise ConfigError(f"backend 'scs': unknown option {unknown[0]!r}; known: {', '.join(sorted(_KNOWN))}")
+        self._scs = scs
+        m = n + 1
+        rows, cols = svec_indices(m, "lower")
+        self._rows, self._cols = rows, cols
+        self._scale = svec_scale(rows, cols)
+        n_psd = len(rows)
+        A = np.zeros((n + n_psd, n + 1))
+        A[np.arange(n), np.arange(n)] = -1.0
+        diag_pos = {int(r): k for k, (r, c) in enumerate(zip(rows, cols, strict=True)) if r == c}
+        for j in range(n):
+            A[n + diag_pos[j], j] = -1.0
+            A[n + diag_pos[m - 1], j] = 1.0
+        for i in range(m):
+            A[n + diag_pos[i], n] = 1.0
+        self._A = sp.csc_matrix(A)
+        self._c = np.zeros(n + 1)
+        self._c[n] = -1.0
+        self._cone = {"l": n, "s": [m]}
+        self._settings = {**_DEFAULTS, **options}
+        self._solver: Any = None
+        super().__init__(n, options)
+
+    def _solve(self, P_scaled: FloatArray) -> tuple[bool, FloatArray, float]:
+        b = np.zeros(self.n + len(self._rows))
+        b[self.n :] = P_scaled[self._rows, self._cols] * self._scale
+        if self._solver is None:
+            data = {"A": self._A, "b": b, "c": self._c}
+            self._solver = self._scs.SCS(data, self._cone, **self._settings)
+        else:
+            self._solver.update(b=b)
+        sol = self._solver.solve()
+        ok = sol["info"]["status"] == "solved"
+        x = np.asarray(sol["x"], dtype=float)
+        return ok, x[: self.n], float(x[self.n])
+
+
+def make_scs(family: FamilyTemplate, options: Mapping[str, Any]) -> ScsBackend:
+    """Factory of the ``scs`` backend; options are SCS settings."""
+    return ScsBackend(family.dim, options)

@@ -1,0 +1,1 @@
+"""The ``sosbox`` command line."""

@@ -1,0 +1,253 @@
+"""SoS positivity certificates and their verification.
+
+A certificate that ``p(x) = sign * f(x; theta)`` is strictly positive on a box
+consists of multipliers ``sigma_j >= 0`` and ``eps > 0`` such that (in the
+box-normalised coordinates of :mod:`sosbox.core.normal_form`)::
+
+    G = T^T P T + diag(sigma, -eps - sum(sigma))  is positive definite,
+
+which gives ``p - eps - sum_j sigma_j (1 - u_j^2) = Q_u^T G Q_u >= 0`` and hence
+``p >= eps > 0`` on the box.  In the original coordinates the multipliers are
+``sigma_j / h_j^2`` (``g_j = h_j^2 (1 - u_j^2)``).
+
+Verification never trusts the solver: it rebuilds ``G`` from the measurement
+parameters, the box and the multipliers and
+
+* ``"margin"``: runs a Cholesky factorisation of ``G - alpha I`` where
+  ``alpha`` bounds every rounding error made on the way (template evaluation,
+  congruence, assembly, factorisation; standard ``gamma_k = k u / (1 - k u)``
+  bounds as in Higham 2002 and Rump 2006), so success proves ``G`` (exact) is
+  positive definite;
+* ``"exact"``: redoes everything in rational arithmetic (``fractions.Fraction``)
+  and checks the pivots of an exact LDL^T factorisation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sosbox.core.box import FloatArray
+from sosbox.core.normal_form import certificate_gram, normalise, transform_abs
+from sosbox.core.template import GramTemplate
+from sosbox.errors import ConfigError
+
+VerifyMode = Literal["margin", "exact"]
+BoolArray = NDArray[np.bool_]
+UNIT_ROUNDOFF = 2.0**-53
+
+__all__ = [
+    "Certificate",
+    "VerifyMode",
+    "cholesky_succeeds",
+    "exact_positive_definite",
+    "gamma",
+    "verify_batch",
+    "verify_certificate",
+]
+
+
+def gamma(k: int) -> float:
+    """The rounding constant ``gamma_k = k u / (1 - k u)``."""
+    ku = k * UNIT_ROUNDOFF
+    return ku / (1.0 - ku)
+
+
+def cholesky_succeeds(G: FloatArray) -> BoolArray:
+    """Vectorised Cholesky test: True where every pivot of ``G`` is > 0."""
+    K, m, _ = G.shape
+    L = np.zeros_like(G)
+    ok = np.ones(K, dtype=bool)
+    for j in range(m):
+        d = G[:, j, j] - np.einsum("kl,kl->k", L[:, j, :j], L[:, j, :j])
+        ok &= d > 0.0
+        ljj = np.sqrt(np.where(ok, d, 1.0))
+        L[:, j, j] = ljj
+        if j + 1 < m:
+            rows = G[:, j + 1 :, j] - np.einsum("kil,kl->ki", L[:, j + 1 :, :j], L[:, j, :j])
+            L[:, j + 1 :, j] = rows / ljj[:, None]
+    return ok
+
+
+def _margin(G: FloatArray, M: FloatArray, sigma: FloatArray, eps: FloatArray, ops: int) -> FloatArray:
+    """Upper bound on ``||G_computed - G_exact||_2`` plus Cholesky's backward error."""
+    n = sigma.shape[-1]
+    m = n + 1
+    diag_abs = np.abs(np.diagonal(G, axis1=1, axis2=2))
+    data = gamma(ops + 2 * n + 6) * np.sqrt(np.einsum("kij,kij->k", M, M))
+    assembly = gamma(n + 2) * (np.abs(eps) + np.abs(sigma).sum(axis=-1)) + UNIT_ROUNDOFF * diag_abs.max(
+        axis=-1
+    )
+    factorisation = gamma(m + 2) * diag_abs.sum(axis=-1)
+    return np.asarray(2.0 * (data + assembly + factorisation), dtype=np.float64)
+
+
+def verify_batch(
+    constraint: GramTemplate,
+    parameters: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    sign: FloatArray,
+    sigma: FloatArray,
+    eps: FloatArray,
+    mode: VerifyMode = "margin",
+    F: FloatArray | None = None,
+) -> BoolArray:
+    """Verify a batch of certificates for one constraint.
+
+    Parameters
+    ----------
+    constraint
+        The constraint's numeric template.
+    parameters
+        ``(K, p)`` measurement parameters, one row per certificate.
+    lo, hi
+        ``(K, n)`` boxes.
+    sign
+        ``(K,)`` +1 or -1: the certified polynomial is ``sign * f``.
+    sigma, eps
+        ``(K, n)`` and ``(K,)`` multipliers in normalised coordinates.
+    mode
+        ``"margin"`` (floating point with a proven rounding bound) or ``"exact"``.
+    F
+        Optional precomputed ``constraint.gram(parameters)``.
+
+    Returns
+    -------
+    ``(K,)`` booleans, True where the certificate proves positivity.
+    """
+    K = sign.shape[0]
+    if K == 0:
+        return np.zeros(0, dtype=bool)
+    well_formed = (
+        np.all(np.isfinite(sigma), axis=-1)
+        & np.isfinite(eps)
+        & np.all(sigma >= 0.0, axis=-1)
+        & (eps > 0.0)
+        & np.isin(sign, (-1.0, 1.0))
+    )
+    if mode == "exact":
+        if constraint.exact_gram is None:
+            raise ConfigError(
+                "verify = 'exact' needs constraint entries that are polynomials in the parameters"
+            )
+        exact = np.array(
+            [
+                bool(well_formed[k])
+                and _verify_exact_one(constraint, parameters[k], lo[k], hi[k], sign[k], sigma[k], eps[k])
+                for k in range(K)
+            ],
+            dtype=bool,
+        )
+        return exact
+    if mode != "margin":
+        raise ConfigError(f"unknown verify mode {mode!r}; choose 'margin' or 'exact'")
+    F = constraint.gram(parameters) if F is None else F
+    P_u = normalise(F, lo, hi) * sign[:, None, None]
+    M = transform_abs(constraint.gram_abs(parameters), lo, hi)
+    G = certificate_gram(P_u, np.where(well_formed[:, None], sigma, 0.0), np.where(well_formed, eps, 0.0))
+    alpha = _margin(G, M, sigma, eps, constraint.rounding_ops)
+    idx = np.arange(G.shape[-1])
+    G[:, idx, idx] -= alpha[:, None]
+    return well_formed & cholesky_succeeds(G)
+
+
+def exact_positive_definite(G: Sequence[Sequence[Fraction]]) -> bool:
+    """Exact LDL^T test: True iff the rational symmetric matrix ``G`` is positive definite."""
+    A = [list(row) for row in G]
+    m = len(A)
+    for j in range(m):
+        pivot = A[j][j]
+        if pivot <= 0:
+            return False
+        for i in range(j + 1, m):
+            factor = A[i][j] / pivot
+            if factor:
+                for k in range(j + 1, m):
+                    A[i][k] -= factor * A[j][k]
+    return True
+
+
+def _verify_exact_one(
+    constraint: GramTemplate,
+    theta: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    sign: float,
+    sigma: FloatArray,
+    eps: float,
+) -> bool:
+    assert constraint.exact_gram is not None
+    F = constraint.exact_gram([Fraction(float(v)) for v in theta])
+    n = lo.shape[0]
+    c = [(Fraction(float(a)) + Fraction(float(b))) / 2 for a, b in zip(lo, hi, strict=True)]
+    h = [(Fraction(float(b)) - Fraction(float(a))) / 2 for a, b in zip(lo, hi, strict=True)]
+    T = [[Fraction(0)] * (n + 1) for _ in range(n + 1)]
+    for j in range(n):
+        T[j][j] = h[j]
+        T[j][n] = c[j]
+    T[n][n] = Fraction(1)
+    s = Fraction(int(sign))
+    FT = [[sum((F[i][k] * T[k][j] for k in range(n + 1)), Fraction(0)) for j in range(n + 1)] for i in range(n + 1)]
+    G = [[s * sum((T[k][i] * FT[k][j] for k in range(n + 1)), Fraction(0)) for j in range(n + 1)] for i in range(n + 1)]
+    sig = [Fraction(float(v)) for v in sigma]
+    for j in range(n):
+        G[j][j] += sig[j]
+    G[n][n] -= Fraction(float(eps)) + sum(sig, Fraction(0))
+    return exact_positive_definite(G)
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """A positivity certificate for one (box, measurement, constraint) triple.
+
+    ``sign * f(x; parameters) >= eps > 0`` on the box, proven by the
+    normalised multipliers ``sigma`` (see the module docstring).
+    """
+
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+    parameters: tuple[float, ...]
+    sign: int
+    sigma: tuple[float, ...]
+    eps: float
+    constraint_index: int = 0
+
+    @property
+    def sigma_original(self) -> tuple[float, ...]:
+        """Multipliers of the original membership functions ``(x_j - lo_j)(hi_j - x_j)``."""
+        h = (np.asarray(self.hi) - np.asarray(self.lo)) / 2
+        return tuple(float(v) for v in np.asarray(self.sigma) / h**2)
+
+    def gram(self, constraint: GramTemplate) -> FloatArray:
+        """The certificate's Gram matrix ``G`` in normalised coordinates."""
+        P_u = normalise(
+            constraint.gram(np.asarray([self.parameters], float)),
+            np.asarray([self.lo], float),
+            np.asarray([self.hi], float),
+        )
+        return certificate_gram(
+            self.sign * P_u, np.asarray([self.sigma], float), np.asarray([self.eps], float)
+        )[0]
+
+
+def verify_certificate(
+    certificate: Certificate, constraint: GramTemplate, mode: VerifyMode = "margin"
+) -> bool:
+    """Verify one certificate (see :func:`verify_batch`)."""
+    ok = verify_batch(
+        constraint,
+        np.asarray([certificate.parameters], float),
+        np.asarray([certificate.lo], float),
+        np.asarray([certificate.hi], float),
+        np.asarray([float(certificate.sign)]),
+        np.asarray([certificate.sigma], float),
+        np.asarray([certificate.eps], float),
+        mode=mode,
+    )
+    return bool(ok[0])

@@ -1,0 +1,137 @@
+"""Search settings: defaults < TOML file < explicit overrides (command-line flags)."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Iterable, Mapping
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from sosbox.errors import ConfigError
+
+__all__ = ["Settings", "load_toml"]
+
+_VERIFY_MODES = ("margin", "exact")
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Every setting that affects a search result.
+
+    Attributes
+    ----------
+    backend
+        Name of the backend deciding positivity problems (``auto``: closed form
+        for separable families, otherwise an SDP backend).
+    backend_options
+        Options passed to the backend's factory (solver tolerances, ...).
+    split, fallback_split
+        Split strategy names; the fallback divides a box again when none of its
+        primary children survives (``None`` or ``"none"`` disables it).
+    outlier_fraction
+        A box survives while at most ``floor(outlier_fraction * N)`` of the N
+        measurements are certified inconsistent with it.
+    min_size
+        Boxes whose size (product of widths) is ``<= min_size`` are not split.
+    verify
+        ``"margin"`` or ``"exact"`` certificate verification.
+    max_boxes
+        Guard: stop (and say so) once this many boxes have been evaluated.
+    time_budget
+        Guard: stop (and say so) after this many seconds; ``None`` for no limit.
+    record_explored
+        Keep every surviving box of every level in the result (for figures).
+    """
+
+    backend: str = "auto"
+    backend_options: Mapping[str, Any] = field(default_factory=dict)
+    split: str = "quad"
+    fallback_split: str | None = "offset"
+    outlier_fraction: float = 0.0
+    min_size: float = 0.01
+    verify: str = "margin"
+    max_boxes: int = 2_000_000
+    time_budget: float | None = None
+    record_explored: bool = False
+
+    def __post_init__(self) -> None:
+        if self.fallback_split in ("", "none"):
+            object.__setattr__(self, "fallback_split", None)
+        if not isinstance(self.backend, str) or not self.backend:
+            raise ConfigError(f"backend must be a name, got {self.backend!r}")
+        if not isinstance(self.backend_options, Mapping):
+            raise ConfigError("backend_options must be a table of option = value")
+        object.__setattr__(self, "backend_options", dict(self.backend_options))
+        frac = _number("outlier_fraction", self.outlier_fraction)
+        if not 0.0 <= frac < 1.0:
+            raise ConfigError(f"outlier_fraction must be in [0, 1), got {frac:g}")
+        size = _number("min_size", self.min_size)
+        if not size > 0.0:
+            raise ConfigError(f"min_size must be > 0, got {size:g}")
+        if self.verify not in _VERIFY_MODES:
+            raise ConfigError(f"verify must be one of {', '.join(_VERIFY_MODES)}, got {self.verify!r}")
+        if isinstance(self.max_boxes, bool) or not isinstance(self.max_boxes, int) or self.max_boxes < 1:
+            raise ConfigError(f"max_boxes must be a positive integer, got {self.max_boxes!r}")
+        if self.time_budget is not None and not _number("time_budget", self.time_budget) > 0:
+            raise ConfigError(f"time_budget must be > 0 seconds, got {self.time_budget!r}")
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], source: str = "settings") -> Settings:
+        """Settings from a mapping (a parsed TOML table); unknown keys are refused."""
+        return cls().updated(data, source=source)
+
+    def updated(self, data: Mapping[str, Any], source: str = "overrides") -> Settings:
+        """A copy with the non-None entries of ``data`` applied."""
+        names = {f.name for f in fields(self)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ConfigError(
+                f"{source}: unknown setting {unknown[0]!r}; valid settings: {', '.join(sorted(names))}"
+            )
+        changes = {k: v for k, v in data.items() if v is not None}
+        try:
+            return replace(self, **changes)
+        except TypeError as exc:  # pragma: no cover - replace() rejects only unknown names
+            raise ConfigError(f"{source}: {exc}") from None
+
+    def budget(self, n_measurements: int) -> int:
+        """Number of certified-inconsistent measurements a surviving box may have."""
+        return math.floor(self.outlier_fraction * n_measurements + 1e-9)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary of every setting."""
+        d = asdict(self)
+        d["backend_options"] = dict(self.backend_options)
+        return d
+
+
+def _number(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(f"{name} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def load_toml(path: str | Path, sections: Iterable[str] = ()) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Read a TOML settings file.
+
+    Returns ``(search, extra)``: the top-level search settings (with the
+    ``[backend_options]`` table) and the tables named in ``sections``, which
+    belong to plugins (for example ``[map]``).  Other tables are refused.
+    """
+    p = Path(path)
+    try:
+        with p.open("rb") as fh:
+            data = tomllib.load(fh)
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read config file ({exc.strerror or exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: invalid TOML ({exc})") from None
+    allowed = set(sections)
+    extra = {k: data.pop(k) for k in list(data) if k in allowed}
+    for key, value in extra.items():
+        if not isinstance(value, dict):
+            raise ConfigError(f"{p}: [{key}] must be a table")
+    Settings.from_mapping(data, source=str(p))
+    return data, extra

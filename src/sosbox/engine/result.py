@@ -1,0 +1,159 @@
+"""What a search returns: a paving of surviving leaves, its clusters and counts."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sosbox.core.box import Box, FloatArray, box_sizes
+
+__all__ = ["LEAF_KINDS", "STOP_REASONS", "Cluster", "SearchResult", "SearchStats"]
+
+#: ``resolved``: reached ``min_size``; ``dead_end``: survived but none of its
+#: children did (after the fallback split too); ``unfinished``: still on the
+#: frontier when a guard stopped the search.
+LEAF_KINDS = ("resolved", "dead_end", "unfinished")
+STOP_REASONS = ("exhausted", "max_boxes", "time_budget")
+
+
+@dataclass
+class SearchStats:
+    """Work counters of one search."""
+
+    boxes_evaluated: int = 0
+    levels: int = 0
+    tests: int = 0
+    decided_by_samples: int = 0
+    inherited: int = 0
+    solves: int = 0
+    certificates: int = 0
+    certificates_rejected: int = 0
+    undecided: int = 0
+    fallback_splits: int = 0
+
+
+@dataclass(frozen=True)
+class Cluster:
+    """A connected set of leaves.
+
+    Attributes
+    ----------
+    lo, hi
+        Hull of the cluster's leaves.
+    support
+        Number of leaves in the cluster.
+    outliers
+        Fewest certified-inconsistent measurements among its leaves.
+    leaves
+        Indices into the result's leaves.
+    """
+
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+    support: int
+    outliers: int
+    leaves: tuple[int, ...]
+
+    @property
+    def box(self) -> Box:
+        """The hull as a :class:`~sosbox.core.box.Box`."""
+        return Box(self.lo, self.hi)
+
+    @property
+    def size(self) -> float:
+        """Product of the hull's widths."""
+        return float(np.prod(np.subtract(self.hi, self.lo)))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {
+            "lo": list(self.lo),
+            "hi": list(self.hi),
+            "size": self.size,
+            "support": self.support,
+            "outliers": self.outliers,
+        }
+
+
+@dataclass
+class SearchResult:
+    """Outcome of :func:`~sosbox.engine.search.branch_and_prune`.
+
+    Every point at which at most ``outliers_tolerated`` measurements are
+    violated lies in the union of the leaves (given sound certificates); with
+    noisy data the leaves are the smallest boxes consistent with that many.
+    """
+
+    family: str
+    initial_box: Box
+    n_measurements: int
+    outliers_tolerated: int
+    leaves_lo: FloatArray
+    leaves_hi: FloatArray
+    leaf_outliers: NDArray[np.int64]
+    leaf_kinds: NDArray[np.int8]
+    clusters: list[Cluster]
+    stop_reason: str
+    stats: SearchStats
+    settings: dict[str, Any]
+    elapsed: float
+    explored: list[tuple[FloatArray, FloatArray]] = field(default_factory=list)
+
+    @property
+    def best(self) -> Cluster | None:
+        """The cluster with fewest certified outliers, then most support (None if empty)."""
+        return self.clusters[0] if self.clusters else None
+
+    @property
+    def n_leaves(self) -> int:
+        """Number of leaves in the paving."""
+        return int(self.leaves_lo.shape[0])
+
+    @property
+    def complete(self) -> bool:
+        """True when the search ran to the end (no guard stopped it)."""
+        return self.stop_reason == "exhausted"
+
+    def contains(self, point: Any, tol: float = 0.0) -> bool:
+        """Whether some leaf contains ``point`` (enlarged by ``tol``)."""
+        p = np.asarray(point, float)
+        inside = np.all((self.leaves_lo - tol <= p) & (p <= self.leaves_hi + tol), axis=1)
+        return bool(inside.any())
+
+    def to_dict(self, include_leaves: bool = True) -> dict[str, Any]:
+        """JSON-ready form (leaves optional, they can be many)."""
+        best = self.best
+        out: dict[str, Any] = {
+            "family": self.family,
+            "initial_box": {"lo": list(self.initial_box.lo), "hi": list(self.initial_box.hi)},
+            "n_measurements": self.n_measurements,
+            "outliers_tolerated": self.outliers_tolerated,
+            "stop_reason": self.stop_reason,
+            "best": best.to_dict() if best else None,
+            "clusters": [c.to_dict() for c in self.clusters],
+            "n_leaves": self.n_leaves,
+            "stats": asdict(self.stats),
+            "settings": self.settings,
+            "elapsed": self.elapsed,
+        }
+        if include_leaves:
+            out["leaves"] = [
+                {"lo": lo.tolist(), "hi": hi.tolist(), "outliers": int(k), "kind": LEAF_KINDS[int(kind)]}
+                for lo, hi, k, kind in zip(
+                    self.leaves_lo, self.leaves_hi, self.leaf_outliers, self.leaf_kinds, strict=True
+                )
+            ]
+        return out
+
+    def to_json(self, include_leaves: bool = True) -> str:
+        """Serialise :meth:`to_dict` as JSON."""
+        return json.dumps(self.to_dict(include_leaves), indent=2)
+
+    @property
+    def leaf_sizes(self) -> FloatArray:
+        """Sizes of the leaves."""
+        return box_sizes(self.leaves_lo, self.leaves_hi)

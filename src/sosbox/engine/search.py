@@ -1,0 +1,358 @@
+"""Breadth-first branch and prune over boxes.
+
+A box survives while at most ``b = floor(outlier_fraction * N)`` measurements
+are *certified* inconsistent with it.  Survivors larger than ``min_size`` are
+split; a survivor none of whose children survive (after the fallback split
+too) is kept as a ``dead_end`` leaf, the smallest consistent box along its
+branch.
+
+Cheap before expensive:
+
+* a certificate for a box holds for every sub-box, so children inherit their
+  parent's certified-inconsistent measurements without a test (fallback
+  children also inherit those of primary children that contain them);
+* a sign change of ``f`` over the corners and centre of a box proves
+  consistency without a solve;
+* measurements are tested in growing chunks, so a box whose outlier budget is
+  spent stops being tested;
+* all (box, measurement) pairs of a chunk go to the backend in one call.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sosbox.backends.base import Backend
+from sosbox.core.box import Box, FloatArray, box_sizes
+from sosbox.core.certificate import VerifyMode, verify_batch
+from sosbox.core.decisions import Status
+from sosbox.core.normal_form import normalise, sample_values
+from sosbox.core.settings import Settings
+from sosbox.core.template import FamilyTemplate
+from sosbox.engine.clusters import connected_components
+from sosbox.engine.result import LEAF_KINDS, Cluster, SearchResult, SearchStats
+from sosbox.errors import ConfigError
+from sosbox.splitting.strategies import SplitStrategy
+
+BoolArray = NDArray[np.bool_]
+ProgressCallback = Callable[[int, int], None]
+
+__all__ = ["branch_and_prune"]
+
+_RESOLVED, _DEAD_END, _UNFINISHED = (LEAF_KINDS.index(k) for k in LEAF_KINDS)
+_FIRST_CHUNK = 8
+_MAX_PAIRS = 65_536
+_ORDER_SEED = 20240601
+
+
+class _Stop(Exception):
+    def __init__(self, reason: str) -> None:
+        self.reason = reason
+
+
+@dataclass
+class _Frontier:
+    lo: FloatArray
+    hi: FloatArray
+    known: BoolArray  # (M, N) certified-inconsistent measurements
+    counts: NDArray[np.int64]
+
+    def take(self, mask: BoolArray | NDArray[np.int64]) -> _Frontier:
+        return _Frontier(self.lo[mask], self.hi[mask], self.known[mask], self.counts[mask])
+
+    def __len__(self) -> int:
+        return int(self.lo.shape[0])
+
+
+class _Search:
+    def __init__(
+        self,
+        family: FamilyTemplate,
+        parameters: FloatArray,
+        backend: Backend,
+        settings: Settings,
+    ) -> None:
+        self.family = family
+        self.theta = parameters
+        self.N = parameters.shape[0]
+        self.backend = backend
+        self.budget = settings.budget(self.N)
+        self.verify: VerifyMode = "exact" if settings.verify == "exact" else "margin"
+        self.grams = [c.gram(parameters) for c in family.constraints]
+        self.stats = SearchStats()
+        self.settings = settings
+        self.deadline = (
+            time.perf_counter() + settings.time_budget if settings.time_budget is not None else None
+        )
+        order = np.random.default_rng(_ORDER_SEED).permutation(self.N)
+        self.chunks: list[NDArray[np.int64]] = []
+        start, size = 0, _FIRST_CHUNK
+        while start < self.N:
+            self.chunks.append(np.sort(order[start : start + size]))
+            start += size
+            size *= 2
+
+    def check_time(self) -> None:
+        if self.deadline is not None and time.perf_counter() > self.deadline:
+            raise _Stop("time_budget")
+
+    def evaluate(self, lo: FloatArray, hi: FloatArray, known: BoolArray) -> _Frontier:
+        """Certify measurements against boxes until each box is decided."""
+        self.stats.boxes_evaluated += lo.shape[0]
+        self.stats.inherited += int(known.sum())
+        counts = known.sum(axis=1)
+        for chunk in self.chunks:
+            alive = np.flatnonzero(counts <= self.budget)
+            if alive.size == 0:
+                break
+            todo_box, todo_meas = np.nonzero(~known[np.ix_(alive, chunk)])
+            boxes, meas = alive[todo_box], chunk[todo_meas]
+            for start in range(0, boxes.size, _MAX_PAIRS):
+                b = boxes[start : start + _MAX_PAIRS]
+                j = meas[start : start + _MAX_PAIRS]
+                inconsistent = self.test_pairs(lo[b], hi[b], j)
+                known[b[inconsistent], j[inconsistent]] = True
+                self.check_time()
+            counts = known.sum(axis=1)
+        return _Frontier(lo, hi, known, counts)
+
+    def test_pairs(self, lo: FloatArray, hi: FloatArray, meas: NDArray[np.int64]) -> BoolArray:
+        """True where some constraint of measurement ``meas[k]`` is certified positive on box k."""
+        K = meas.size
+        self.stats.tests += K
+        inconsistent = np.zeros(K, dtype=bool)
+        for constraint, F_all in zip(self.family.constraints, self.grams, strict=True):
+            todo = np.flatnonzero(~inconsistent)
+            if todo.size == 0:
+                break
+            F = F_all[meas[todo]]
+            P_u = normalise(F, lo[todo], hi[todo])
+            values = sample_values(P_u)
+            if constraint.kind == "eq":
+                positive = np.all(values > 0.0, axis=1)
+                candidate = positive | np.all(values < 0.0, axis=1)
+                sign = np.where(positive, 1.0, -1.0)
+            else:
+                candidate = np.all(values < 0.0, axis=1)
+                sign = np.full(todo.size, -1.0)
+            self.stats.decided_by_samples += int(todo.size - candidate.sum())
+            cand = np.flatnonzero(candidate)
+            if cand.size == 0:
+                continue
+            decisions = self.backend.decide(P_u[cand] * sign[cand, None, None])
+            self.stats.solves += cand.size
+            self.stats.undecided += int(np.sum(decisions.status == Status.UNDECIDED))
+            proposed = np.flatnonzero(decisions.status == Status.INCONSISTENT)
+            if proposed.size == 0:
+                continue
+            rows = todo[cand[proposed]]
+            verified = verify_batch(
+                constraint,
+                self.theta[meas[rows]],
+                lo[rows],
+                hi[rows],
+                sign[cand[proposed]],
+                decisions.sigma[proposed],
+                decisions.eps[proposed],
+                mode=self.verify,
+                F=F[cand[proposed]],
+            )
+            self.stats.certificates += int(verified.sum())
+            rejected = int(verified.size - verified.sum())
+            self.stats.certificates_rejected += rejected
+            self.stats.undecided += rejected
+            inconsistent[rows[verified]] = True
+        return inconsistent
+
+
+def _split(strategy: SplitStrategy, front: _Frontier) -> tuple[FloatArray, FloatArray, BoolArray, int]:
+    c_lo, c_hi = strategy.split(front.lo, front.hi)
+    M, C, n = c_lo.shape
+    known = np.repeat(front.known, C, axis=0)
+    return c_lo.reshape(M * C, n), c_hi.reshape(M * C, n), known, C
+
+
+def branch_and_prune(
+    family: FamilyTemplate,
+    parameters: FloatArray,
+    box: Box,
+    backend: Backend,
+    split: SplitStrategy,
+    fallback: SplitStrategy | None,
+    settings: Settings,
+    progress: ProgressCallback | None = None,
+) -> SearchResult:
+    """Search ``box`` for the points consistent with all but a tolerated number of measurements.
+
+    Parameters
+    ----------
+    family
+        Numeric template of the constraint family.
+    parameters
+        ``(N, p)`` measurement parameters.
+    box
+        Initial box; its dimension must match the family's unknowns.
+    backend
+        Decides positivity problems; its certificates are verified here.
+    split, fallback
+        Primary split strategy and the optional fallback for dead ends.
+    settings
+        Budget, ``min_size``, verification mode and guards.
+    progress
+        Optional ``callback(level, frontier_size)`` called once per level.
+    """
+    started = time.perf_counter()
+    theta = family.check_parameters(parameters)
+    if box.dim != family.dim:
+        raise ConfigError(f"initial box has {box.dim} axes, family {family.name!r} has {family.dim} unknowns")
+    search = _Search(family, theta, backend, settings)
+    N, n = search.N, family.dim
+    leaves: list[tuple[FloatArray, FloatArray, NDArray[np.int64], int]] = []
+    explored: list[tuple[FloatArray, FloatArray]] = []
+    stop_reason = "exhausted"
+
+    root_lo = np.asarray([box.lo], dtype=np.float64)
+    root_hi = np.asarray([box.hi], dtype=np.float64)
+    frontier: _Frontier | None = None
+    try:
+        root = search.evaluate(root_lo, root_hi, np.zeros((1, N), dtype=bool))
+        frontier = root.take(root.counts <= search.budget)
+        while len(frontier):
+            search.stats.levels += 1
+            if progress is not None:
+                progress(search.stats.levels, len(frontier))
+            if settings.record_explored:
+                explored.append((frontier.lo.copy(), frontier.hi.copy()))
+            small = box_sizes(frontier.lo, frontier.hi) <= settings.min_size
+            if small.any():
+                done = frontier.take(small)
+                leaves.append((done.lo, done.hi, done.counts, _RESOLVED))
+                frontier = frontier.take(~small)
+            if not len(frontier):
+                break
+            frontier = _next_level(search, frontier, split, fallback, leaves)
+    except _Stop as stop:
+        stop_reason = stop.reason
+        if frontier is not None and len(frontier):
+            leaves.append((frontier.lo, frontier.hi, frontier.counts, _UNFINISHED))
+
+    return _result(search, box, leaves, explored, stop_reason, time.perf_counter() - started, n)
+
+
+def _next_level(
+    search: _Search,
+    frontier: _Frontier,
+    split: SplitStrategy,
+    fallback: SplitStrategy | None,
+    leaves: list[tuple[FloatArray, FloatArray, NDArray[np.int64], int]],
+) -> _Frontier:
+    """Split every frontier box; return the surviving children, record dead ends."""
+    c_lo, c_hi, c_known, C = _split(split, frontier)
+    if search.stats.boxes_evaluated + c_lo.shape[0] > search.settings.max_boxes:
+        raise _Stop("max_boxes")
+    children = search.evaluate(c_lo, c_hi, c_known)
+    alive = children.counts <= search.budget
+    M = len(frontier)
+    dead = ~alive.reshape(M, C).any(axis=1)
+    survivors = [children.take(alive)]
+    if fallback is not None and dead.any():
+        rescued = _fallback(search, frontier, children, C, dead, fallback)
+        survivors.append(rescued[0])
+        dead[np.flatnonzero(dead)[rescued[1]]] = False
+    if dead.any():
+        ends = frontier.take(dead)
+        leaves.append((ends.lo, ends.hi, ends.counts, _DEAD_END))
+    return _Frontier(
+        np.concatenate([s.lo for s in survivors]),
+        np.concatenate([s.hi for s in survivors]),
+        np.concatenate([s.known for s in survivors]),
+        np.concatenate([s.counts for s in survivors]),
+    )
+
+
+def _fallback(
+    search: _Search,
+    frontier: _Frontier,
+    children: _Frontier,
+    C: int,
+    dead: BoolArray,
+    fallback: SplitStrategy,
+) -> tuple[_Frontier, BoolArray]:
+    """Divide dead-end parents again; return surviving children and which parents they rescue."""
+    parents = frontier.take(dead)
+    Md, N = len(parents), search.N
+    n = parents.lo.shape[1]
+    f_lo, f_hi = fallback.split(parents.lo, parents.hi)
+    C2 = f_lo.shape[1]
+    if search.stats.boxes_evaluated + Md * C2 > search.settings.max_boxes:
+        raise _Stop("max_boxes")
+    search.stats.fallback_splits += Md
+    known = np.repeat(parents.known[:, None, :], C2, axis=1)
+    idx = np.flatnonzero(dead)
+    p_lo = children.lo.reshape(-1, C, n)[idx]
+    p_hi = children.hi.reshape(-1, C, n)[idx]
+    p_known = children.known.reshape(-1, C, N)[idx]
+    for c in range(C):
+        inside = np.all((p_lo[:, None, c] <= f_lo) & (f_hi <= p_hi[:, None, c]), axis=2)
+        known |= inside[:, :, None] & p_known[:, None, c, :]
+    result = search.evaluate(f_lo.reshape(Md * C2, n), f_hi.reshape(Md * C2, n), known.reshape(Md * C2, N))
+    alive = result.counts <= search.budget
+    return result.take(alive), alive.reshape(Md, C2).any(axis=1)
+
+
+def _result(
+    search: _Search,
+    box: Box,
+    leaves: list[tuple[FloatArray, FloatArray, NDArray[np.int64], int]],
+    explored: list[tuple[FloatArray, FloatArray]],
+    stop_reason: str,
+    elapsed: float,
+    n: int,
+) -> SearchResult:
+    if leaves:
+        lo = np.concatenate([lv[0] for lv in leaves])
+        hi = np.concatenate([lv[1] for lv in leaves])
+        counts = np.concatenate([lv[2] for lv in leaves]).astype(np.int64)
+        kinds = np.concatenate([np.full(lv[0].shape[0], lv[3], dtype=np.int8) for lv in leaves])
+        order = np.lexsort(tuple(lo[:, k] for k in reversed(range(n))))
+        lo, hi, counts, kinds = lo[order], hi[order], counts[order], kinds[order]
+    else:
+        lo = hi = np.zeros((0, n))
+        counts = np.zeros(0, dtype=np.int64)
+        kinds = np.zeros(0, dtype=np.int8)
+    tol = 1e-9 * float(np.max(np.subtract(box.hi, box.lo)))
+    labels = connected_components(lo, hi, tol) if len(lo) else np.zeros(0, dtype=np.int64)
+    clusters = []
+    for lab in range(int(labels.max()) + 1 if len(labels) else 0):
+        members = np.flatnonzero(labels == lab)
+        clusters.append(
+            Cluster(
+                lo=tuple(float(v) for v in lo[members].min(axis=0)),
+                hi=tuple(float(v) for v in hi[members].max(axis=0)),
+                support=int(members.size),
+                outliers=int(counts[members].min()),
+                leaves=tuple(int(i) for i in members),
+            )
+        )
+    clusters.sort(key=lambda c: (c.outliers, -c.support, c.size, c.lo))
+    return SearchResult(
+        family=search.family.name,
+        initial_box=box,
+        n_measurements=search.N,
+        outliers_tolerated=search.budget,
+        leaves_lo=lo,
+        leaves_hi=hi,
+        leaf_outliers=counts,
+        leaf_kinds=kinds,
+        clusters=clusters,
+        stop_reason=stop_reason,
+        stats=search.stats,
+        settings=search.settings.to_dict(),
+        elapsed=elapsed,
+        explored=explored,
+    )
