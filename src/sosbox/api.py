@@ -38,7 +38,7 @@ def as_box(box: Box | Sequence[Sequence[float]] | Any) -> Box:
         return box
     try:
         lo, hi = box
-        return Box.from_bounds(np.ravel(lo), np.ravel(hi))
+        return Box.from_bounds(np.ravel(lo).tolist(), np.ravel(hi).tolist())
     except (TypeError, ValueError):
         raise ConfigError(f"box must be a Box or a (lo, hi) pair, got {box!r}") from None
 
@@ -95,7 +95,9 @@ def search(
     )
 
 
-def make_backend(template: FamilyTemplate, settings: Settings, registry: Registry | None = None) -> Backend:
+def make_backend(
+    template: FamilyTemplate, settings: Settings, registry: Registry | None = None
+) -> Backend:
     """Build the backend named in ``settings`` for ``template``."""
     spec = (registry or get_registry()).backends.get(settings.backend)
     return spec.factory(template, settings.backend_options)  # type: ignore[no-any-return]

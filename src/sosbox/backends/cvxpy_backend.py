@@ -38,7 +38,7 @@ class CvxpyBackend(LmiBackend):
         opts = dict(options)
         self._solver_name = str(opts.pop("solver", "CLARABEL")).upper()
         self._rebuild = bool(opts.pop("rebuild", False))
-        installed = cp.installed_solvers()
+        installed: list[str] = cp.installed_solvers()  # type: ignore[no-untyped-call]
         if self._solver_name not in installed:
             raise ConfigError(
                 f"backend 'cvxpy': solver {self._solver_name!r} is not installed; "
@@ -46,7 +46,10 @@ class CvxpyBackend(LmiBackend):
             )
         self._solve_kwargs = opts
         m = n + 1
-        self._basis = [np.outer(np.eye(m)[j], np.eye(m)[j]) - np.outer(np.eye(m)[n], np.eye(m)[n]) for j in range(n)]
+        self._basis = [
+            np.outer(np.eye(m)[j], np.eye(m)[j]) - np.outer(np.eye(m)[n], np.eye(m)[n])
+            for j in range(n)
+        ]
         self._param = cp.Parameter((m, m), symmetric=True)
         self._problem, self._sigma, self._t = self._build(self._param)
         super().__init__(n, options)

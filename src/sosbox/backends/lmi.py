@@ -105,7 +105,9 @@ class LmiBackend(ABC):
         except ConfigError:
             raise
         except Exception as exc:
-            raise BackendError(f"backend {self.name!r}: solver failed on a trivial problem: {exc}") from None
+            raise BackendError(
+                f"backend {self.name!r}: solver failed on a trivial problem: {exc}"
+            ) from None
         expected = 1.0 / self.m
         if not ok or not abs(t - expected) < 1e-4:
             raise BackendError(

@@ -40,7 +40,9 @@ class ScsBackend(LmiBackend):
             raise BackendError(f"backend 'scs' needs the scs package: {exc}") from None
         unknown = sorted(set(options) - _KNOWN)
         if unknown:
-            raise ConfigError(f"backend 'scs': unknown option {unknown[0]!r}; known: {', '.join(sorted(_KNOWN))}")
+            raise ConfigError(
+                f"backend 'scs': unknown option {unknown[0]!r}; known: {', '.join(sorted(_KNOWN))}"
+            )
         self._scs = scs
         m = n + 1
         rows, cols = svec_indices(m, "lower")

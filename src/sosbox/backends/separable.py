@@ -5,8 +5,8 @@ If ``p(u) = c + sum_j (a_j u_j^2 + b_j u_j)`` (no cross terms), then ``p > 0`` o
 ``q_j(t) = a_j t^2 + b_j t``: the S-lemma with one constraint per coordinate is
 lossless.  The optimal multiplier of ``1 - u_j^2`` is ``q_j'(t*) / g_j'(t*)``::
 
-    interior minimiser (a_j > 0, |b_j| < 2 a_j): min q_j = -b_j^2 / (4 a_j),  sigma_j* = 0
-    otherwise (t* = -sign(b_j)):                 min q_j = a_j - |b_j|,       sigma_j* = (|b_j| - 2 a_j) / 2
+    interior minimiser (a_j > 0, |b_j| < 2 a_j):  min q_j = -b_j^2 / (4 a_j),  sigma_j* = 0
+    otherwise (t* = -sign(b_j)):  min q_j = a_j - |b_j|,  sigma_j* = (|b_j| - 2 a_j) / 2
 
 The emitted certificate spends a quarter of ``m`` on ``eps`` and a quarter on
 ``delta = m / (4 n)`` added to every ``sigma_j``, which keeps ``G`` positive

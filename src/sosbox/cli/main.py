@@ -41,11 +41,15 @@ def build_parser() -> OneLineParser:
     """The full parser, plugin subcommands included."""
     from sosbox.plugins.manager import get_registry
 
-    parser = OneLineParser(prog="sosbox", description="Guaranteed boxes from sum-of-squares certificates.")
+    parser = OneLineParser(
+        prog="sosbox", description="Guaranteed boxes from sum-of-squares certificates."
+    )
     parser.add_argument("--version", action="version", version=f"sosbox {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
-    p = sub.add_parser("plugins", help="list registered families, backends, split strategies and commands")
+    p = sub.add_parser(
+        "plugins", help="list registered families, backends, split strategies and commands"
+    )
     p.set_defaults(handler=_run_plugins)
     registry = get_registry()
     for name in registry.commands.names():

@@ -66,7 +66,9 @@ class Box:
     def contains(self, point: Sequence[float], tol: float = 0.0) -> bool:
         """Whether ``point`` lies in the box enlarged by ``tol`` on every side."""
         p = np.asarray(point, float)
-        return bool(np.all(p >= np.asarray(self.lo) - tol) and np.all(p <= np.asarray(self.hi) + tol))
+        return bool(
+            np.all(p >= np.asarray(self.lo) - tol) and np.all(p <= np.asarray(self.hi) + tol)
+        )
 
 
 def box_sizes(lo: FloatArray, hi: FloatArray) -> FloatArray:

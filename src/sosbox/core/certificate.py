@@ -74,15 +74,17 @@ def cholesky_succeeds(G: FloatArray) -> BoolArray:
     return ok
 
 
-def _margin(G: FloatArray, M: FloatArray, sigma: FloatArray, eps: FloatArray, ops: int) -> FloatArray:
+def _margin(
+    G: FloatArray, M: FloatArray, sigma: FloatArray, eps: FloatArray, ops: int
+) -> FloatArray:
     """Upper bound on ``||G_computed - G_exact||_2`` plus Cholesky's backward error."""
     n = sigma.shape[-1]
     m = n + 1
     diag_abs = np.abs(np.diagonal(G, axis1=1, axis2=2))
     data = gamma(ops + 2 * n + 6) * np.sqrt(np.einsum("kij,kij->k", M, M))
-    assembly = gamma(n + 2) * (np.abs(eps) + np.abs(sigma).sum(axis=-1)) + UNIT_ROUNDOFF * diag_abs.max(
-        axis=-1
-    )
+    assembly = gamma(n + 2) * (
+        np.abs(eps) + np.abs(sigma).sum(axis=-1)
+    ) + UNIT_ROUNDOFF * diag_abs.max(axis=-1)
     factorisation = gamma(m + 2) * diag_abs.sum(axis=-1)
     return np.asarray(2.0 * (data + assembly + factorisation), dtype=np.float64)
 
@@ -139,22 +141,26 @@ def verify_batch(
         exact = np.array(
             [
                 bool(well_formed[k])
-                and _verify_exact_one(constraint, parameters[k], lo[k], hi[k], sign[k], sigma[k], eps[k])
+                and _verify_exact_one(
+                    constraint, parameters[k], lo[k], hi[k], sign[k], sigma[k], eps[k]
+                )
                 for k in range(K)
             ],
             dtype=bool,
         )
-        return exact
+        return np.asarray(exact, dtype=bool)
     if mode != "margin":
         raise ConfigError(f"unknown verify mode {mode!r}; choose 'margin' or 'exact'")
     F = constraint.gram(parameters) if F is None else F
     P_u = normalise(F, lo, hi) * sign[:, None, None]
     M = transform_abs(constraint.gram_abs(parameters), lo, hi)
-    G = certificate_gram(P_u, np.where(well_formed[:, None], sigma, 0.0), np.where(well_formed, eps, 0.0))
+    G = certificate_gram(
+        P_u, np.where(well_formed[:, None], sigma, 0.0), np.where(well_formed, eps, 0.0)
+    )
     alpha = _margin(G, M, sigma, eps, constraint.rounding_ops)
     idx = np.arange(G.shape[-1])
     G[:, idx, idx] -= alpha[:, None]
-    return well_formed & cholesky_succeeds(G)
+    return np.asarray(well_formed & cholesky_succeeds(G), dtype=bool)
 
 
 def exact_positive_definite(G: Sequence[Sequence[Fraction]]) -> bool:
@@ -193,8 +199,14 @@ def _verify_exact_one(
         T[j][n] = c[j]
     T[n][n] = Fraction(1)
     s = Fraction(int(sign))
-    FT = [[sum((F[i][k] * T[k][j] for k in range(n + 1)), Fraction(0)) for j in range(n + 1)] for i in range(n + 1)]
-    G = [[s * sum((T[k][i] * FT[k][j] for k in range(n + 1)), Fraction(0)) for j in range(n + 1)] for i in range(n + 1)]
+    FT = [
+        [sum((F[i][k] * T[k][j] for k in range(n + 1)), Fraction(0)) for j in range(n + 1)]
+        for i in range(n + 1)
+    ]
+    G = [
+        [s * sum((T[k][i] * FT[k][j] for k in range(n + 1)), Fraction(0)) for j in range(n + 1)]
+        for i in range(n + 1)
+    ]
     sig = [Fraction(float(v)) for v in sigma]
     for j in range(n):
         G[j][j] += sig[j]
@@ -231,9 +243,10 @@ class Certificate:
             np.asarray([self.lo], float),
             np.asarray([self.hi], float),
         )
-        return certificate_gram(
+        G = certificate_gram(
             self.sign * P_u, np.asarray([self.sigma], float), np.asarray([self.eps], float)
-        )[0]
+        )
+        return np.asarray(G[0], dtype=np.float64)
 
 
 def verify_certificate(

@@ -71,8 +71,14 @@ class Settings:
         if not size > 0.0:
             raise ConfigError(f"min_size must be > 0, got {size:g}")
         if self.verify not in _VERIFY_MODES:
-            raise ConfigError(f"verify must be one of {', '.join(_VERIFY_MODES)}, got {self.verify!r}")
-        if isinstance(self.max_boxes, bool) or not isinstance(self.max_boxes, int) or self.max_boxes < 1:
+            raise ConfigError(
+                f"verify must be one of {', '.join(_VERIFY_MODES)}, got {self.verify!r}"
+            )
+        if (
+            isinstance(self.max_boxes, bool)
+            or not isinstance(self.max_boxes, int)
+            or self.max_boxes < 1
+        ):
             raise ConfigError(f"max_boxes must be a positive integer, got {self.max_boxes!r}")
         if self.time_budget is not None and not _number("time_budget", self.time_budget) > 0:
             raise ConfigError(f"time_budget must be > 0 seconds, got {self.time_budget!r}")
@@ -88,7 +94,8 @@ class Settings:
         unknown = sorted(set(data) - names)
         if unknown:
             raise ConfigError(
-                f"{source}: unknown setting {unknown[0]!r}; valid settings: {', '.join(sorted(names))}"
+                f"{source}: unknown setting {unknown[0]!r}; "
+                f"valid settings: {', '.join(sorted(names))}"
             )
         changes = {k: v for k, v in data.items() if v is not None}
         try:
@@ -113,7 +120,9 @@ def _number(name: str, value: object) -> float:
     return float(value)
 
 
-def load_toml(path: str | Path, sections: Iterable[str] = ()) -> tuple[dict[str, Any], dict[str, Any]]:
+def load_toml(
+    path: str | Path, sections: Iterable[str] = ()
+) -> tuple[dict[str, Any], dict[str, Any]]:
     """Read a TOML settings file.
 
     Returns ``(search, extra)``: the top-level search settings (with the

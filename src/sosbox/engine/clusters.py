@@ -42,7 +42,7 @@ def connected_components(lo: FloatArray, hi: FloatArray, tol: float) -> NDArray[
                 parent[rb] = ra
     roots = np.array([find(i) for i in range(L)], dtype=np.int64)
     _, labels = np.unique(roots, return_inverse=True)
-    first = {}
-    for i, lab in enumerate(labels):
+    first: dict[int, int] = {}
+    for lab in labels:
         first.setdefault(int(lab), len(first))
     return np.array([first[int(lab)] for lab in labels], dtype=np.int64)

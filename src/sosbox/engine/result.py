@@ -105,7 +105,12 @@ class SearchResult:
 
     @property
     def best(self) -> Cluster | None:
-        """The cluster with fewest certified outliers, then most support (None if empty)."""
+        """The best cluster (None if the paving is empty).
+
+        Clusters that reached ``min_size`` come first, then those whose
+        smallest leaf is smallest; within one resolution, fewest certified
+        outliers, then most support (leaves), then smallest hull.
+        """
         return self.clusters[0] if self.clusters else None
 
     @property
@@ -142,7 +147,12 @@ class SearchResult:
         }
         if include_leaves:
             out["leaves"] = [
-                {"lo": lo.tolist(), "hi": hi.tolist(), "outliers": int(k), "kind": LEAF_KINDS[int(kind)]}
+                {
+                    "lo": lo.tolist(),
+                    "hi": hi.tolist(),
+                    "outliers": int(k),
+                    "kind": LEAF_KINDS[int(kind)],
+                }
                 for lo, hi, k, kind in zip(
                     self.leaves_lo, self.leaves_hi, self.leaf_outliers, self.leaf_kinds, strict=True
                 )

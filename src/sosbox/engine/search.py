@@ -50,7 +50,7 @@ _MAX_PAIRS = 65_536
 _ORDER_SEED = 20240601
 
 
-class _Stop(Exception):
+class _StopSearch(Exception):  # noqa: N818 - a control-flow signal, not an error
     def __init__(self, reason: str) -> None:
         self.reason = reason
 
@@ -99,7 +99,7 @@ class _Search:
 
     def check_time(self) -> None:
         if self.deadline is not None and time.perf_counter() > self.deadline:
-            raise _Stop("time_budget")
+            raise _StopSearch("time_budget")
 
     def evaluate(self, lo: FloatArray, hi: FloatArray, known: BoolArray) -> _Frontier:
         """Certify measurements against boxes until each box is decided."""
@@ -170,7 +170,9 @@ class _Search:
         return inconsistent
 
 
-def _split(strategy: SplitStrategy, front: _Frontier) -> tuple[FloatArray, FloatArray, BoolArray, int]:
+def _split(
+    strategy: SplitStrategy, front: _Frontier
+) -> tuple[FloatArray, FloatArray, BoolArray, int]:
     c_lo, c_hi = strategy.split(front.lo, front.hi)
     M, C, n = c_lo.shape
     known = np.repeat(front.known, C, axis=0)
@@ -209,7 +211,9 @@ def branch_and_prune(
     started = time.perf_counter()
     theta = family.check_parameters(parameters)
     if box.dim != family.dim:
-        raise ConfigError(f"initial box has {box.dim} axes, family {family.name!r} has {family.dim} unknowns")
+        raise ConfigError(
+            f"initial box has {box.dim} axes, family {family.name!r} has {family.dim} unknowns"
+        )
     search = _Search(family, theta, backend, settings)
     N, n = search.N, family.dim
     leaves: list[tuple[FloatArray, FloatArray, NDArray[np.int64], int]] = []
@@ -236,7 +240,7 @@ def branch_and_prune(
             if not len(frontier):
                 break
             frontier = _next_level(search, frontier, split, fallback, leaves)
-    except _Stop as stop:
+    except _StopSearch as stop:
         stop_reason = stop.reason
         if frontier is not None and len(frontier):
             leaves.append((frontier.lo, frontier.hi, frontier.counts, _UNFINISHED))
@@ -254,11 +258,11 @@ def _next_level(
     """Split every frontier box; return the surviving children, record dead ends."""
     c_lo, c_hi, c_known, C = _split(split, frontier)
     if search.stats.boxes_evaluated + c_lo.shape[0] > search.settings.max_boxes:
-        raise _Stop("max_boxes")
+        raise _StopSearch("max_boxes")
     children = search.evaluate(c_lo, c_hi, c_known)
     alive = children.counts <= search.budget
     M = len(frontier)
-    dead = ~alive.reshape(M, C).any(axis=1)
+    dead = np.asarray(~alive.reshape(M, C).any(axis=1), dtype=bool)
     survivors = [children.take(alive)]
     if fallback is not None and dead.any():
         rescued = _fallback(search, frontier, children, C, dead, fallback)
@@ -290,7 +294,7 @@ def _fallback(
     f_lo, f_hi = fallback.split(parents.lo, parents.hi)
     C2 = f_lo.shape[1]
     if search.stats.boxes_evaluated + Md * C2 > search.settings.max_boxes:
-        raise _Stop("max_boxes")
+        raise _StopSearch("max_boxes")
     search.stats.fallback_splits += Md
     known = np.repeat(parents.known[:, None, :], C2, axis=1)
     idx = np.flatnonzero(dead)
@@ -300,9 +304,12 @@ def _fallback(
     for c in range(C):
         inside = np.all((p_lo[:, None, c] <= f_lo) & (f_hi <= p_hi[:, None, c]), axis=2)
         known |= inside[:, :, None] & p_known[:, None, c, :]
-    result = search.evaluate(f_lo.reshape(Md * C2, n), f_hi.reshape(Md * C2, n), known.reshape(Md * C2, N))
+    result = search.evaluate(
+        f_lo.reshape(Md * C2, n), f_hi.reshape(Md * C2, n), known.reshape(Md * C2, N)
+    )
     alive = result.counts <= search.budget
-    return result.take(alive), alive.reshape(Md, C2).any(axis=1)
+    rescued = np.asarray(alive.reshape(Md, C2).any(axis=1), dtype=bool)
+    return result.take(alive), rescued
 
 
 def _result(
@@ -327,19 +334,36 @@ def _result(
         kinds = np.zeros(0, dtype=np.int8)
     tol = 1e-9 * float(np.max(np.subtract(box.hi, box.lo)))
     labels = connected_components(lo, hi, tol) if len(lo) else np.zeros(0, dtype=np.int64)
-    clusters = []
+    sizes = box_sizes(lo, hi)
+    ranked = []
     for lab in range(int(labels.max()) + 1 if len(labels) else 0):
         members = np.flatnonzero(labels == lab)
-        clusters.append(
-            Cluster(
-                lo=tuple(float(v) for v in lo[members].min(axis=0)),
-                hi=tuple(float(v) for v in hi[members].max(axis=0)),
-                support=int(members.size),
-                outliers=int(counts[members].min()),
-                leaves=tuple(int(i) for i in members),
+        cluster = Cluster(
+            lo=tuple(float(v) for v in lo[members].min(axis=0)),
+            hi=tuple(float(v) for v in hi[members].max(axis=0)),
+            support=int(members.size),
+            outliers=int(counts[members].min()),
+            leaves=tuple(int(i) for i in members),
+        )
+        resolved = bool(np.any(kinds[members] == _RESOLVED))
+        # Outlier counts are compared between boxes of one resolution only: a
+        # large dead end always has fewer certified outliers than a small box.
+        resolution = 0.0 if resolved else float(sizes[members].min())
+        ranked.append(
+            (
+                (
+                    not resolved,
+                    resolution,
+                    cluster.outliers,
+                    -cluster.support,
+                    cluster.size,
+                    cluster.lo,
+                ),
+                cluster,
             )
         )
-    clusters.sort(key=lambda c: (c.outliers, -c.support, c.size, c.lo))
+    ranked.sort(key=lambda item: item[0])
+    clusters = [cluster for _, cluster in ranked]
     return SearchResult(
         family=search.family.name,
         initial_box=box,

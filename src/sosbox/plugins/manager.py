@@ -23,7 +23,9 @@ T = TypeVar("T")
 BUILTIN = "sosbox (built-in)"
 
 
-def build_plugin_manager(load_entry_points: bool = True, extra: Iterable[object] = ()) -> pluggy.PluginManager:
+def build_plugin_manager(
+    load_entry_points: bool = True, extra: Iterable[object] = ()
+) -> pluggy.PluginManager:
     """A plugin manager with the built-ins, the entry-point plugins and ``extra`` objects."""
     from sosbox.plugins import builtins
 
@@ -94,7 +96,9 @@ class Registry:
             for record in records:
                 name = getattr(record, "name", None)
                 if not isinstance(name, str) or not name:
-                    raise PluginError(f"plugin {origin}: {hook_name} returned a record without a name")
+                    raise PluginError(
+                        f"plugin {origin}: {hook_name} returned a record without a name"
+                    )
                 table.add(name, record, origin)
 
     def _origin(self, plugin_name: str, plugin: object) -> str:

@@ -48,7 +48,9 @@ def _grid(cuts: tuple[float, ...], n: int) -> tuple[FloatArray, FloatArray]:
     return lo, hi
 
 
-def grid_split(lo: FloatArray, hi: FloatArray, cuts: tuple[float, ...]) -> tuple[FloatArray, FloatArray]:
+def grid_split(
+    lo: FloatArray, hi: FloatArray, cuts: tuple[float, ...]
+) -> tuple[FloatArray, FloatArray]:
     """Cut every axis at the relative positions ``cuts`` (in (0, 1), increasing)."""
     rel_lo, rel_hi = _grid(cuts, lo.shape[-1])
     width = (hi - lo)[:, None, :]

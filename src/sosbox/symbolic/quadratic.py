@@ -41,7 +41,10 @@ def _symbols(names: Sequence[Any], what: str, family: str) -> tuple[sympy.Symbol
 
 
 def gram_matrix(
-    expr: sympy.Expr, variables: Sequence[sympy.Symbol], parameters: Sequence[sympy.Symbol], family: str
+    expr: sympy.Expr,
+    variables: Sequence[sympy.Symbol],
+    parameters: Sequence[sympy.Symbol],
+    family: str,
 ) -> sympy.Matrix:
     """The symbolic Gram matrix of ``expr`` in the basis ``(variables, 1)``.
 
@@ -56,10 +59,11 @@ def gram_matrix(
     expanded = sympy.expand(expr)
     terms = sympy.Add.make_args(expanded)
     for term in terms:
-        stray = sorted((str(s) for s in term.free_symbols - declared))
+        stray = sorted(str(s) for s in term.free_symbols - declared)
         if stray:
             raise SymbolicError(
-                f"{family}: symbol {stray[0]!r} in term {term} is neither a variable nor a parameter"
+                f"{family}: symbol {stray[0]!r} in term {term} "
+                "is neither a variable nor a parameter"
             )
     for term in terms:
         if not term.is_polynomial(*variables):
@@ -227,14 +231,18 @@ class ConstraintFamily:
         self.parameters = _symbols(parameters, "parameters", name)
         overlap = set(self.variables) & set(self.parameters)
         if overlap:
-            raise SymbolicError(f"{name}: {sorted(map(str, overlap))[0]!r} is both a variable and a parameter")
+            raise SymbolicError(
+                f"{name}: {sorted(map(str, overlap))[0]!r} is both a variable and a parameter"
+            )
         self.description = description
         components = []
         for expr, kind in constraints:
             if kind not in _KINDS:
                 raise SymbolicError(f"{name}: kind must be 'eq' or 'ge', got {kind!r}")
             sym = sympy.sympify(expr)
-            components.append(_Component(sym, kind, gram_matrix(sym, self.variables, self.parameters, name)))  # type: ignore[arg-type]
+            components.append(
+                _Component(sym, kind, gram_matrix(sym, self.variables, self.parameters, name))
+            )
         if not components:
             raise SymbolicError(f"{name}: no constraints given")
         self._components = tuple(components)
@@ -243,7 +251,12 @@ class ConstraintFamily:
             variables=tuple(map(str, self.variables)),
             parameters=tuple(map(str, self.parameters)),
             constraints=tuple(
-                compile_template(c.gram, self.parameters, c.kind, f"{c.expr} {'= 0' if c.kind == 'eq' else '>= 0'}")
+                compile_template(
+                    c.gram,
+                    self.parameters,
+                    c.kind,
+                    f"{c.expr} {'= 0' if c.kind == 'eq' else '>= 0'}",
+                )
                 for c in self._components
             ),
             description=description,
@@ -279,7 +292,10 @@ class ConstraintFamily:
         return self._template.constraints[index].gram(self._template.check_parameters(parameters))
 
     def __repr__(self) -> str:
-        return f"{type(self).__name__}({self.name!r}, variables={self.variables}, parameters={self.parameters})"
+        return (
+            f"{type(self).__name__}({self.name!r}, "
+            f"variables={self.variables}, parameters={self.parameters})"
+        )
 
 
 class QuadraticConstraint(ConstraintFamily):
