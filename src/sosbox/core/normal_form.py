@@ -22,6 +22,7 @@ from sosbox.core.box import FloatArray
 
 __all__ = [
     "certificate_gram",
+    "congruence",
     "normalise",
     "sample_points",
     "sample_values",
@@ -48,7 +49,18 @@ def normalise(F: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
     ``(K, n+1, n+1)`` Gram matrices in ``u in [-1, 1]^n``.
     """
     c, h = _centre_halfwidth(lo, hi)
-    n = lo.shape[-1]
+    return congruence(F, c, h)
+
+
+def transform_abs(F_abs: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
+    """``|T|^T F_abs |T|``: the magnitude that bounds the rounding error of :func:`normalise`."""
+    c, h = _centre_halfwidth(lo, hi)
+    return congruence(F_abs, np.abs(c), np.abs(h))
+
+
+def congruence(F: FloatArray, c: FloatArray, h: FloatArray) -> FloatArray:
+    """``T^T F T`` with ``T = [[diag(h), c], [0, 1]]``, for ``(K, n+1, n+1)`` batches."""
+    n = c.shape[-1]
     A = F[:, :n, :n]
     b = F[:, :n, n]
     Ac_b = np.einsum("kij,kj->ki", A, c) + b
@@ -57,21 +69,8 @@ def normalise(F: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
     col = h * Ac_b
     out[:, :n, n] = col
     out[:, n, :n] = col
-    out[:, n, n] = np.einsum("ki,ki->k", c, Ac_b + b) + F[:, n, n]
+    out[:, n, n] = np.einsum("ki,ki->k", Ac_b + b, c) + F[:, n, n]
     return out
-
-
-def transform_abs(F_abs: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
-    """``|T|^T F_abs |T|``: the magnitude that bounds the rounding error of :func:`normalise`."""
-    c, h = _centre_halfwidth(lo, hi)
-    n = lo.shape[-1]
-    K = F_abs.shape[0]
-    T = np.zeros((K, n + 1, n + 1))
-    idx = np.arange(n)
-    T[:, idx, idx] = np.abs(h)
-    T[:, :n, n] = np.abs(c)
-    T[:, n, n] = 1.0
-    return np.asarray(np.einsum("kai,kab,kbj->kij", T, F_abs, T), dtype=np.float64)
 
 
 def certificate_gram(P_u: FloatArray, sigma: FloatArray, eps: FloatArray) -> FloatArray:
@@ -99,8 +98,16 @@ def sample_values(P_u: FloatArray) -> FloatArray:
     Returns a ``(K, S)`` array; a sign change (or a zero) along a row proves that
     the constraint's polynomial has a zero in the box.
     """
-    n = P_u.shape[-1] - 1
-    U = sample_points(n)
-    quad = np.einsum("si,kij,sj->ks", U, P_u[:, :n, :n], U)
-    lin = 2.0 * P_u[:, :n, n] @ U.T
-    return np.asarray(quad + lin + P_u[:, n, n][:, None], dtype=np.float64)
+    m = P_u.shape[-1]
+    # Q_u^T P Q_u = <P, Q_u Q_u^T>: one matrix product against the sample outer products.
+    values = P_u.reshape(P_u.shape[0], m * m) @ _sample_outer(m - 1)
+    return np.asarray(values, dtype=np.float64)
+
+
+@cache
+def _sample_outer(n: int) -> FloatArray:
+    """``(n+1)^2 x S`` matrix whose column s is ``vec(Q_s Q_s^T)``, ``Q_s = (u_s, 1)``."""
+    Q = np.hstack([sample_points(n), np.ones((len(sample_points(n)), 1))])
+    outer = np.einsum("si,sj->ijs", Q, Q).reshape((n + 1) ** 2, -1)
+    outer.setflags(write=False)
+    return outer

@@ -29,6 +29,7 @@ class SearchStats:
     tests: int = 0
     decided_by_samples: int = 0
     inherited: int = 0
+    proven_inside: int = 0
     solves: int = 0
     certificates: int = 0
     certificates_rejected: int = 0

@@ -11,6 +11,10 @@ Cheap before expensive:
 * a certificate for a box holds for every sub-box, so children inherit their
   parent's certified-inconsistent measurements without a test (fallback
   children also inherit those of primary children that contain them);
+* likewise a measurement whose inequality constraints are all proven to hold
+  everywhere on a box (``f > 0`` certified) can never be inconsistent with a
+  sub-box, and is not tested again below it.  Such "inside" proofs only save
+  work: a wrong one could keep a box, never prune it;
 * a sign change of ``f`` over the corners and centre of a box proves
   consistency without a solve;
 * measurements are tested in growing chunks, so a box whose outlier budget is
@@ -60,10 +64,13 @@ class _Frontier:
     lo: FloatArray
     hi: FloatArray
     known: BoolArray  # (M, N) certified-inconsistent measurements
+    inside: BoolArray  # (M, N) measurements satisfied everywhere on the box
     counts: NDArray[np.int64]
 
     def take(self, mask: BoolArray | NDArray[np.int64]) -> _Frontier:
-        return _Frontier(self.lo[mask], self.hi[mask], self.known[mask], self.counts[mask])
+        return _Frontier(
+            self.lo[mask], self.hi[mask], self.known[mask], self.inside[mask], self.counts[mask]
+        )
 
     def __len__(self) -> int:
         return int(self.lo.shape[0])
@@ -84,6 +91,7 @@ class _Search:
         self.budget = settings.budget(self.N)
         self.verify: VerifyMode = "exact" if settings.verify == "exact" else "margin"
         self.grams = [c.gram(parameters) for c in family.constraints]
+        self.track_inside = all(c.kind == "ge" for c in family.constraints)
         self.stats = SearchStats()
         self.settings = settings
         self.deadline = (
@@ -101,31 +109,43 @@ class _Search:
         if self.deadline is not None and time.perf_counter() > self.deadline:
             raise _StopSearch("time_budget")
 
-    def evaluate(self, lo: FloatArray, hi: FloatArray, known: BoolArray) -> _Frontier:
+    def evaluate(
+        self, lo: FloatArray, hi: FloatArray, known: BoolArray, inside: BoolArray
+    ) -> _Frontier:
         """Certify measurements against boxes until each box is decided."""
         self.stats.boxes_evaluated += lo.shape[0]
-        self.stats.inherited += int(known.sum())
+        self.stats.inherited += int(known.sum()) + int(inside.sum())
         counts = known.sum(axis=1)
         for chunk in self.chunks:
             alive = np.flatnonzero(counts <= self.budget)
             if alive.size == 0:
                 break
-            todo_box, todo_meas = np.nonzero(~known[np.ix_(alive, chunk)])
+            settled = known[np.ix_(alive, chunk)] | inside[np.ix_(alive, chunk)]
+            todo_box, todo_meas = np.nonzero(~settled)
             boxes, meas = alive[todo_box], chunk[todo_meas]
             for start in range(0, boxes.size, _MAX_PAIRS):
                 b = boxes[start : start + _MAX_PAIRS]
                 j = meas[start : start + _MAX_PAIRS]
-                inconsistent = self.test_pairs(lo[b], hi[b], j)
-                known[b[inconsistent], j[inconsistent]] = True
+                out, into = self.test_pairs(lo[b], hi[b], j)
+                known[b[out], j[out]] = True
+                inside[b[into], j[into]] = True
+                counts += np.bincount(b[out], minlength=counts.size)
                 self.check_time()
-            counts = known.sum(axis=1)
-        return _Frontier(lo, hi, known, counts)
+        return _Frontier(lo, hi, known, inside, counts)
 
-    def test_pairs(self, lo: FloatArray, hi: FloatArray, meas: NDArray[np.int64]) -> BoolArray:
-        """True where some constraint of measurement ``meas[k]`` is certified positive on box k."""
+    def test_pairs(
+        self, lo: FloatArray, hi: FloatArray, meas: NDArray[np.int64]
+    ) -> tuple[BoolArray, BoolArray]:
+        """Test measurement ``meas[k]`` against box ``k``.
+
+        Returns ``(inconsistent, inside)``: some constraint is certified
+        violated everywhere on the box (verified certificate), or every
+        constraint is an inequality proven to hold everywhere on it.
+        """
         K = meas.size
         self.stats.tests += K
         inconsistent = np.zeros(K, dtype=bool)
+        inside = np.full(K, self.track_inside)
         for constraint, F_all in zip(self.family.constraints, self.grams, strict=True):
             todo = np.flatnonzero(~inconsistent)
             if todo.size == 0:
@@ -135,19 +155,29 @@ class _Search:
             values = sample_values(P_u)
             if constraint.kind == "eq":
                 positive = np.all(values > 0.0, axis=1)
-                candidate = positive | np.all(values < 0.0, axis=1)
+                out_candidate = positive | np.all(values < 0.0, axis=1)
                 sign = np.where(positive, 1.0, -1.0)
+                in_candidate = np.zeros(todo.size, dtype=bool)
             else:
-                candidate = np.all(values < 0.0, axis=1)
+                out_candidate = np.all(values < 0.0, axis=1)
                 sign = np.full(todo.size, -1.0)
-            self.stats.decided_by_samples += int(todo.size - candidate.sum())
-            cand = np.flatnonzero(candidate)
-            if cand.size == 0:
+                in_candidate = np.all(values > 0.0, axis=1) & inside[todo]
+                inside[todo[~in_candidate]] = False
+            self.stats.decided_by_samples += int(todo.size - out_candidate.sum())
+            out_idx = np.flatnonzero(out_candidate)
+            in_idx = np.flatnonzero(in_candidate)
+            if out_idx.size + in_idx.size == 0:
                 continue
-            decisions = self.backend.decide(P_u[cand] * sign[cand, None, None])
-            self.stats.solves += cand.size
-            self.stats.undecided += int(np.sum(decisions.status == Status.UNDECIDED))
-            proposed = np.flatnonzero(decisions.status == Status.INCONSISTENT)
+            problems = np.concatenate([P_u[out_idx] * sign[out_idx, None, None], P_u[in_idx]])
+            decisions = self.backend.decide(problems)
+            self.stats.solves += problems.shape[0]
+            status = decisions.status
+            proven_in = status[out_idx.size :] == Status.INCONSISTENT
+            inside[todo[in_idx[~proven_in]]] = False
+            self.stats.proven_inside += int(proven_in.sum())
+            self.stats.undecided += int(np.sum(status[: out_idx.size] == Status.UNDECIDED))
+            cand = out_idx
+            proposed = np.flatnonzero(status[: out_idx.size] == Status.INCONSISTENT)
             if proposed.size == 0:
                 continue
             rows = todo[cand[proposed]]
@@ -167,16 +197,17 @@ class _Search:
             self.stats.certificates_rejected += rejected
             self.stats.undecided += rejected
             inconsistent[rows[verified]] = True
-        return inconsistent
+        return inconsistent, inside & ~inconsistent
 
 
 def _split(
     strategy: SplitStrategy, front: _Frontier
-) -> tuple[FloatArray, FloatArray, BoolArray, int]:
+) -> tuple[FloatArray, FloatArray, BoolArray, BoolArray, int]:
     c_lo, c_hi = strategy.split(front.lo, front.hi)
     M, C, n = c_lo.shape
     known = np.repeat(front.known, C, axis=0)
-    return c_lo.reshape(M * C, n), c_hi.reshape(M * C, n), known, C
+    inside = np.repeat(front.inside, C, axis=0)
+    return c_lo.reshape(M * C, n), c_hi.reshape(M * C, n), known, inside, C
 
 
 def branch_and_prune(
@@ -224,7 +255,9 @@ def branch_and_prune(
     root_hi = np.asarray([box.hi], dtype=np.float64)
     frontier: _Frontier | None = None
     try:
-        root = search.evaluate(root_lo, root_hi, np.zeros((1, N), dtype=bool))
+        root = search.evaluate(
+            root_lo, root_hi, np.zeros((1, N), dtype=bool), np.zeros((1, N), dtype=bool)
+        )
         frontier = root.take(root.counts <= search.budget)
         while len(frontier):
             search.stats.levels += 1
@@ -256,10 +289,10 @@ def _next_level(
     leaves: list[tuple[FloatArray, FloatArray, NDArray[np.int64], int]],
 ) -> _Frontier:
     """Split every frontier box; return the surviving children, record dead ends."""
-    c_lo, c_hi, c_known, C = _split(split, frontier)
+    c_lo, c_hi, c_known, c_inside, C = _split(split, frontier)
     if search.stats.boxes_evaluated + c_lo.shape[0] > search.settings.max_boxes:
         raise _StopSearch("max_boxes")
-    children = search.evaluate(c_lo, c_hi, c_known)
+    children = search.evaluate(c_lo, c_hi, c_known, c_inside)
     alive = children.counts <= search.budget
     M = len(frontier)
     dead = np.asarray(~alive.reshape(M, C).any(axis=1), dtype=bool)
@@ -275,6 +308,7 @@ def _next_level(
         np.concatenate([s.lo for s in survivors]),
         np.concatenate([s.hi for s in survivors]),
         np.concatenate([s.known for s in survivors]),
+        np.concatenate([s.inside for s in survivors]),
         np.concatenate([s.counts for s in survivors]),
     )
 
@@ -297,15 +331,21 @@ def _fallback(
         raise _StopSearch("max_boxes")
     search.stats.fallback_splits += Md
     known = np.repeat(parents.known[:, None, :], C2, axis=1)
+    inside = np.repeat(parents.inside[:, None, :], C2, axis=1)
     idx = np.flatnonzero(dead)
     p_lo = children.lo.reshape(-1, C, n)[idx]
     p_hi = children.hi.reshape(-1, C, n)[idx]
     p_known = children.known.reshape(-1, C, N)[idx]
+    p_inside = children.inside.reshape(-1, C, N)[idx]
     for c in range(C):
-        inside = np.all((p_lo[:, None, c] <= f_lo) & (f_hi <= p_hi[:, None, c]), axis=2)
-        known |= inside[:, :, None] & p_known[:, None, c, :]
+        within = np.all((p_lo[:, None, c] <= f_lo) & (f_hi <= p_hi[:, None, c]), axis=2)
+        known |= within[:, :, None] & p_known[:, None, c, :]
+        inside |= within[:, :, None] & p_inside[:, None, c, :]
     result = search.evaluate(
-        f_lo.reshape(Md * C2, n), f_hi.reshape(Md * C2, n), known.reshape(Md * C2, N)
+        f_lo.reshape(Md * C2, n),
+        f_hi.reshape(Md * C2, n),
+        known.reshape(Md * C2, N),
+        inside.reshape(Md * C2, N),
     )
     alive = result.counts <= search.budget
     rescued = np.asarray(alive.reshape(Md, C2).any(axis=1), dtype=bool)
