@@ -22,7 +22,17 @@ STOP_REASONS = ("exhausted", "max_boxes", "time_budget")
 
 @dataclass
 class SearchStats:
-    """Work counters of one search."""
+    """Work counters of one search.
+
+    ``tests`` counts (box, measurement) pairs examined; ``inherited`` pairs
+    settled by a parent's certificate or inside proof without a test;
+    ``decided_by_samples`` constraint tests settled by a sign change at the
+    box's corners and centre; ``solves`` positivity problems sent to the
+    backend; ``proven_inside`` inequality constraints proven to hold on a
+    whole box; ``certificates`` verified certificates (each prunes a pair);
+    ``certificates_rejected`` proposed certificates that failed verification;
+    ``undecided`` failed solves plus rejected certificates.
+    """
 
     boxes_evaluated: int = 0
     levels: int = 0

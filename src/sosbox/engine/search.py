@@ -253,11 +253,10 @@ def branch_and_prune(
 
     root_lo = np.asarray([box.lo], dtype=np.float64)
     root_hi = np.asarray([box.hi], dtype=np.float64)
-    frontier: _Frontier | None = None
+    none = np.zeros((1, N), dtype=bool)
+    frontier = _Frontier(root_lo, root_hi, none, none.copy(), np.zeros(1, dtype=np.int64))
     try:
-        root = search.evaluate(
-            root_lo, root_hi, np.zeros((1, N), dtype=bool), np.zeros((1, N), dtype=bool)
-        )
+        root = search.evaluate(root_lo, root_hi, none.copy(), none.copy())
         frontier = root.take(root.counts <= search.budget)
         while len(frontier):
             search.stats.levels += 1
@@ -275,7 +274,7 @@ def branch_and_prune(
             frontier = _next_level(search, frontier, split, fallback, leaves)
     except _StopSearch as stop:
         stop_reason = stop.reason
-        if frontier is not None and len(frontier):
+        if len(frontier):
             leaves.append((frontier.lo, frontier.hi, frontier.counts, _UNFINISHED))
 
     return _result(search, box, leaves, explored, stop_reason, time.perf_counter() - started, n)
@@ -352,6 +351,25 @@ def _fallback(
     return result.take(alive), rescued
 
 
+def _cluster_labels(
+    lo: FloatArray, hi: FloatArray, kinds: NDArray[np.int8], tol: float
+) -> NDArray[np.int64]:
+    """Connected components, computed apart for dead ends and for the other leaves.
+
+    A dead end holds no point with at most ``b`` violated measurements (all
+    its children were pruned), so it must not widen the hull of a cluster of
+    leaves that may hold such points.
+    """
+    labels = np.zeros(lo.shape[0], dtype=np.int64)
+    offset = 0
+    for group in (kinds != _DEAD_END, kinds == _DEAD_END):
+        members = np.flatnonzero(group)
+        if members.size:
+            labels[members] = connected_components(lo[members], hi[members], tol) + offset
+            offset = int(labels[members].max()) + 1
+    return labels
+
+
 def _result(
     search: _Search,
     box: Box,
@@ -373,7 +391,7 @@ def _result(
         counts = np.zeros(0, dtype=np.int64)
         kinds = np.zeros(0, dtype=np.int8)
     tol = 1e-9 * float(np.max(np.subtract(box.hi, box.lo)))
-    labels = connected_components(lo, hi, tol) if len(lo) else np.zeros(0, dtype=np.int64)
+    labels = _cluster_labels(lo, hi, kinds, tol)
     sizes = box_sizes(lo, hi)
     ranked = []
     for lab in range(int(labels.max()) + 1 if len(labels) else 0):
