@@ -108,6 +108,6 @@ def sample_values(P_u: FloatArray) -> FloatArray:
 def _sample_outer(n: int) -> FloatArray:
     """``(n+1)^2 x S`` matrix whose column s is ``vec(Q_s Q_s^T)``, ``Q_s = (u_s, 1)``."""
     Q = np.hstack([sample_points(n), np.ones((len(sample_points(n)), 1))])
-    outer = np.einsum("si,sj->ijs", Q, Q).reshape((n + 1) ** 2, -1)
+    outer = np.asarray(np.einsum("si,sj->ijs", Q, Q).reshape((n + 1) ** 2, -1), dtype=np.float64)
     outer.setflags(write=False)
     return outer
