@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from sosbox.backends.lmi import LmiBackend, svec_indices, svec_scale
+from sosbox.backends.lmi import LmiBackend, conic_matrix, svec_indices, svec_scale
 from sosbox.core.box import FloatArray
 from sosbox.core.template import FamilyTemplate
 from sosbox.errors import BackendError, ConfigError
@@ -38,17 +38,8 @@ class ClarabelBackend(LmiBackend):
         rows, cols = svec_indices(m, "upper")
         self._rows, self._cols = rows, cols
         self._scale = svec_scale(rows, cols)
-        n_psd = len(rows)
         n_var = n + 1  # sigma_1..sigma_n, t
-        A = np.zeros((n + n_psd, n_var))
-        A[np.arange(n), np.arange(n)] = -1.0  # s = sigma >= 0
-        diag_pos = {int(r): k for k, (r, c) in enumerate(zip(rows, cols, strict=True)) if r == c}
-        for j in range(n):
-            A[n + diag_pos[j], j] = -1.0  # +sigma_j at (j, j)
-            A[n + diag_pos[m - 1], j] = 1.0  # -sigma_j at (m, m)
-        for i in range(m):
-            A[n + diag_pos[i], n] = 1.0  # -t I
-        self._A = sp.csc_matrix(A)
+        self._A = sp.csc_matrix(conic_matrix(n, rows, cols))
         self._P = sp.csc_matrix((n_var, n_var))
         self._q = np.zeros(n_var)
         self._q[n] = -1.0

@@ -24,7 +24,7 @@ from sosbox.core.box import FloatArray
 from sosbox.core.decisions import Decisions, Status
 from sosbox.errors import BackendError, ConfigError
 
-__all__ = ["LmiBackend", "svec_indices", "svec_scale"]
+__all__ = ["LmiBackend", "conic_matrix", "svec_indices", "svec_scale"]
 
 SQRT2 = math.sqrt(2.0)
 
@@ -47,6 +47,25 @@ def svec_indices(m: int, triangle: str) -> tuple[np.ndarray, np.ndarray]:
 def svec_scale(rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     """The ``sqrt(2)`` scaling of off-diagonal entries in a packed triangle."""
     return np.where(rows == cols, 1.0, SQRT2)
+
+
+def conic_matrix(n: int, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """``A`` of the conic form ``A z + s = b``, ``s in R^n_+ x PSD``, ``z = (sigma, t)``.
+
+    The first ``n`` rows give ``s = sigma >= 0``; the others give
+    ``s = svec(M(sigma, t)) = svec(P) - A_psd z`` in the packed order ``rows, cols``
+    (only diagonal entries depend on ``z``, so the sqrt(2) scaling does not enter).
+    """
+    m = n + 1
+    A = np.zeros((n + len(rows), n + 1))
+    A[np.arange(n), np.arange(n)] = -1.0
+    diag = {int(r): n + k for k, (r, c) in enumerate(zip(rows, cols, strict=True)) if r == c}
+    for j in range(n):
+        A[diag[j], j] = -1.0  # +sigma_j at (j, j)
+        A[diag[m - 1], j] = 1.0  # -sigma_j at (m, m)
+    for i in range(m):
+        A[diag[i], n] = 1.0  # -t I
+    return A
 
 
 class LmiBackend(ABC):

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from sosbox.backends.lmi import LmiBackend, svec_indices, svec_scale
+from sosbox.backends.lmi import LmiBackend, conic_matrix, svec_indices, svec_scale
 from sosbox.core.box import FloatArray
 from sosbox.core.template import FamilyTemplate
 from sosbox.errors import BackendError, ConfigError
@@ -48,16 +48,7 @@ class ScsBackend(LmiBackend):
         rows, cols = svec_indices(m, "lower")
         self._rows, self._cols = rows, cols
         self._scale = svec_scale(rows, cols)
-        n_psd = len(rows)
-        A = np.zeros((n + n_psd, n + 1))
-        A[np.arange(n), np.arange(n)] = -1.0
-        diag_pos = {int(r): k for k, (r, c) in enumerate(zip(rows, cols, strict=True)) if r == c}
-        for j in range(n):
-            A[n + diag_pos[j], j] = -1.0
-            A[n + diag_pos[m - 1], j] = 1.0
-        for i in range(m):
-            A[n + diag_pos[i], n] = 1.0
-        self._A = sp.csc_matrix(A)
+        self._A = sp.csc_matrix(conic_matrix(n, rows, cols))
         self._c = np.zeros(n + 1)
         self._c[n] = -1.0
         self._cone = {"l": n, "s": [m]}
