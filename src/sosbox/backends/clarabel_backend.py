@@ -19,7 +19,13 @@ from sosbox.errors import BackendError, ConfigError
 
 __all__ = ["ClarabelBackend", "make_clarabel"]
 
-_DEFAULTS: dict[str, Any] = {"verbose": False, "max_iter": 100, "time_limit": 5.0}
+# Chordal decomposition forbids data updates (and buys nothing on one tiny cone).
+_DEFAULTS: dict[str, Any] = {
+    "verbose": False,
+    "max_iter": 100,
+    "time_limit": 5.0,
+    "chordal_decomposition_enable": False,
+}
 
 
 class ClarabelBackend(LmiBackend):
@@ -63,7 +69,7 @@ class ClarabelBackend(LmiBackend):
 
     def _solve(self, P_scaled: FloatArray) -> tuple[bool, FloatArray, float]:
         b = self._rhs(P_scaled)
-        if self._solver is None:
+        if self._solver is None or not self._solver.is_data_update_allowed():
             self._solver = self._clarabel.DefaultSolver(
                 self._P, self._q, self._A, b, self._cones, self._settings
             )

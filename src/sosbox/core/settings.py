@@ -89,7 +89,12 @@ class Settings:
         return cls().updated(data, source=source)
 
     def updated(self, data: Mapping[str, Any], source: str = "overrides") -> Settings:
-        """A copy with the non-None entries of ``data`` applied."""
+        """A copy with the entries of ``data`` applied.
+
+        ``None`` is a value, not "unset": ``fallback_split=None`` disables the
+        fallback and ``time_budget=None`` removes the time limit.  Callers that
+        use None for "not given" (command-line flags) drop those entries first.
+        """
         names = {f.name for f in fields(self)}
         unknown = sorted(set(data) - names)
         if unknown:
@@ -97,9 +102,8 @@ class Settings:
                 f"{source}: unknown setting {unknown[0]!r}; "
                 f"valid settings: {', '.join(sorted(names))}"
             )
-        changes = {k: v for k, v in data.items() if v is not None}
         try:
-            return replace(self, **changes)
+            return replace(self, **dict(data))
         except TypeError as exc:  # pragma: no cover - replace() rejects only unknown names
             raise ConfigError(f"{source}: {exc}") from None
 

@@ -34,13 +34,13 @@ from numpy.typing import NDArray
 from sosbox.backends.base import Backend
 from sosbox.core.box import Box, FloatArray, box_sizes
 from sosbox.core.certificate import VerifyMode, verify_batch
-from sosbox.core.decisions import Status
+from sosbox.core.decisions import Decisions, Status
 from sosbox.core.normal_form import normalise, sample_values
 from sosbox.core.settings import Settings
 from sosbox.core.template import FamilyTemplate
 from sosbox.engine.clusters import connected_components
 from sosbox.engine.result import LEAF_KINDS, Cluster, SearchResult, SearchStats
-from sosbox.errors import ConfigError
+from sosbox.errors import BackendError, ConfigError
 from sosbox.splitting.strategies import SplitStrategy
 
 BoolArray = NDArray[np.bool_]
@@ -170,6 +170,7 @@ class _Search:
                 continue
             problems = np.concatenate([P_u[out_idx] * sign[out_idx, None, None], P_u[in_idx]])
             decisions = self.backend.decide(problems)
+            _check_decisions(self.backend, decisions, problems.shape[0], self.family.dim)
             self.stats.solves += problems.shape[0]
             status = decisions.status
             proven_in = status[out_idx.size :] == Status.INCONSISTENT
@@ -198,6 +199,21 @@ class _Search:
             self.stats.undecided += rejected
             inconsistent[rows[verified]] = True
         return inconsistent, inside & ~inconsistent
+
+
+def _check_decisions(backend: Backend, decisions: Decisions, count: int, n: int) -> None:
+    """Refuse a malformed answer from a (third-party) backend with a clear error."""
+    shapes = (
+        getattr(getattr(decisions, "status", None), "shape", None),
+        getattr(getattr(decisions, "sigma", None), "shape", None),
+        getattr(getattr(decisions, "eps", None), "shape", None),
+    )
+    if shapes != ((count,), (count, n), (count,)):
+        raise BackendError(
+            f"backend {getattr(backend, 'name', backend)!r} returned decisions of shapes "
+            f"{shapes} for {count} problems; expected status ({count},), sigma ({count}, {n}), "
+            f"eps ({count},)"
+        )
 
 
 def _split(
