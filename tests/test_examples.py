@@ -1,0 +1,108 @@
+"""Run every script in examples/ as a user would and check what it prints.
+
+Also run the Python blocks of docs/tutorial.md in order, in one fresh
+interpreter, and compare what they print with their ``# ->`` comments.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples"
+TUTORIAL = ROOT / "docs" / "tutorial.md"
+
+#: Lines (or line prefixes) each example must print.
+EXPECTED: dict[str, list[str]] = {
+    "custom_constraint.py": [
+        "separable: False",
+        "best box: [",
+        "stop reason: exhausted;",
+        "contains truth: True",
+        "exact verification gives the same leaves: True",
+    ],
+    "custom_backend.py": [
+        "backends: auto, ",
+        "one certificate: sign -1, eps",
+        "diagonal-dominance certificates rejected by the core: 0",
+        "bad option -> ConfigError: backend 'diagonal-dominance': unknown option 'tolerance'",
+    ],
+}
+
+
+def test_every_example_has_expectations() -> None:
+    scripts = sorted(p.name for p in EXAMPLES.glob("*.py"))
+    assert scripts == sorted(EXPECTED)
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_example_runs(name: str) -> None:
+    env = {**os.environ, "PYTHONHASHSEED": "0"}
+    proc = subprocess.run(
+        [sys.executable, str(EXAMPLES / name)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=EXAMPLES.parent,
+        env=env,
+        check=False,
+    )
+    assert proc.returncode == 0, f"{name} failed:\n{proc.stdout}\n{proc.stderr}"
+    lines = proc.stdout.splitlines()
+    for expected in EXPECTED[name]:
+        assert any(line.startswith(expected) for line in lines), (
+            f"{name}: no line starting with {expected!r} in:\n{proc.stdout}"
+        )
+    if name == "custom_backend.py":
+        listed = next(line for line in lines if line.startswith("backends: "))
+        assert "diagonal-dominance" in listed.split(": ", 1)[1].split(", ")
+        rows = {line.split()[0]: line.split() for line in lines if line.split()[-1:] == ["True"]}
+        assert set(rows) >= {"auto", "clarabel", "diagonal-dominance"}
+        # Sound but weaker: never fewer undecided problems than the exact closed form.
+        assert int(rows["diagonal-dominance"][4]) >= int(rows["auto"][4])
+
+
+#: Executes the ```python blocks of a Markdown file given as argv[1] in one
+#: namespace and prints "MISMATCH ..." for each ``# ->`` comment (continued by
+#: ``#     ...`` lines) that differs from the corresponding printed line.
+_DOC_RUNNER = r"""
+import contextlib, io, pathlib, re, sys
+text = pathlib.Path(sys.argv[1]).read_text()
+namespace = {"__name__": "__tutorial__"}
+for i, code in enumerate(re.findall(r"```python\n(.*?)```", text, re.S)):
+    expected = []
+    for line in code.splitlines():
+        match = re.search(r"# -> (.*)$", line)
+        if match:
+            expected.append(match.group(1).strip())
+        elif expected and line.lstrip().startswith("#     "):
+            expected[-1] += " " + line.lstrip()[6:].strip()
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        exec(compile(code, f"{sys.argv[1]} block {i}", "exec"), namespace)
+    got = [g.strip() for g in out.getvalue().splitlines()]
+    for k, want in enumerate(expected):
+        have = got[k] if k < len(got) else "<nothing printed>"
+        if have != want:
+            print(f"MISMATCH block {i} line {k}: expected {want!r}, got {have!r}")
+print("DONE")
+"""
+
+
+def test_tutorial_code_blocks() -> None:
+    proc = subprocess.run(
+        [sys.executable, "-c", _DOC_RUNNER, str(TUTORIAL)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "MISMATCH" not in proc.stdout, proc.stdout
+    assert proc.stdout.rstrip().endswith("DONE")
