@@ -27,6 +27,8 @@ from sosbox.errors import BackendError, ConfigError
 __all__ = ["LmiBackend", "conic_matrix", "svec_indices", "svec_scale"]
 
 SQRT2 = math.sqrt(2.0)
+#: A solver that raises on this many problems before solving any is broken.
+_BROKEN_AFTER = 8
 
 
 def svec_indices(m: int, triangle: str) -> tuple[np.ndarray, np.ndarray]:
@@ -85,6 +87,7 @@ class LmiBackend(ABC):
         self.m = n + 1
         self.options = dict(options)
         self.solver_errors = 0
+        self.solves_succeeded = 0
         self._check_solver()
 
     @abstractmethod
@@ -102,9 +105,15 @@ class LmiBackend(ABC):
                 continue
             try:
                 ok, sigma, t = self._solve(problems[k] / s)
-            except Exception:  # a crash on one problem leaves it undecided
+            except Exception as exc:  # a crash on one problem leaves it undecided
                 self.solver_errors += 1
+                if self.solves_succeeded == 0 and self.solver_errors >= _BROKEN_AFTER:
+                    raise BackendError(
+                        f"backend {self.name!r}: the solver raised on its first "
+                        f"{self.solver_errors} problems: {exc}"
+                    ) from None
                 continue
+            self.solves_succeeded += 1
             if not ok or not np.all(np.isfinite(sigma)) or not math.isfinite(t):
                 continue
             if t > self.certify_threshold:

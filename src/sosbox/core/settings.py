@@ -59,8 +59,16 @@ class Settings:
     def __post_init__(self) -> None:
         if self.fallback_split in ("", "none"):
             object.__setattr__(self, "fallback_split", None)
-        if not isinstance(self.backend, str) or not self.backend:
-            raise ConfigError(f"backend must be a name, got {self.backend!r}")
+        for name in ("backend", "split"):
+            value = getattr(self, name)
+            if not isinstance(value, str) or not value:
+                raise ConfigError(f"{name} must be a name, got {value!r}")
+        if self.fallback_split is not None and not isinstance(self.fallback_split, str):
+            raise ConfigError(f"fallback_split must be a name or none, got {self.fallback_split!r}")
+        if not isinstance(self.record_explored, bool):
+            raise ConfigError(
+                f"record_explored must be true or false, got {self.record_explored!r}"
+            )
         if not isinstance(self.backend_options, Mapping):
             raise ConfigError("backend_options must be a table of option = value")
         object.__setattr__(self, "backend_options", dict(self.backend_options))

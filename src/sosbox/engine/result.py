@@ -31,7 +31,8 @@ class SearchStats:
     backend; ``proven_inside`` inequality constraints proven to hold on a
     whole box; ``certificates`` verified certificates (each prunes a pair);
     ``certificates_rejected`` proposed certificates that failed verification;
-    ``undecided`` failed solves plus rejected certificates.
+    ``undecided`` failed solves plus rejected certificates; ``solver_errors``
+    solves that raised inside the backend (counted among ``undecided``).
     """
 
     boxes_evaluated: int = 0
@@ -44,6 +45,7 @@ class SearchStats:
     certificates: int = 0
     certificates_rejected: int = 0
     undecided: int = 0
+    solver_errors: int = 0
     fallback_splits: int = 0
 
 

@@ -293,7 +293,10 @@ def branch_and_prune(
         if len(frontier):
             leaves.append((frontier.lo, frontier.hi, frontier.counts, _UNFINISHED))
 
-    return _result(search, box, leaves, explored, stop_reason, time.perf_counter() - started, n)
+    search.stats.solver_errors = int(getattr(backend, "solver_errors", 0))
+    result = _result(search, box, leaves, explored, stop_reason, n)
+    result.elapsed = time.perf_counter() - started
+    return result
 
 
 def _next_level(
@@ -392,7 +395,6 @@ def _result(
     leaves: list[tuple[FloatArray, FloatArray, NDArray[np.int64], int]],
     explored: list[tuple[FloatArray, FloatArray]],
     stop_reason: str,
-    elapsed: float,
     n: int,
 ) -> SearchResult:
     if leaves:
@@ -451,6 +453,6 @@ def _result(
         stop_reason=stop_reason,
         stats=search.stats,
         settings=search.settings.to_dict(),
-        elapsed=elapsed,
+        elapsed=0.0,
         explored=explored,
     )
