@@ -1,0 +1,95 @@
+"""sosbox-range: range-only beacon mapping with sosbox.
+
+Given robot positions and range measurements to static beacons, find for every
+beacon a box guaranteed to contain it (tolerating a fraction of wrong ranges)::
+
+    from sosbox_range import load_measurements, load_truth, map_beacons, plaza1
+
+    data = plaza1()
+    result = map_beacons(load_measurements(data.ranges), truth=load_truth(data.beacons),
+                         outlier_fraction=0.1, error_bound=4.0, min_size=0.01)
+    for b in result.beacons:
+        print(b.id, b.box, b.size, b.contains_truth)
+
+Names are imported lazily, so importing the package is cheap.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from sosbox_range.bounds import default_box
+    from sosbox_range.data import (
+        BeaconData,
+        Dataset,
+        Measurements,
+        bundled_dataset,
+        load_measurements,
+        load_trajectory,
+        load_truth,
+        plaza1,
+    )
+    from sosbox_range.families import build_family, family_name, family_parameters
+    from sosbox_range.mapping import (
+        BeaconResult,
+        MapOptions,
+        MappingResult,
+        map_beacon,
+        map_beacons,
+    )
+
+__version__ = "0.1.0"
+
+_LAZY = {
+    "default_box": "sosbox_range.bounds",
+    "BeaconData": "sosbox_range.data",
+    "Dataset": "sosbox_range.data",
+    "Measurements": "sosbox_range.data",
+    "bundled_dataset": "sosbox_range.data",
+    "load_measurements": "sosbox_range.data",
+    "load_trajectory": "sosbox_range.data",
+    "load_truth": "sosbox_range.data",
+    "plaza1": "sosbox_range.data",
+    "build_family": "sosbox_range.families",
+    "family_name": "sosbox_range.families",
+    "family_parameters": "sosbox_range.families",
+    "BeaconResult": "sosbox_range.mapping",
+    "MapOptions": "sosbox_range.mapping",
+    "MappingResult": "sosbox_range.mapping",
+    "map_beacon": "sosbox_range.mapping",
+    "map_beacons": "sosbox_range.mapping",
+}
+
+__all__ = [
+    "BeaconData",
+    "BeaconResult",
+    "Dataset",
+    "MapOptions",
+    "MappingResult",
+    "Measurements",
+    "__version__",
+    "build_family",
+    "bundled_dataset",
+    "default_box",
+    "family_name",
+    "family_parameters",
+    "load_measurements",
+    "load_trajectory",
+    "load_truth",
+    "map_beacon",
+    "map_beacons",
+    "plaza1",
+]
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'sosbox_range' has no attribute {name!r}")
+    return getattr(importlib.import_module(module), name)
+
+
+def __dir__() -> list[str]:
+    return list(__all__)

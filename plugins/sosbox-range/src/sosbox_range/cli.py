@@ -1,0 +1,172 @@
+"""``sosbox map``: a thin command-line layer over :mod:`sosbox_range.mapping`.
+
+Loaded at every ``sosbox`` start (to add the subcommand), so only argparse is
+imported at module level; the work happens in :func:`run`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import IO, TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from sosbox.plugins.records import CliCommand
+    from sosbox_range.mapping import BeaconResult
+
+__all__ = ["command", "configure", "run"]
+
+HELP = "map range-only beacons: a guaranteed box per beacon from range measurements"
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    """Add the arguments of ``sosbox map``."""
+    p.add_argument("measurements", metavar="MEASUREMENTS.csv", help="range measurement CSV")
+    p.add_argument("-o", "--output", metavar="RESULT.json", help="write the JSON result here")
+    p.add_argument("--truth", metavar="BEACONS.csv", help="true beacon positions, to evaluate")
+    p.add_argument(
+        "--trajectory", metavar="FILE.csv", help="robot path (t,x,y[,z]) drawn in the figure"
+    )
+    p.add_argument("--plot", metavar="FILE.png", help="draw the result into a PNG figure")
+    g = p.add_argument_group("search")
+    g.add_argument("--outliers", type=float, metavar="FRACTION", help="tolerated outlier share")
+    g.add_argument(
+        "--error-bound",
+        type=float,
+        metavar="E",
+        help="ranges are within +-E of the true distance (default 0: exact model)",
+    )
+    g.add_argument("--min-size", type=float, metavar="SIZE", help="stop splitting at this size")
+    g.add_argument("--backend", metavar="NAME", help="LMI backend (see `sosbox plugins`)")
+    g.add_argument("--split", metavar="NAME", help="split strategy")
+    g.add_argument("--fallback-split", metavar="NAME", help="split for dead ends ('none': off)")
+    g.add_argument(
+        "--box",
+        type=float,
+        nargs="+",
+        metavar="N",
+        help="initial box XMIN YMIN XMAX YMAX (3D: XMIN YMIN ZMIN XMAX YMAX ZMAX); "
+        "default: derived from each beacon's ranges",
+    )
+    g.add_argument("--beacon", action="append", metavar="ID", help="map only this beacon")
+    g.add_argument("--max-boxes", type=int, metavar="N", help="guard: stop after N boxes")
+    g.add_argument("--time-budget", type=float, metavar="SECONDS", help="guard: seconds per beacon")
+    r = p.add_argument_group("run")
+    r.add_argument("--config", metavar="FILE.toml", help="settings file ([map] for map options)")
+    r.add_argument("--jobs", type=int, metavar="N", help="beacons searched in parallel processes")
+    r.add_argument("--quiet", action="store_true", help="no progress bar and no table")
+
+
+def _progress(total: int, quiet: bool) -> Any:
+    from tqdm import tqdm
+
+    tqdm.monitor_interval = 0  # no monitor thread: worker processes are forked
+    stream: IO[str] = sys.stderr
+    return tqdm(
+        total=total,
+        desc="mapping",
+        unit="beacon",
+        file=stream,
+        disable=quiet or not stream.isatty(),
+        leave=False,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``sosbox map``; returns the exit status (errors raise SosboxError)."""
+    from sosbox.errors import ConfigError
+    from sosbox_range import output
+    from sosbox_range.config import resolve
+    from sosbox_range.data import load_measurements, load_trajectory, load_truth
+    from sosbox_range.mapping import check_names, map_beacons
+
+    cfg = resolve(
+        {
+            "backend": args.backend,
+            "split": args.split,
+            "fallback_split": args.fallback_split,
+            "outlier_fraction": args.outliers,
+            "min_size": args.min_size,
+            "max_boxes": args.max_boxes,
+            "time_budget": args.time_budget,
+            "record_explored": True if args.plot else None,
+        },
+        args.config,
+        error_bound=args.error_bound,
+        box=args.box,
+        jobs=args.jobs,
+        beacons=args.beacon,
+    )
+    check_names(
+        cfg.options.settings,
+        {"backend": "--backend", "split": "--split", "fallback_split": "--fallback-split"},
+    )
+    data = load_measurements(args.measurements)
+    if cfg.options.box is not None and len(cfg.options.box[0]) != data.dim:
+        raise ConfigError(
+            f"--box: {2 * len(cfg.options.box[0])} numbers given but "
+            f"{args.measurements} is {data.dim}D ({2 * data.dim} numbers needed)"
+        )
+    truth = load_truth(args.truth, data.dim) if args.truth else None
+    trajectory = load_trajectory(args.trajectory) if args.trajectory else None
+    selected = data.select(cfg.beacons)
+
+    bar = _progress(len(selected.beacons), args.quiet)
+
+    def advance(res: BeaconResult) -> None:
+        bar.set_postfix_str(f"beacon {res.id}")
+        bar.update(1)
+
+    try:
+        result = map_beacons(
+            data,
+            cfg.options,
+            truth=truth,
+            beacons=cfg.beacons,
+            jobs=cfg.jobs,
+            on_result=advance,
+        )
+    finally:
+        bar.close()
+
+    inputs = {
+        "truth": args.truth,
+        "trajectory": args.trajectory,
+        "beacons": None if cfg.beacons is None else list(cfg.beacons),
+        "jobs": cfg.jobs,
+    }
+    pending: list[tuple[Path, str]] = []
+    try:
+        if args.output:
+            text = output.to_json(result, inputs).encode()
+
+            def dump(fh: IO[bytes]) -> None:
+                fh.write(text)
+
+            pending.append((output.prepare(args.output, dump), args.output))
+        if args.plot:
+            from sosbox_range.plot import save_figure
+
+            positions = selected.robot_positions
+
+            def draw(fh: IO[bytes]) -> None:
+                save_figure(fh, result, positions, trajectory)
+
+            pending.append((output.prepare(args.plot, draw), args.plot))
+    except BaseException:
+        for tmp, _ in pending:
+            output.discard(tmp)
+        raise
+    for tmp, target in pending:
+        output.commit(tmp, target)
+    if not args.quiet:
+        print(output.format_table(result))
+    return 0
+
+
+def command() -> CliCommand:
+    """The record registered through the ``sosbox_cli_commands`` hook."""
+    from sosbox.plugins.records import CliCommand
+
+    return CliCommand("map", HELP, configure, run)

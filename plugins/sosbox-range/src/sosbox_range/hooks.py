@@ -1,0 +1,32 @@
+"""The plugin's hook implementations (entry point ``sosbox`` -> ``range``).
+
+The ``sosbox`` command imports this module at every start, so it imports
+nothing heavy: sympy, matplotlib and the mapping code load on first use.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from sosbox.plugins.hookspecs import hookimpl
+
+if TYPE_CHECKING:
+    from sosbox.plugins.records import CliCommand, ConstraintFamilySpec
+
+__all__ = ["sosbox_cli_commands", "sosbox_constraint_families"]
+
+
+@hookimpl
+def sosbox_constraint_families() -> list[ConstraintFamilySpec]:
+    """``range2d``, ``range3d`` and their bounded-error variants (built lazily)."""
+    from sosbox_range.families import family_specs
+
+    return family_specs()
+
+
+@hookimpl
+def sosbox_cli_commands() -> list[CliCommand]:
+    """The ``sosbox map`` subcommand."""
+    from sosbox_range.cli import command
+
+    return [command()]

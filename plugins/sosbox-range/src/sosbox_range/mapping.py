@@ -1,0 +1,388 @@
+"""The Python API: map one or all beacons and get the results as dataclasses.
+
+>>> from sosbox_range import load_measurements, load_truth, map_beacons, plaza1
+>>> data = plaza1()
+>>> result = map_beacons(load_measurements(data.ranges), truth=load_truth(data.beacons),
+...                      outlier_fraction=0.1, error_bound=4.0)      # doctest: +SKIP
+>>> [(b.id, b.size, b.contains_truth) for b in result.beacons]      # doctest: +SKIP
+
+Each beacon is one :func:`sosbox.search` over its own measurements, started
+from :func:`~sosbox_range.bounds.default_box` (or a given box).  Searches are
+deterministic, so ``jobs > 1`` (one process per beacon) gives the same results.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from sosbox.core.settings import Settings
+from sosbox.engine.result import LEAF_KINDS, Cluster, SearchResult
+from sosbox.errors import ConfigError, PluginError
+from sosbox_range.bounds import check_enough_measurements, default_box
+from sosbox_range.data import BeaconData, Measurements
+from sosbox_range.families import build_family, family_name, family_parameters
+
+__all__ = [
+    "BeaconResult",
+    "MapOptions",
+    "MappingResult",
+    "check_names",
+    "map_beacon",
+    "map_beacons",
+]
+
+Corners = tuple[tuple[float, ...], tuple[float, ...]]
+BeaconCallback = Callable[["BeaconResult"], None]
+
+#: Settings fields whose values are names looked up in the plugin registry.
+_NAMED = {"backend": "backends", "split": "splits", "fallback_split": "splits"}
+
+
+@dataclass(frozen=True)
+class MapOptions:
+    """Everything that determines a mapping result.
+
+    Attributes
+    ----------
+    settings
+        The search settings (backend, split, outlier fraction, min_size, guards).
+    error_bound
+        ``e >= 0``: with ``e > 0`` a beacon lies at a distance in ``[r - e, r + e]``
+        from the robot (bounded-error families); 0 is the reference paper's
+        exact-range model.
+    box
+        Initial box ``(lo, hi)`` for every beacon, or None for the default box
+        derived from each beacon's measurements.
+    """
+
+    settings: Settings = field(default_factory=Settings)
+    error_bound: float = 0.0
+    box: Corners | None = None
+
+    def __post_init__(self) -> None:
+        e = self.error_bound
+        if isinstance(e, bool) or not isinstance(e, int | float) or not math.isfinite(e) or e < 0:
+            raise ConfigError(f"error_bound must be a finite number >= 0, got {e!r}")
+        object.__setattr__(self, "error_bound", float(e))
+        if self.box is not None:
+            from sosbox.core.box import Box
+
+            lo, hi = self.box
+            box = Box.from_bounds(lo, hi)
+            object.__setattr__(self, "box", (box.lo, box.hi))
+
+    @classmethod
+    def create(
+        cls,
+        settings: Settings | None = None,
+        error_bound: float = 0.0,
+        box: Sequence[Sequence[float]] | None = None,
+        **overrides: Any,
+    ) -> MapOptions:
+        """Options from base settings plus :class:`~sosbox.core.settings.Settings` overrides."""
+        resolved = (settings or Settings()).updated(overrides, source="map options")
+        corners = None if box is None else (tuple(box[0]), tuple(box[1]))
+        return cls(resolved, error_bound, corners)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form: the search settings plus ``error_bound`` and ``box``."""
+        out = self.settings.to_dict()
+        out["error_bound"] = self.error_bound
+        out["box"] = None if self.box is None else {"lo": self.box[0], "hi": self.box[1]}
+        return out
+
+
+@dataclass(frozen=True)
+class BeaconResult:
+    """The mapping result of one beacon.
+
+    ``box`` is the hull of the best cluster of the paving (None when no box is
+    consistent with all but ``outliers_tolerated`` measurements); ``estimate``
+    is its centre.  With a truth position, ``contains_truth`` says whether the
+    box contains it and ``error`` is ``|estimate - truth|`` in metres.
+    """
+
+    id: str
+    dim: int
+    family: str
+    n_measurements: int
+    outliers_tolerated: int
+    initial_box: Corners
+    box: Corners | None
+    outliers: int | None
+    clusters: tuple[Cluster, ...]
+    leaves: int
+    leaf_kinds: dict[str, int]
+    status: str
+    message: str
+    stop_reason: str
+    stats: dict[str, int]
+    elapsed: float
+    truth: tuple[float, ...] | None = None
+    search: SearchResult | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def size(self) -> float | None:
+        """Area (2D) or volume (3D) of ``box``."""
+        return None if self.box is None else float(np.prod(np.subtract(self.box[1], self.box[0])))
+
+    @property
+    def estimate(self) -> tuple[float, ...] | None:
+        """Centre of ``box``."""
+        if self.box is None:
+            return None
+        return tuple((a + b) / 2 for a, b in zip(*self.box, strict=True))
+
+    @property
+    def contains_truth(self) -> bool | None:
+        """Whether ``box`` contains the truth (None without a truth position)."""
+        if self.truth is None:
+            return None
+        return self.box is not None and _inside(self.truth, self.box)
+
+    @property
+    def truth_cluster(self) -> int | None:
+        """Index of the first cluster whose hull contains the truth, if any."""
+        if self.truth is not None:
+            for k, c in enumerate(self.clusters):
+                if _inside(self.truth, (c.lo, c.hi)):
+                    return k
+        return None
+
+    @property
+    def error(self) -> float | None:
+        """Distance from ``estimate`` to the truth in metres."""
+        est = self.estimate
+        if self.truth is None or est is None:
+            return None
+        return float(np.linalg.norm(np.subtract(est, self.truth)))
+
+
+def _inside(point: Sequence[float], corners: Corners) -> bool:
+    p = np.asarray(point, dtype=np.float64)
+    return bool(np.all(p >= np.asarray(corners[0])) and np.all(p <= np.asarray(corners[1])))
+
+
+@dataclass(frozen=True)
+class MappingResult:
+    """The results of all mapped beacons, with the options and timings.
+
+    ``total`` is the search time summed over beacons; ``wall`` the elapsed
+    wall-clock time of :func:`map_beacons` (smaller than ``total`` with jobs).
+    """
+
+    source: str
+    dim: int
+    options: MapOptions
+    beacons: tuple[BeaconResult, ...]
+    total: float
+    wall: float
+    jobs: int = 1
+
+    def beacon(self, beacon_id: str) -> BeaconResult:
+        """The result of ``beacon_id``."""
+        for b in self.beacons:
+            if b.id == str(beacon_id):
+                return b
+        raise KeyError(beacon_id)
+
+    def to_dict(self, **kwargs: Any) -> dict[str, Any]:
+        """The JSON result of DESIGN.md section 5 (see :func:`sosbox_range.output.to_dict`)."""
+        from sosbox_range.output import to_dict
+
+        return to_dict(self, **kwargs)
+
+
+def check_names(settings: Settings, labels: Mapping[str, str] | None = None) -> None:
+    """Raise ConfigError naming the option when a backend or split name is unknown."""
+    from sosbox.plugins.manager import get_registry
+
+    registry = get_registry()
+    for key, table in _NAMED.items():
+        value = getattr(settings, key)
+        if value is None:
+            continue
+        try:
+            getattr(registry, table).get(value)
+        except PluginError as exc:
+            raise ConfigError(f"{(labels or {}).get(key, key)}: {exc}") from None
+
+
+def _status(result: SearchResult, budget: int, n: int) -> tuple[str, str]:
+    best = result.best
+    if result.stop_reason != "exhausted":
+        return "unfinished", f"stopped by the {result.stop_reason} guard before min_size"
+    if best is None:
+        return "empty", (
+            f"no box is consistent with {n - budget} of the {n} ranges: more outliers "
+            "than tolerated or too small an error bound"
+        )
+    resolved = LEAF_KINDS.index("resolved")
+    n_resolved = sum(
+        bool(np.any(result.leaf_kinds[list(c.leaves)] == resolved)) for c in result.clusters
+    )
+    if n_resolved == 0:
+        return "dead_end", "no sub-box of the best box survived: the box is above min_size"
+    if n_resolved > 1:
+        return "ambiguous", f"{n_resolved} separate clusters reached min_size (e.g. a mirror image)"
+    return "ok", ""
+
+
+def map_beacon(
+    beacon: BeaconData,
+    options: MapOptions | None = None,
+    truth: Sequence[float] | None = None,
+) -> BeaconResult:
+    """Search one beacon's box.
+
+    Raises
+    ------
+    DataError
+        If fewer than ``dim + 1`` measurements remain after the outlier budget.
+    ConfigError
+        If the initial box does not have ``dim`` axes, or a setting is invalid.
+    """
+    import sosbox
+
+    opts = options or MapOptions()
+    settings = opts.settings
+    n, dim = len(beacon), beacon.dim
+    budget = settings.budget(n)
+    check_enough_measurements(beacon.id, n, budget, dim)
+    if opts.box is not None:
+        if len(opts.box[0]) != dim:
+            raise ConfigError(
+                f"box has {len(opts.box[0])} axes but the measurements are {dim}D "
+                f"({2 * dim} numbers needed)"
+            )
+        lo, hi = np.asarray(opts.box[0]), np.asarray(opts.box[1])
+    else:
+        lo, hi = default_box(beacon.positions, beacon.ranges, budget, opts.error_bound)
+    name = family_name(dim, opts.error_bound)
+    theta = family_parameters(beacon.positions, beacon.ranges, opts.error_bound)
+    result = sosbox.search(build_family(name), theta, (lo, hi), settings=settings)
+    best = result.best
+    status, message = _status(result, result.outliers_tolerated, n)
+    kinds = {k: int(np.sum(result.leaf_kinds == i)) for i, k in enumerate(LEAF_KINDS)}
+    return BeaconResult(
+        id=beacon.id,
+        dim=dim,
+        family=name,
+        n_measurements=n,
+        outliers_tolerated=result.outliers_tolerated,
+        initial_box=(tuple(map(float, lo)), tuple(map(float, hi))),
+        box=None if best is None else (best.lo, best.hi),
+        outliers=None if best is None else best.outliers,
+        clusters=tuple(result.clusters),
+        leaves=result.n_leaves,
+        leaf_kinds=kinds,
+        status=status,
+        message=message,
+        stop_reason=result.stop_reason,
+        stats=asdict(result.stats),
+        elapsed=result.elapsed,
+        truth=None if truth is None else tuple(float(v) for v in truth),
+        search=result,
+    )
+
+
+def _truth_for(
+    data: Measurements, truth: Mapping[str, Sequence[float]] | None, selected: bool
+) -> dict[str, tuple[float, ...] | None]:
+    from sosbox.errors import DataError
+
+    if truth is None:
+        return {b.id: None for b in data.beacons}
+    if not selected:
+        extra = [k for k in truth if k not in data.ids]
+        if extra:
+            raise DataError(
+                f"truth: beacon {extra[0]!r} has no measurements in {data.source} "
+                f"(measured beacons: {', '.join(data.ids)})"
+            )
+    missing = [b for b in data.ids if b not in truth]
+    if missing:
+        raise DataError(f"truth: no position for beacon {missing[0]!r}")
+    for k in data.ids:
+        if len(truth[k]) != data.dim:
+            raise DataError(
+                f"truth: beacon {k!r} has {len(truth[k])} coordinates, the data is {data.dim}D"
+            )
+    return {b: tuple(float(v) for v in truth[b]) for b in data.ids}
+
+
+def map_beacons(
+    data: Measurements,
+    options: MapOptions | None = None,
+    *,
+    truth: Mapping[str, Sequence[float]] | None = None,
+    beacons: Sequence[str] | None = None,
+    jobs: int = 1,
+    on_result: BeaconCallback | None = None,
+    **overrides: Any,
+) -> MappingResult:
+    """Map every beacon (or those in ``beacons``) of ``data``.
+
+    Parameters
+    ----------
+    data
+        Measurements from :func:`~sosbox_range.data.load_measurements`.
+    options
+        Mapping options; ``overrides`` (``error_bound``, ``box`` or any
+        Settings field such as ``outlier_fraction``) are applied on top.
+    truth
+        Beacon id -> true position, to evaluate the boxes.
+    beacons
+        Ids to map, in this order (default: all, in file order).
+    jobs
+        Beacons searched in parallel processes (same results as ``jobs=1``).
+    on_result
+        Called with each beacon's result as it completes (for progress bars).
+    """
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ConfigError(f"jobs must be a positive integer, got {jobs!r}")
+    opts = options or MapOptions()
+    if overrides:
+        error_bound = overrides.pop("error_bound", opts.error_bound)
+        box = overrides.pop("box", opts.box)
+        opts = MapOptions.create(opts.settings, error_bound, box, **overrides)
+    check_names(opts.settings)
+    chosen = data.select(beacons)
+    truths = _truth_for(chosen, truth, selected=beacons is not None)
+    for b in chosen.beacons:  # fail on bad input before any search runs
+        check_enough_measurements(b.id, len(b), opts.settings.budget(len(b)), b.dim)
+    started = time.perf_counter()
+    results: list[BeaconResult | None] = [None] * len(chosen.beacons)
+    if jobs == 1 or len(chosen.beacons) == 1:
+        for k, b in enumerate(chosen.beacons):
+            results[k] = map_beacon(b, opts, truths[b.id])
+            if on_result is not None:
+                on_result(results[k])  # type: ignore[arg-type]
+    else:
+        with ProcessPoolExecutor(max_workers=min(jobs, len(chosen.beacons))) as pool:
+            futures = {
+                pool.submit(map_beacon, b, opts, truths[b.id]): k
+                for k, b in enumerate(chosen.beacons)
+            }
+            for future in as_completed(futures):
+                res = future.result()
+                results[futures[future]] = res
+                if on_result is not None:
+                    on_result(res)
+    done = [r for r in results if r is not None]
+    return MappingResult(
+        source=data.source,
+        dim=data.dim,
+        options=opts,
+        beacons=tuple(done),
+        total=sum(r.elapsed for r in done),
+        wall=time.perf_counter() - started,
+        jobs=jobs,
+    )

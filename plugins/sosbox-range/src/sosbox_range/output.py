@@ -1,0 +1,185 @@
+"""The JSON result (DESIGN.md section 5), the summary table and atomic writes."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import IO, Any
+
+from sosbox.errors import ConfigError
+from sosbox_range.mapping import BeaconResult, MappingResult
+
+__all__ = [
+    "atomic_write",
+    "beacon_to_dict",
+    "commit",
+    "discard",
+    "format_table",
+    "prepare",
+    "to_dict",
+    "to_json",
+]
+
+FORMAT_VERSION = 1
+
+
+def beacon_to_dict(b: BeaconResult) -> dict[str, Any]:
+    """One entry of the ``beacons`` list."""
+    out: dict[str, Any] = {
+        "id": b.id,
+        "box": None if b.box is None else {"lo": list(b.box[0]), "hi": list(b.box[1])},
+        "size": b.size,
+        "estimate": None if b.estimate is None else list(b.estimate),
+        "n_measurements": b.n_measurements,
+        "outliers_tolerated": b.outliers_tolerated,
+        "outliers": b.outliers,
+        "leaves": b.leaves,
+        "clusters": [
+            {
+                "lo": list(c.lo),
+                "hi": list(c.hi),
+                "support": c.support,
+                "size": c.size,
+                "outliers": c.outliers,
+            }
+            for c in b.clusters
+        ],
+        "status": b.status,
+        "message": b.message,
+        "stop_reason": b.stop_reason,
+        "family": b.family,
+        "initial_box": {"lo": list(b.initial_box[0]), "hi": list(b.initial_box[1])},
+        "leaf_kinds": dict(b.leaf_kinds),
+        "stats": dict(b.stats),
+        "elapsed": b.elapsed,
+    }
+    if b.truth is not None:
+        out["truth"] = list(b.truth)
+        out["contains_truth"] = b.contains_truth
+        out["error"] = b.error
+        out["truth_cluster"] = b.truth_cluster
+    return out
+
+
+def to_dict(result: MappingResult, inputs: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The whole JSON result: ``beacons``, ``settings`` (enough to rerun) and ``timing``.
+
+    ``inputs`` (file paths the command read) are added under ``settings``.
+    """
+    settings = result.options.to_dict()
+    settings["dim"] = result.dim
+    settings["measurements"] = result.source
+    settings.update(inputs or {})
+    return {
+        "format": "sosbox-range-map",
+        "format_version": FORMAT_VERSION,
+        "beacons": [beacon_to_dict(b) for b in result.beacons],
+        "settings": settings,
+        "timing": {
+            "total": result.total,
+            "per_beacon": {b.id: b.elapsed for b in result.beacons},
+            "wall": result.wall,
+            "jobs": result.jobs,
+        },
+    }
+
+
+def to_json(result: MappingResult, inputs: dict[str, Any] | None = None) -> str:
+    """:func:`to_dict` as indented JSON (non-finite numbers are refused)."""
+    return json.dumps(to_dict(result, inputs), indent=2, allow_nan=False) + "\n"
+
+
+def _fmt(values: Sequence[float] | None, digits: int = 2) -> str:
+    if values is None:
+        return "-"
+    return "(" + ", ".join(f"{v:.{digits}f}" for v in values) + ")"
+
+
+def format_table(result: MappingResult) -> str:
+    """A short plain-text table: beacon, box, size, estimate (and truth checks)."""
+    with_truth = any(b.truth is not None for b in result.beacons)
+    unit = "m^2" if result.dim == 2 else "m^3"
+    head = ["beacon", "box lo", "box hi", f"size [{unit}]", "estimate", "status"]
+    if with_truth:
+        head += ["error [m]", "contains truth"]
+    rows = [head]
+    for b in result.beacons:
+        row = [
+            b.id,
+            _fmt(None if b.box is None else b.box[0]),
+            _fmt(None if b.box is None else b.box[1]),
+            "-" if b.size is None else f"{b.size:.4g}",
+            _fmt(b.estimate),
+            b.status,
+        ]
+        if with_truth:
+            row += [
+                "-" if b.error is None else f"{b.error:.3f}",
+                "-" if b.contains_truth is None else ("yes" if b.contains_truth else "NO"),
+            ]
+        rows.append(row)
+    widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
+    lines = [
+        "  ".join(cell.ljust(w) for cell, w in zip(r, widths, strict=True)).rstrip() for r in rows
+    ]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    lines.append(
+        f"{len(result.beacons)} beacons, searched in {result.total:.2f} s "
+        f"(wall {result.wall:.2f} s, {result.jobs} job{'s' if result.jobs > 1 else ''})"
+    )
+    return "\n".join(lines)
+
+
+def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
+    """Write ``path`` through a temporary file in its directory, then ``os.replace`` it.
+
+    For several files that must appear together (or not at all), use
+    :func:`prepare` for each, then :func:`commit` them.
+    """
+    tmp = prepare(path, write)
+    return commit(tmp, path)
+
+
+def prepare(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
+    """Write the content of ``path`` to a new temporary file beside it; return that file."""
+    target = Path(path)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(
+            prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or Path(".")
+        )
+    except OSError as exc:
+        raise ConfigError(f"{target}: cannot write ({exc.strerror or exc})") from None
+    tmp = Path(name)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    return tmp
+
+
+def commit(tmp: Path, path: str | Path) -> Path:
+    """Move a file from :func:`prepare` into place (atomic on one file system)."""
+    target = Path(path)
+    try:
+        os.replace(tmp, target)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise ConfigError(f"{target}: cannot write ({exc.strerror or exc})") from None
+    return target
+
+
+def discard(tmp: Path) -> None:
+    """Remove an uncommitted temporary file."""
+    with contextlib.suppress(OSError):
+        tmp.unlink()

@@ -1,0 +1,252 @@
+"""``sosbox map`` end to end, through a subprocess."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+import synthetic
+from conftest import BEACONS_2D, Run
+
+from sosbox_range.data import plaza1
+
+PNG = b"\x89PNG\r\n\x1a\n"
+Cli = Callable[..., Run]
+
+
+def test_map_writes_the_json_contract_and_a_png(
+    sosbox_cli: Cli, data2d: tuple[Path, Path], tmp_path: Path
+) -> None:
+    ranges, truth = data2d
+    out, png = tmp_path / "out" / "r.json", tmp_path / "fig.png"
+    run = sosbox_cli(
+        "map", ranges, "--truth", truth, "-o", out, "--plot", png, "--min-size", "0.01"
+    )
+    assert run.returncode == 0, run.stderr
+    doc = json.loads(out.read_text())
+    assert [b["id"] for b in doc["beacons"]] == list(BEACONS_2D)
+    for b in doc["beacons"]:
+        for key in (
+            "box",
+            "size",
+            "estimate",
+            "n_measurements",
+            "outliers_tolerated",
+            "leaves",
+            "clusters",
+            "contains_truth",
+            "error",
+            "stop_reason",
+            "stats",
+        ):
+            assert key in b
+        lo, hi = np.array(b["box"]["lo"]), np.array(b["box"]["hi"])
+        truth_xy = BEACONS_2D[b["id"]]
+        assert b["contains_truth"] and np.all((lo <= truth_xy) & (truth_xy <= hi))
+        assert b["size"] == pytest.approx(float(np.prod(hi - lo)))
+        np.testing.assert_allclose(b["estimate"], (lo + hi) / 2)
+        assert b["error"] == pytest.approx(float(np.linalg.norm((lo + hi) / 2 - truth_xy)))
+        assert b["n_measurements"] == 36 and b["outliers_tolerated"] == 0
+        assert {"lo", "hi", "support"} <= set(b["clusters"][0])
+    assert doc["settings"]["min_size"] == 0.01 and doc["settings"]["error_bound"] == 0.0
+    assert set(doc["timing"]["per_beacon"]) == set(BEACONS_2D)
+    assert doc["timing"]["total"] == pytest.approx(sum(doc["timing"]["per_beacon"].values()))
+    assert png.read_bytes()[:8] == PNG
+    assert "contains truth" in run.stdout and "yes" in run.stdout
+    assert not list(tmp_path.rglob("*.tmp"))
+
+
+def test_3d_measurements_and_side_view(sosbox_cli: Cli, tmp_path: Path) -> None:
+    pos = synthetic.lawnmower(dim=3)
+    beacons = {"z1": np.array([1.3, -2.2, 0.7])}
+    ranges = synthetic.write_measurements(
+        tmp_path / "r3.csv", pos, beacons, {"z1": synthetic.ranges(pos, beacons["z1"])}
+    )
+    truth = synthetic.write_truth(tmp_path / "t3.csv", beacons)
+    out, png = tmp_path / "r3.json", tmp_path / "r3.png"
+    run = sosbox_cli(
+        "map", ranges, "--truth", truth, "--min-size", "0.001", "-o", out, "--plot", png, "--quiet"
+    )
+    assert run.returncode == 0, run.stderr
+    assert run.stdout == ""  # --quiet
+    b = json.loads(out.read_text())["beacons"][0]
+    assert len(b["box"]["lo"]) == 3 and b["contains_truth"]
+    assert png.read_bytes()[:8] == PNG
+
+
+def test_config_file_and_flag_precedence(
+    sosbox_cli: Cli, data2d: tuple[Path, Path], tmp_path: Path
+) -> None:
+    ranges, _ = data2d
+    cfg = tmp_path / "map.toml"
+    cfg.write_text("min_size = 0.04\noutlier_fraction = 0.05\n[map]\nerror_bound = 0.5\njobs = 2\n")
+    out = tmp_path / "c.json"
+    run = sosbox_cli("map", ranges, "--config", cfg, "--outliers", "0.1", "-o", out, "--quiet")
+    assert run.returncode == 0, run.stderr
+    s = json.loads(out.read_text())["settings"]
+    assert s["min_size"] == 0.04  # from the file
+    assert s["outlier_fraction"] == 0.1  # the flag wins over the file
+    assert s["error_bound"] == 0.5 and s["jobs"] == 2  # [map] section
+    assert json.loads(out.read_text())["beacons"][0]["family"] == "range2d-bounded"
+
+
+def test_jobs_two_gives_the_same_json(
+    sosbox_cli: Cli, data2d: tuple[Path, Path], tmp_path: Path
+) -> None:
+    ranges, _ = data2d
+    docs = []
+    for jobs in ("1", "2"):
+        out = tmp_path / f"j{jobs}.json"
+        assert sosbox_cli("map", ranges, "--jobs", jobs, "-o", out, "--quiet").returncode == 0
+        doc = json.loads(out.read_text())
+        for b in doc["beacons"]:
+            b.pop("elapsed")
+        docs.append(doc["beacons"])
+    assert docs[0] == docs[1]
+
+
+def _write(tmp: Path, text: str, name: str = "bad.csv") -> Path:
+    p = tmp / name
+    p.write_text(text)
+    return p
+
+
+GOOD_HEAD = "beacon_id,robot_x,robot_y,range\n"
+GOOD_ROWS = "".join(f"a,{x},{y},5\n" for x, y in [(0, 0), (3, 1), (1, 4), (-2, 2)])
+
+BAD_INPUTS: dict[str, tuple[Callable[[Path], list[str | Path]], str]] = {
+    "missing column": (
+        lambda t: [_write(t, "beacon_id,robot_x,range\na,1,2\n")],
+        "missing column robot_y",
+    ),
+    "non-numeric": (
+        lambda t: [_write(t, GOOD_HEAD + "a,1,zz,3\n")],
+        "line 2: robot_y 'zz' is not a number",
+    ),
+    "nan": (lambda t: [_write(t, GOOD_HEAD + GOOD_ROWS + "a,1,2,nan\n")], "line 6: range is 'nan'"),
+    "infinite": (lambda t: [_write(t, GOOD_HEAD + "a,inf,2,3\n")], "robot_x is 'inf'"),
+    "negative range": (lambda t: [_write(t, GOOD_HEAD + "a,1,2,-3\n")], "range -3 is negative"),
+    "empty file": (lambda t: [_write(t, "")], "empty"),
+    "header only": (lambda t: [_write(t, GOOD_HEAD)], "no measurements"),
+    "unreadable path": (lambda t: [t / "nope.csv"], "no such file"),
+    "directory": (lambda t: [t], "is a directory"),
+    "mixed 2d/3d": (
+        lambda t: [_write(t, "beacon_id,robot_x,robot_y,robot_z,range\na,1,2,3,4\na,1,2,,4\n")],
+        "line 3: robot_z is empty",
+    ),
+    "empty beacon id": (lambda t: [_write(t, GOOD_HEAD + ",1,2,3\n")], "beacon_id is empty"),
+    "too few measurements": (
+        lambda t: [_write(t, GOOD_HEAD + "a,1,2,3\na,4,5,6\n")],
+        "too few measurements",
+    ),
+    "beacon with no measurements": (
+        lambda t: [_write(t, GOOD_HEAD + GOOD_ROWS), "--beacon", "q"],
+        "'q' has no measurements",
+    ),
+    "truth beacon without measurements": (
+        lambda t: [
+            _write(t, GOOD_HEAD + GOOD_ROWS),
+            "--truth",
+            _write(t, "beacon_id,x,y\na,1,1\nz,2,2\n", "t.csv"),
+        ],
+        "'z' has no measurements",
+    ),
+    "inverted box": (
+        lambda t: [_write(t, GOOD_HEAD + GOOD_ROWS), "--box", "0", "0", "-1", "5"],
+        "--box: box is empty or inverted on axis 0",
+    ),
+    "empty box": (
+        lambda t: [_write(t, GOOD_HEAD + GOOD_ROWS), "--box", "0", "0", "0", "5"],
+        "--box",
+    ),
+    "box wrong length": (
+        lambda t: [_write(t, GOOD_HEAD + GOOD_ROWS), "--box", "0", "0", "1"],
+        "--box: needs 4",
+    ),
+    "box wrong dim": (
+        lambda t: [_write(t, GOOD_HEAD + GOOD_ROWS), "--box", "0", "0", "0", "1", "1", "1"],
+        "numbers given but",
+    ),
+    "unknown backend": (
+        lambda t: [_write(t, GOOD_HEAD + GOOD_ROWS), "--backend", "nosuch"],
+        "--backend: unknown backend 'nosuch'; available:",
+    ),
+    "unknown split": (
+        lambda t: [_write(t, GOOD_HEAD + GOOD_ROWS), "--split", "nosuch"],
+        "--split: unknown split",
+    ),
+    "bad outliers": (
+        lambda t: [_write(t, GOOD_HEAD + GOOD_ROWS), "--outliers", "1.5"],
+        "--outliers",
+    ),
+    "negative error bound": (
+        lambda t: [_write(t, GOOD_HEAD + GOOD_ROWS), "--error-bound", "-1"],
+        "--error-bound",
+    ),
+    "bad jobs": (lambda t: [_write(t, GOOD_HEAD + GOOD_ROWS), "--jobs", "0"], "--jobs"),
+    "bad config key": (
+        lambda t: [
+            _write(t, GOOD_HEAD + GOOD_ROWS),
+            "--config",
+            _write(t, "[map]\nfoo = 1\n", "c.toml"),
+        ],
+        "unknown [map] option 'foo'",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_INPUTS), ids=list(BAD_INPUTS))
+def test_bad_input_is_one_line_exit_2_and_no_output(
+    sosbox_cli: Cli, tmp_path: Path, case: str
+) -> None:
+    make, expected = BAD_INPUTS[case]
+    args = make(tmp_path)
+    out, png = tmp_path / "res" / "out.json", tmp_path / "res" / "out.png"
+    run = sosbox_cli("map", *args, "-o", out, "--plot", png)
+    assert run.returncode == 2, (run.stdout, run.stderr)
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1, run.stderr
+    assert "Traceback" not in run.stderr
+    assert expected in lines[0], lines[0]
+    assert not out.exists() and not png.exists()
+    assert not list(tmp_path.rglob("*.tmp"))
+
+
+def test_file_and_line_are_named(sosbox_cli: Cli, tmp_path: Path) -> None:
+    bad = _write(tmp_path, GOOD_HEAD + GOOD_ROWS + "a,1,2,x\n")
+    run = sosbox_cli("map", bad)
+    assert run.returncode == 2 and f"{bad}, line 6: range 'x' is not a number" in run.stderr
+
+
+def test_plaza1_end_to_end(sosbox_cli: Cli, tmp_path: Path) -> None:
+    d = plaza1()
+    out, png = tmp_path / "plaza1.json", tmp_path / "plaza1.png"
+    run = sosbox_cli(
+        "map",
+        d.ranges,
+        "--truth",
+        d.beacons,
+        "--trajectory",
+        d.trajectory,
+        "--outliers",
+        "0.1",
+        "--error-bound",
+        "4",
+        "--min-size",
+        "0.01",
+        "-o",
+        out,
+        "--plot",
+        png,
+    )
+    assert run.returncode == 0, run.stderr
+    doc = json.loads(out.read_text())
+    assert sorted(b["id"] for b in doc["beacons"]) == ["0", "1", "5", "6"]
+    assert sum(b["n_measurements"] for b in doc["beacons"]) == 3529
+    for b in doc["beacons"]:
+        assert b["stop_reason"] == "exhausted" and b["box"] is not None
+        assert b["error"] < 5.0  # the boxes are biased by the ranges' +2.8 m bias, not lost
+    assert png.read_bytes()[:8] == PNG

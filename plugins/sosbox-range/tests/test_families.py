@@ -1,0 +1,69 @@
+"""The constraint families: Gram matrices against closed forms, registration, laziness."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from sosbox.plugins.manager import get_registry
+from sosbox_range.families import FAMILY_NAMES, build_family, family_name, family_parameters
+
+
+def quad_form(F: np.ndarray, x: np.ndarray) -> float:
+    q = np.append(x, 1.0)
+    return float(q @ F @ q)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_equality_gram_evaluates_r2_minus_squared_distance(dim: int) -> None:
+    rng = np.random.default_rng(dim)
+    pos, x = rng.normal(size=(5, dim)) * 10, rng.normal(size=dim) * 10
+    r = rng.uniform(0, 20, 5)
+    fam = build_family(family_name(dim, 0.0))
+    F = fam.constraints[0].gram(family_parameters(pos, r, 0.0))
+    for k in range(5):
+        expected = r[k] ** 2 - np.sum((x - pos[k]) ** 2)
+        assert quad_form(F[k], x) == pytest.approx(expected, rel=1e-12, abs=1e-9)
+    assert fam.constraints[0].kind == "eq" and fam.separable and fam.exact_available
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_bounded_family_is_the_annulus(dim: int) -> None:
+    rng = np.random.default_rng(10 + dim)
+    pos, x = rng.normal(size=(6, dim)) * 5, rng.normal(size=dim) * 5
+    r = np.array([0.5, 1.0, 3.0, 7.0, 9.0, 12.0])
+    e = 2.0
+    fam = build_family(family_name(dim, e))
+    theta = family_parameters(pos, r, e)
+    np.testing.assert_allclose(theta[:, -1], np.maximum(r - e, 0.0))  # clamped lower radius
+    outer, inner = (c.gram(theta) for c in fam.constraints)
+    for k in range(6):
+        d2 = np.sum((x - pos[k]) ** 2)
+        assert quad_form(outer[k], x) == pytest.approx((r[k] + e) ** 2 - d2, abs=1e-9)
+        assert quad_form(inner[k], x) == pytest.approx(d2 - max(r[k] - e, 0) ** 2, abs=1e-9)
+    assert [c.kind for c in fam.constraints] == ["ge", "ge"] and fam.separable
+
+
+def test_families_are_cached_per_process() -> None:
+    assert build_family("range2d") is build_family("range2d")
+
+
+def test_registered_through_the_entry_point() -> None:
+    reg = get_registry()
+    for name in FAMILY_NAMES:
+        assert "sosbox-range" in reg.families.origins[name]
+        assert reg.families.get(name).build() is build_family(name)
+    assert "sosbox-range" in reg.commands.origins["map"]
+
+
+def test_hooks_import_nothing_heavy() -> None:
+    code = (
+        "import sys; import sosbox_range.hooks as h; h.sosbox_constraint_families(); "
+        "h.sosbox_cli_commands(); "
+        "print(sorted(m for m in ('sympy', 'matplotlib', 'tqdm') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
