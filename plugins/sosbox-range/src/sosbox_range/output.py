@@ -31,6 +31,7 @@ def beacon_to_dict(b: BeaconResult) -> dict[str, Any]:
     """One entry of the ``beacons`` list."""
     out: dict[str, Any] = {
         "id": b.id,
+        "method": b.method,
         "box": None if b.box is None else {"lo": list(b.box[0]), "hi": list(b.box[1])},
         "size": b.size,
         "estimate": None if b.estimate is None else list(b.estimate),
@@ -52,11 +53,15 @@ def beacon_to_dict(b: BeaconResult) -> dict[str, Any]:
         "message": b.message,
         "stop_reason": b.stop_reason,
         "family": b.family,
-        "initial_box": {"lo": list(b.initial_box[0]), "hi": list(b.initial_box[1])},
+        "initial_box": None
+        if b.initial_box is None
+        else {"lo": list(b.initial_box[0]), "hi": list(b.initial_box[1])},
         "leaf_kinds": dict(b.leaf_kinds),
         "stats": dict(b.stats),
         "elapsed": b.elapsed,
     }
+    if b.details:
+        out["details"] = b.details
     if b.truth is not None:
         out["truth"] = list(b.truth)
         out["contains_truth"] = b.contains_truth
@@ -156,6 +161,8 @@ def prepare(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
         raise ConfigError(f"{target}: cannot write ({exc.strerror or exc})") from None
     tmp = Path(name)
     try:
+        # mkstemp creates the file 0600; give it the permissions open() would.
+        os.chmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as fh:
             write(fh)
             fh.flush()
@@ -165,6 +172,12 @@ def prepare(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
             tmp.unlink()
         raise
     return tmp
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def commit(tmp: Path, path: str | Path) -> Path:
