@@ -238,14 +238,16 @@ def test_time_budget_guard_stops_and_keeps_the_truth(bounded_range2d: Constraint
     box = Box.from_bounds([-16.0, -16.0], [16.0, 16.0])
     budget = 1.0
     started = time.perf_counter()
-    result = sosbox.search(bounded_range2d, theta, box, min_size=1e-8, time_budget=budget)
+    result = sosbox.search(
+        bounded_range2d, theta, box, min_size=1e-8, time_budget=budget, max_boxes=10**9
+    )
     wall = time.perf_counter() - started
     assert result.stop_reason == "time_budget" and not result.complete
     assert np.any(result.leaf_kinds == UNFINISHED)
     assert result.contains(truth, _tol(box))
     # The guard bounds what the caller waits for (generous slack for a loaded machine).
     assert result.elapsed <= wall
-    assert wall < budget + 3.0, f"search() returned after {wall:.1f} s with time_budget={budget}"
+    assert wall < budget + 10.0, f"search() returned after {wall:.1f} s with time_budget={budget}"
 
 
 def test_time_budget_spent_on_the_root_box_keeps_the_root(

@@ -99,6 +99,7 @@ def verify_batch(
     eps: FloatArray,
     mode: VerifyMode = "margin",
     F: FloatArray | None = None,
+    P_u: FloatArray | None = None,
 ) -> BoolArray:
     """Verify a batch of certificates for one constraint.
 
@@ -118,6 +119,9 @@ def verify_batch(
         ``"margin"`` (floating point with a proven rounding bound) or ``"exact"``.
     F
         Optional precomputed ``constraint.gram(parameters)``.
+    P_u
+        Optional precomputed ``normalise(F, lo, hi)`` (unsigned), the same
+        floating-point computation this function would do.
 
     Returns
     -------
@@ -131,7 +135,7 @@ def verify_batch(
         & np.isfinite(eps)
         & np.all(sigma >= 0.0, axis=-1)
         & (eps > 0.0)
-        & np.isin(sign, (-1.0, 1.0))
+        & ((sign == 1.0) | (sign == -1.0))
     )
     if mode == "exact":
         if constraint.exact_gram is None:
@@ -151,8 +155,9 @@ def verify_batch(
         return np.asarray(exact, dtype=bool)
     if mode != "margin":
         raise ConfigError(f"unknown verify mode {mode!r}; choose 'margin' or 'exact'")
-    F = constraint.gram(parameters) if F is None else F
-    P_u = normalise(F, lo, hi) * sign[:, None, None]
+    if P_u is None:
+        P_u = normalise(constraint.gram(parameters) if F is None else F, lo, hi)
+    P_u = P_u * sign[:, None, None]
     M = transform_abs(constraint.gram_abs(parameters), lo, hi)
     G = certificate_gram(
         P_u, np.where(well_formed[:, None], sigma, 0.0), np.where(well_formed, eps, 0.0)

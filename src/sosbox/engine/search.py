@@ -44,11 +44,13 @@ from sosbox.errors import BackendError, ConfigError
 from sosbox.splitting.strategies import SplitStrategy
 
 BoolArray = NDArray[np.bool_]
+StateArray = NDArray[np.int8]
 ProgressCallback = Callable[[int, int], None]
 
 __all__ = ["branch_and_prune"]
 
 _RESOLVED, _DEAD_END, _UNFINISHED = (LEAF_KINDS.index(k) for k in LEAF_KINDS)
+_PENDING, _OUT, _IN = np.int8(0), np.int8(1), np.int8(2)
 _FIRST_CHUNK = 8
 _MAX_PAIRS = 65_536
 _ORDER_SEED = 20240601
@@ -63,14 +65,11 @@ class _StopSearch(Exception):  # noqa: N818 - a control-flow signal, not an erro
 class _Frontier:
     lo: FloatArray
     hi: FloatArray
-    known: BoolArray  # (M, N) certified-inconsistent measurements
-    inside: BoolArray  # (M, N) measurements satisfied everywhere on the box
-    counts: NDArray[np.int64]
+    state: StateArray  # (M, N): _PENDING, _OUT (certified inconsistent) or _IN (holds on box)
+    counts: NDArray[np.int64]  # measurements in state _OUT, per box
 
     def take(self, mask: BoolArray | NDArray[np.int64]) -> _Frontier:
-        return _Frontier(
-            self.lo[mask], self.hi[mask], self.known[mask], self.inside[mask], self.counts[mask]
-        )
+        return _Frontier(self.lo[mask], self.hi[mask], self.state[mask], self.counts[mask])
 
     def __len__(self) -> int:
         return int(self.lo.shape[0])
@@ -109,29 +108,26 @@ class _Search:
         if self.deadline is not None and time.perf_counter() > self.deadline:
             raise _StopSearch("time_budget")
 
-    def evaluate(
-        self, lo: FloatArray, hi: FloatArray, known: BoolArray, inside: BoolArray
-    ) -> _Frontier:
-        """Certify measurements against boxes until each box is decided."""
+    def evaluate(self, lo: FloatArray, hi: FloatArray, state: StateArray) -> _Frontier:
+        """Test pending measurements against boxes until each box is decided."""
         self.stats.boxes_evaluated += lo.shape[0]
-        self.stats.inherited += int(known.sum()) + int(inside.sum())
-        counts = known.sum(axis=1)
+        self.stats.inherited += int(np.count_nonzero(state))
+        counts = np.count_nonzero(state == _OUT, axis=1).astype(np.int64)
         for chunk in self.chunks:
             alive = np.flatnonzero(counts <= self.budget)
             if alive.size == 0:
                 break
-            settled = known[np.ix_(alive, chunk)] | inside[np.ix_(alive, chunk)]
-            todo_box, todo_meas = np.nonzero(~settled)
+            todo_box, todo_meas = np.nonzero(state[np.ix_(alive, chunk)] == _PENDING)
             boxes, meas = alive[todo_box], chunk[todo_meas]
             for start in range(0, boxes.size, _MAX_PAIRS):
                 b = boxes[start : start + _MAX_PAIRS]
                 j = meas[start : start + _MAX_PAIRS]
                 out, into = self.test_pairs(lo[b], hi[b], j)
-                known[b[out], j[out]] = True
-                inside[b[into], j[into]] = True
+                state[b[out], j[out]] = _OUT
+                state[b[into], j[into]] = _IN
                 counts += np.bincount(b[out], minlength=counts.size)
                 self.check_time()
-        return _Frontier(lo, hi, known, inside, counts)
+        return _Frontier(lo, hi, state, counts)
 
     def test_pairs(
         self, lo: FloatArray, hi: FloatArray, meas: NDArray[np.int64]
@@ -191,7 +187,7 @@ class _Search:
                 decisions.sigma[proposed],
                 decisions.eps[proposed],
                 mode=self.verify,
-                F=F[cand[proposed]],
+                P_u=P_u[cand[proposed]],
             )
             self.stats.certificates += int(verified.sum())
             rejected = int(verified.size - verified.sum())
@@ -218,12 +214,11 @@ def _check_decisions(backend: Backend, decisions: Decisions, count: int, n: int)
 
 def _split(
     strategy: SplitStrategy, front: _Frontier
-) -> tuple[FloatArray, FloatArray, BoolArray, BoolArray, int]:
+) -> tuple[FloatArray, FloatArray, StateArray, int]:
     c_lo, c_hi = strategy.split(front.lo, front.hi)
     M, C, n = c_lo.shape
-    known = np.repeat(front.known, C, axis=0)
-    inside = np.repeat(front.inside, C, axis=0)
-    return c_lo.reshape(M * C, n), c_hi.reshape(M * C, n), known, inside, C
+    state = np.repeat(front.state, C, axis=0)
+    return c_lo.reshape(M * C, n), c_hi.reshape(M * C, n), state, C
 
 
 def branch_and_prune(
@@ -269,10 +264,10 @@ def branch_and_prune(
 
     root_lo = np.asarray([box.lo], dtype=np.float64)
     root_hi = np.asarray([box.hi], dtype=np.float64)
-    none = np.zeros((1, N), dtype=bool)
-    frontier = _Frontier(root_lo, root_hi, none, none.copy(), np.zeros(1, dtype=np.int64))
+    fresh = np.zeros((1, N), dtype=np.int8)
+    frontier = _Frontier(root_lo, root_hi, fresh, np.zeros(1, dtype=np.int64))
     try:
-        root = search.evaluate(root_lo, root_hi, none.copy(), none.copy())
+        root = search.evaluate(root_lo, root_hi, fresh.copy())
         frontier = root.take(root.counts <= search.budget)
         while len(frontier):
             search.stats.levels += 1
@@ -307,10 +302,10 @@ def _next_level(
     leaves: list[tuple[FloatArray, FloatArray, NDArray[np.int64], int]],
 ) -> _Frontier:
     """Split every frontier box; return the surviving children, record dead ends."""
-    c_lo, c_hi, c_known, c_inside, C = _split(split, frontier)
+    c_lo, c_hi, c_state, C = _split(split, frontier)
     if search.stats.boxes_evaluated + c_lo.shape[0] > search.settings.max_boxes:
         raise _StopSearch("max_boxes")
-    children = search.evaluate(c_lo, c_hi, c_known, c_inside)
+    children = search.evaluate(c_lo, c_hi, c_state)
     alive = children.counts <= search.budget
     M = len(frontier)
     dead = np.asarray(~alive.reshape(M, C).any(axis=1), dtype=bool)
@@ -325,8 +320,7 @@ def _next_level(
     return _Frontier(
         np.concatenate([s.lo for s in survivors]),
         np.concatenate([s.hi for s in survivors]),
-        np.concatenate([s.known for s in survivors]),
-        np.concatenate([s.inside for s in survivors]),
+        np.concatenate([s.state for s in survivors]),
         np.concatenate([s.counts for s in survivors]),
     )
 
@@ -348,22 +342,17 @@ def _fallback(
     if search.stats.boxes_evaluated + Md * C2 > search.settings.max_boxes:
         raise _StopSearch("max_boxes")
     search.stats.fallback_splits += Md
-    known = np.repeat(parents.known[:, None, :], C2, axis=1)
-    inside = np.repeat(parents.inside[:, None, :], C2, axis=1)
+    state = np.repeat(parents.state[:, None, :], C2, axis=1)
     idx = np.flatnonzero(dead)
     p_lo = children.lo.reshape(-1, C, n)[idx]
     p_hi = children.hi.reshape(-1, C, n)[idx]
-    p_known = children.known.reshape(-1, C, N)[idx]
-    p_inside = children.inside.reshape(-1, C, N)[idx]
+    p_state = children.state.reshape(-1, C, N)[idx]
     for c in range(C):
+        # A fallback child inside primary child c inherits all c has settled.
         within = np.all((p_lo[:, None, c] <= f_lo) & (f_hi <= p_hi[:, None, c]), axis=2)
-        known |= within[:, :, None] & p_known[:, None, c, :]
-        inside |= within[:, :, None] & p_inside[:, None, c, :]
+        state = np.where(within[:, :, None], p_state[:, None, c, :], state)
     result = search.evaluate(
-        f_lo.reshape(Md * C2, n),
-        f_hi.reshape(Md * C2, n),
-        known.reshape(Md * C2, N),
-        inside.reshape(Md * C2, N),
+        f_lo.reshape(Md * C2, n), f_hi.reshape(Md * C2, n), state.reshape(Md * C2, N)
     )
     alive = result.counts <= search.budget
     rescued = np.asarray(alive.reshape(Md, C2).any(axis=1), dtype=bool)
