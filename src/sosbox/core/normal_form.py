@@ -100,7 +100,8 @@ def sample_values(P_u: FloatArray) -> FloatArray:
     """
     m = P_u.shape[-1]
     # Q_u^T P Q_u = <P, Q_u Q_u^T>: one matrix product against the sample outer products.
-    values = P_u.reshape(P_u.shape[0], m * m) @ _sample_outer(m - 1)
+    # einsum, not matmul: multithreaded BLAS on this tall, thin product is ~10x slower.
+    values = np.einsum("ki,is->ks", P_u.reshape(P_u.shape[0], m * m), _sample_outer(m - 1))
     return np.asarray(values, dtype=np.float64)
 
 
