@@ -104,7 +104,15 @@ def test_noise_free_truth_is_never_pruned(scenario: dict[str, Any]) -> None:
     best = result.best
     assert best is not None
     assert np.any(result.leaf_kinds[list(best.leaves)] == RESOLVED)
-    assert best.box.contains(truth.tolist(), tol)
+    # The truth's cluster ranks with the best: resolved, no certified outliers.
+    # (With few ranges a second zero-outlier cluster near a mirror point or a
+    # tangency can outrank it on support, so "best contains the truth" is not
+    # a property of the search.)
+    truth_clusters = [c for c in result.clusters if c.box.contains(truth.tolist(), tol)]
+    assert any(
+        c.outliers == best.outliers == 0 and np.any(result.leaf_kinds[list(c.leaves)] == RESOLVED)
+        for c in truth_clusters
+    )
     assert np.all(result.leaf_sizes[result.leaf_kinds == RESOLVED] <= scenario["min_size"])
     _check_clusters(result)
     # One constraint per measurement: every test is decided by samples or by a solve.

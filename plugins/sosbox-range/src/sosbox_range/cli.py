@@ -30,6 +30,12 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--plot", metavar="FILE.png", help="draw the result into a PNG figure")
     g = p.add_argument_group("search")
+    g.add_argument(
+        "--method",
+        metavar="NAME",
+        help="sosbox (default: guaranteed boxes) or a point-estimate baseline: "
+        "trilat, lm, occgrid, robust-lm (robust fit started from the sosbox box)",
+    )
     g.add_argument("--outliers", type=float, metavar="FRACTION", help="tolerated outlier share")
     g.add_argument(
         "--error-bound",
@@ -97,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
         box=args.box,
         jobs=args.jobs,
         beacons=args.beacon,
+        method=args.method,
     )
     check_names(
         cfg.options.settings,

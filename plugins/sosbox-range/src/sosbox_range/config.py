@@ -9,6 +9,7 @@ mapping options in a ``[map]`` table::
     [map]
     error_bound = 4.0
     box = [[-80, -40], [60, 100]]     # [lo, hi]
+    method = "sosbox"                 # or trilat, lm, occgrid, robust-lm
     jobs = 2
     beacons = ["0", "5"]
 """
@@ -23,7 +24,7 @@ from typing import Any
 
 from sosbox.core.settings import Settings, load_toml
 from sosbox.errors import ConfigError
-from sosbox_range.mapping import MapOptions
+from sosbox_range.mapping import METHODS, MapOptions
 
 __all__ = ["FLAG_FOR", "MAP_KEYS", "RunConfig", "resolve"]
 
@@ -37,7 +38,7 @@ FLAG_FOR = {
     "max_boxes": "--max-boxes",
     "time_budget": "--time-budget",
 }
-MAP_KEYS = ("error_bound", "box", "jobs", "beacons")
+MAP_KEYS = ("error_bound", "box", "jobs", "beacons", "method")
 
 
 @dataclass(frozen=True)
@@ -82,9 +83,11 @@ def _error_bound(value: Any, source: str) -> float:
     return float(value)
 
 
-def _make_options(settings: Settings, error_bound: float, box: Any, source: str) -> MapOptions:
+def _make_options(
+    settings: Settings, error_bound: float, box: Any, source: str, method: str = "sosbox"
+) -> MapOptions:
     try:
-        return MapOptions(settings, error_bound, box)
+        return MapOptions(settings, error_bound, box, method)
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}") from None
 
@@ -97,6 +100,7 @@ def resolve(
     box: Sequence[float] | None = None,
     jobs: int | None = None,
     beacons: Sequence[str] | None = None,
+    method: str | None = None,
 ) -> RunConfig:
     """Merge defaults, the TOML file and the flags (None = flag not given).
 
@@ -143,6 +147,14 @@ def resolve(
         raise ConfigError(f"{src}: beacons must be a list of ids, got {chosen!r}")
     if beacons is not None:
         chosen = list(beacons)
-    options = _make_options(settings, e, corners, box_source)
+    chosen_method = extra.get("method", "sosbox")
+    method_source = src
+    if method is not None:
+        chosen_method, method_source = method, "--method"
+    if not isinstance(chosen_method, str) or chosen_method not in METHODS:
+        raise ConfigError(
+            f"{method_source}: unknown method {chosen_method!r}; choose from {', '.join(METHODS)}"
+        )
+    options = _make_options(settings, e, corners, box_source, chosen_method)
     ids = None if chosen is None else tuple(str(b) for b in chosen)
     return RunConfig(options, n_jobs, ids)

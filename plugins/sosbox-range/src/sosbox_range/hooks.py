@@ -26,7 +26,8 @@ def sosbox_constraint_families() -> list[ConstraintFamilySpec]:
 
 @hookimpl
 def sosbox_cli_commands() -> list[CliCommand]:
-    """The ``sosbox map`` subcommand."""
+    """The ``sosbox map`` and ``sosbox reproduce`` subcommands."""
+    from sosbox_range import reproduce
     from sosbox_range.cli import command
 
-    return [command()]
+    return [command(), reproduce.command()]

@@ -30,6 +30,7 @@ from sosbox_range.data import BeaconData, Measurements
 from sosbox_range.families import build_family, family_name, family_parameters
 
 __all__ = [
+    "METHODS",
     "BeaconResult",
     "MapOptions",
     "MappingResult",
@@ -43,6 +44,10 @@ BeaconCallback = Callable[["BeaconResult"], None]
 
 #: Settings fields whose values are names looked up in the plugin registry.
 _NAMED = {"backend": "backends", "split": "splits", "fallback_split": "splits"}
+
+#: Mapping methods: the sosbox search and the point-estimate baselines of
+#: :mod:`sosbox_range.baselines` (run through :mod:`sosbox_range.methods`).
+METHODS = ("sosbox", "trilat", "lm", "occgrid", "robust-lm")
 
 
 @dataclass(frozen=True)
@@ -60,17 +65,27 @@ class MapOptions:
     box
         Initial box ``(lo, hi)`` for every beacon, or None for the default box
         derived from each beacon's measurements.
+    method
+        One of :data:`METHODS`: ``sosbox`` (the guaranteed box search) or a
+        point-estimate baseline (``robust-lm`` starts from the sosbox box).
+    method_options
+        Keyword arguments of the baseline function (e.g. ``{"cell": 0.25}``).
     """
 
     settings: Settings = field(default_factory=Settings)
     error_bound: float = 0.0
     box: Corners | None = None
+    method: str = "sosbox"
+    method_options: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         e = self.error_bound
         if isinstance(e, bool) or not isinstance(e, int | float) or not math.isfinite(e) or e < 0:
             raise ConfigError(f"error_bound must be a finite number >= 0, got {e!r}")
         object.__setattr__(self, "error_bound", float(e))
+        if self.method not in METHODS:
+            raise ConfigError(f"unknown method {self.method!r}; choose from {', '.join(METHODS)}")
+        object.__setattr__(self, "method_options", dict(self.method_options))
         if self.box is not None:
             from sosbox.core.box import Box
 
@@ -84,18 +99,22 @@ class MapOptions:
         settings: Settings | None = None,
         error_bound: float = 0.0,
         box: Sequence[Sequence[float]] | None = None,
+        method: str = "sosbox",
+        method_options: Mapping[str, Any] | None = None,
         **overrides: Any,
     ) -> MapOptions:
         """Options from base settings plus :class:`~sosbox.core.settings.Settings` overrides."""
         resolved = (settings or Settings()).updated(overrides, source="map options")
         corners = None if box is None else (tuple(box[0]), tuple(box[1]))
-        return cls(resolved, error_bound, corners)
+        return cls(resolved, error_bound, corners, method, method_options or {})
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form: the search settings plus ``error_bound`` and ``box``."""
         out = self.settings.to_dict()
         out["error_bound"] = self.error_bound
         out["box"] = None if self.box is None else {"lo": self.box[0], "hi": self.box[1]}
+        out["method"] = self.method
+        out["method_options"] = dict(self.method_options)
         return out
 
 
@@ -107,6 +126,11 @@ class BeaconResult:
     consistent with all but ``outliers_tolerated`` measurements); ``estimate``
     is its centre.  With a truth position, ``contains_truth`` says whether the
     box contains it and ``error`` is ``|estimate - truth|`` in metres.
+
+    For a baseline ``method``, ``point`` is its estimate (``estimate`` returns
+    it), ``box`` its region if it has one (OccGrid: the winning cell, not a
+    guarantee; otherwise None, and then ``contains_truth`` is None), and
+    ``details`` its diagnostics; ``initial_box`` is None.
     """
 
     id: str
@@ -114,7 +138,7 @@ class BeaconResult:
     family: str
     n_measurements: int
     outliers_tolerated: int
-    initial_box: Corners
+    initial_box: Corners | None
     box: Corners | None
     outliers: int | None
     clusters: tuple[Cluster, ...]
@@ -127,6 +151,9 @@ class BeaconResult:
     elapsed: float
     truth: tuple[float, ...] | None = None
     search: SearchResult | None = field(default=None, repr=False, compare=False)
+    method: str = "sosbox"
+    point: tuple[float, ...] | None = None
+    details: dict[str, Any] = field(default_factory=dict)
 
     @property
     def size(self) -> float | None:
@@ -135,7 +162,9 @@ class BeaconResult:
 
     @property
     def estimate(self) -> tuple[float, ...] | None:
-        """Centre of ``box``."""
+        """The point estimate: a baseline's ``point``, else the centre of ``box``."""
+        if self.point is not None:
+            return self.point
         if self.box is None:
             return None
         return tuple((a + b) / 2 for a, b in zip(*self.box, strict=True))
@@ -143,7 +172,7 @@ class BeaconResult:
     @property
     def contains_truth(self) -> bool | None:
         """Whether ``box`` contains the truth (None without a truth position)."""
-        if self.truth is None:
+        if self.truth is None or (self.box is None and self.method != "sosbox"):
             return None
         return self.box is not None and _inside(self.truth, self.box)
 
@@ -240,7 +269,7 @@ def map_beacon(
     options: MapOptions | None = None,
     truth: Sequence[float] | None = None,
 ) -> BeaconResult:
-    """Search one beacon's box.
+    """Search one beacon's box (or estimate it with a baseline ``options.method``).
 
     Raises
     ------
@@ -252,6 +281,10 @@ def map_beacon(
     import sosbox
 
     opts = options or MapOptions()
+    if opts.method != "sosbox":
+        from sosbox_range.methods import map_beacon_baseline
+
+        return map_beacon_baseline(beacon, opts, truth)
     settings = opts.settings
     n, dim = len(beacon), beacon.dim
     budget = settings.budget(n)
@@ -335,8 +368,9 @@ def map_beacons(
     data
         Measurements from :func:`~sosbox_range.data.load_measurements`.
     options
-        Mapping options; ``overrides`` (``error_bound``, ``box`` or any
-        Settings field such as ``outlier_fraction``) are applied on top.
+        Mapping options; ``overrides`` (``error_bound``, ``box``, ``method``,
+        ``method_options`` or any Settings field such as ``outlier_fraction``)
+        are applied on top.
     truth
         Beacon id -> true position, to evaluate the boxes.
     beacons
@@ -352,7 +386,11 @@ def map_beacons(
     if overrides:
         error_bound = overrides.pop("error_bound", opts.error_bound)
         box = overrides.pop("box", opts.box)
-        opts = MapOptions.create(opts.settings, error_bound, box, **overrides)
+        method = overrides.pop("method", opts.method)
+        method_options = overrides.pop("method_options", opts.method_options)
+        opts = MapOptions.create(
+            opts.settings, error_bound, box, method, method_options, **overrides
+        )
     check_names(opts.settings)
     chosen = data.select(beacons)
     truths = _truth_for(chosen, truth, selected=beacons is not None)

@@ -37,6 +37,11 @@ def _rects(lo: NDArray[np.float64], hi: NDArray[np.float64], axes: tuple[int, in
 
 def _label(b: BeaconResult) -> str:
     unit = "m²" if b.dim == 2 else "m³"
+    if b.method != "sosbox":
+        if b.point is None:
+            return f"B{b.id}: {b.method}: no estimate"
+        err = "" if b.error is None else f", error = {b.error:.2f} m"
+        return f"B{b.id}: {b.method}{err}"
     if b.box is None:
         return f"B{b.id}: no consistent box"
     r = 100.0 * (b.outliers or 0) / b.n_measurements
@@ -115,6 +120,8 @@ def _draw_view(
                     lw=1.8,
                 )
             )
+        if b.point is not None:
+            ax.plot(b.point[i], b.point[j], "x", color=colour, ms=9, mew=2.2, zorder=6)
         anchor = b.estimate or (b.truth if b.truth is not None else None)
         if anchor is not None:
             top = b.box[1][j] if b.box is not None else anchor[j]
@@ -167,6 +174,8 @@ def _limits(
             pts.append(np.asarray([b.truth])[:, list(axes)])
         if b.box is not None:
             pts.append(np.asarray(b.box)[:, list(axes)])
+        if b.point is not None:
+            pts.append(np.asarray([b.point])[:, list(axes)])
     if not pts:
         return -1.0, 1.0, -1.0, 1.0
     allp = np.concatenate(pts)
@@ -204,7 +213,10 @@ def render(
     opts = result.options
     frac = 100 * opts.settings.outlier_fraction
     band = f", error bound ±{opts.error_bound:g} m" if opts.error_bound > 0 else ""
-    fig.suptitle("Robot trajectory and final beacon boxes", fontsize=13)
+    title = "Robot trajectory and final beacon boxes"
+    if opts.method != "sosbox":
+        title = f"Robot trajectory and beacon estimates ({opts.method}: x)"
+    fig.suptitle(title, fontsize=13)
     size_name = "a = box area" if result.dim == 2 else "v = box volume"
     note = (
         f"r = % of ranges certified outliers, {size_name}\n"
