@@ -33,7 +33,6 @@ def test_noise_free_boxes_contain_the_truth_and_are_small(
     trajectories: dict[str, np.ndarray], beacons: np.ndarray, min_size: float
 ) -> None:
     dim = beacons.shape[1]
-    sizes = []
     for pos in trajectories.values():
         truth = {str(k): b for k, b in enumerate(beacons)}
         result = map_beacons(measurements(pos, beacons), truth=truth, min_size=min_size)
@@ -41,11 +40,8 @@ def test_noise_free_boxes_contain_the_truth_and_are_small(
             assert b.status == "ok", b.message
             assert b.contains_truth, (b.id, b.box, b.truth)
             assert b.error is not None and b.error <= np.sqrt(dim) * 2 * min_size ** (1 / dim)
-            # a cluster of leaves around the truth: at most the 2^n leaves sharing a corner
-            assert b.size is not None and b.size <= 2**dim * min_size
-            sizes.append(b.size / min_size)
-    # usually only the leaf of the truth (or two neighbours) survives
-    assert np.mean(np.asarray(sizes) <= 2.0) >= 0.75, sizes
+            # The bound; leaves around a shared corner are split further.
+            assert b.size is not None and b.size <= 2 * min_size, (b.id, b.size)
 
 
 def test_straight_line_shows_the_mirror_ambiguity_as_two_clusters() -> None:

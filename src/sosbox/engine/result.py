@@ -31,7 +31,8 @@ class SearchStats:
     backend; ``proven_inside`` inequality constraints proven to hold on a
     whole box; ``certificates`` verified certificates (each prunes a pair);
     ``certificates_rejected`` proposed certificates that failed verification;
-    ``undecided`` failed solves plus rejected certificates; ``solver_errors``
+    ``undecided`` failed solves plus rejected certificates; ``tightened``
+    min-size leaves split again to shrink a small cluster's hull; ``solver_errors``
     solves that raised inside the backend (counted among ``undecided``).
     """
 
@@ -47,6 +48,7 @@ class SearchStats:
     undecided: int = 0
     solver_errors: int = 0
     fallback_splits: int = 0
+    tightened: int = 0
 
 
 @dataclass(frozen=True)

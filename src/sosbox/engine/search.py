@@ -288,10 +288,80 @@ def branch_and_prune(
         if len(frontier):
             leaves.append((frontier.lo, frontier.hi, frontier.counts, _UNFINISHED))
 
+    if stop_reason == "exhausted" and leaves:
+        leaves = _tighten(search, leaves, split, fallback, settings.min_size, _cluster_tol(box))
     search.stats.solver_errors = int(getattr(backend, "solver_errors", 0))
     result = _result(search, box, leaves, explored, stop_reason, n)
     result.elapsed = time.perf_counter() - started
     return result
+
+
+Leaves = list[tuple[FloatArray, FloatArray, NDArray[np.int64], int]]
+_TIGHTEN_ROUNDS = 6
+
+
+def _cluster_tol(box: Box) -> float:
+    return 1e-9 * float(np.max(np.subtract(box.hi, box.lo)))
+
+
+def _tighten(
+    search: _Search,
+    leaves: Leaves,
+    split: SplitStrategy,
+    fallback: SplitStrategy | None,
+    min_size: float,
+    tol: float,
+) -> Leaves:
+    """Split small clusters of resolved leaves whose hull exceeds ``2 * min_size``.
+
+    A point on a corner shared by up to ``2^n`` min-size leaves keeps them all,
+    so their hull can reach ``2^n`` times a leaf.  Such clusters (at most
+    ``2^n`` leaves) go through more levels of the search, their surviving
+    children replacing them (and leaves none of whose children survive
+    becoming dead ends, as in the search), until the hull is at most
+    ``2 * min_size``.  Children cover their parents, so the paving stays a
+    valid enclosure.  Larger clusters (a ring, a noisy region) are left alone.
+    """
+    lo = np.concatenate([lv[0] for lv in leaves])
+    hi = np.concatenate([lv[1] for lv in leaves])
+    counts = np.concatenate([lv[2] for lv in leaves]).astype(np.int64)
+    kinds = np.concatenate([np.full(lv[0].shape[0], lv[3], dtype=np.int8) for lv in leaves])
+    n = lo.shape[1]
+    try:
+        for _ in range(_TIGHTEN_ROUNDS):
+            resolved = np.flatnonzero(kinds == _RESOLVED)
+            if resolved.size == 0:
+                break
+            labels = connected_components(lo[resolved], hi[resolved], tol)
+            targets = []
+            for lab in range(int(labels.max()) + 1):
+                members = resolved[labels == lab]
+                hull = np.prod(hi[members].max(axis=0) - lo[members].min(axis=0))
+                if members.size <= 2**n and hull > 2 * min_size:
+                    targets.append(members)
+            if not targets:
+                break
+            parents = np.concatenate(targets)
+            state = np.zeros((parents.size, search.N), dtype=np.int8)
+            frontier = search.evaluate(lo[parents], hi[parents], state)
+            ends: Leaves = []
+            children = _next_level(search, frontier, split, fallback, ends)
+            search.stats.tightened += parents.size
+            keep = np.ones(lo.shape[0], dtype=bool)
+            keep[parents] = False
+            new_lo = [lo[keep], children.lo, *(e[0] for e in ends)]
+            new_hi = [hi[keep], children.hi, *(e[1] for e in ends)]
+            new_counts = [counts[keep], children.counts, *(e[2] for e in ends)]
+            new_kinds = [
+                kinds[keep],
+                np.full(len(children), _RESOLVED, dtype=np.int8),
+                *(np.full(e[0].shape[0], _DEAD_END, dtype=np.int8) for e in ends),
+            ]
+            lo, hi = np.concatenate(new_lo), np.concatenate(new_hi)
+            counts, kinds = np.concatenate(new_counts), np.concatenate(new_kinds)
+    except _StopSearch:
+        pass  # the leaves before this round are a complete answer already
+    return [(lo[kinds == k], hi[kinds == k], counts[kinds == k], int(k)) for k in np.unique(kinds)]
 
 
 def _next_level(
@@ -397,8 +467,7 @@ def _result(
         lo = hi = np.zeros((0, n))
         counts = np.zeros(0, dtype=np.int64)
         kinds = np.zeros(0, dtype=np.int8)
-    tol = 1e-9 * float(np.max(np.subtract(box.hi, box.lo)))
-    labels = _cluster_labels(lo, hi, kinds, tol)
+    labels = _cluster_labels(lo, hi, kinds, _cluster_tol(box))
     sizes = box_sizes(lo, hi)
     ranked = []
     for lab in range(int(labels.max()) + 1 if len(labels) else 0):
