@@ -60,6 +60,22 @@ def test_straight_line_shows_the_mirror_ambiguity_as_two_clusters() -> None:
             assert c.size <= 2 * 0.01 * 2
 
 
+@pytest.mark.parametrize("offset", [(6.0e5, 9.9e6), (-3.7e6, 4.1e6)], ids=["utm", "ecef-like"])
+def test_far_from_the_origin_the_box_is_as_small_as_near_it(offset: tuple[float, float]) -> None:
+    """Searching in local coordinates keeps certificates verifiable at UTM-sized coordinates."""
+    pos = synthetic.lawnmower(40)
+    truth = np.array([3.31, -2.47])
+    near = map_beacon(BeaconData("near", pos, synthetic.ranges(pos, truth)), truth=truth)
+    far_pos, far_truth = pos + np.asarray(offset), truth + np.asarray(offset)
+    far = map_beacon(
+        BeaconData("far", far_pos, synthetic.ranges(far_pos, far_truth)), truth=far_truth
+    )
+    assert far.contains_truth and near.contains_truth
+    assert far.size is not None and near.size is not None
+    assert far.size <= 2 * 0.01 and far.size <= 2 * near.size
+    assert far.stats["certificates_rejected"] == 0
+
+
 def gross_outliers(fraction: float) -> tuple[BeaconData, np.ndarray]:
     rng = np.random.default_rng(7)
     pos = synthetic.lawnmower(50)

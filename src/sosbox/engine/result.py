@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -177,6 +177,44 @@ class SearchResult:
     def to_json(self, include_leaves: bool = True) -> str:
         """Serialise :meth:`to_dict` as JSON."""
         return json.dumps(self.to_dict(include_leaves), indent=2)
+
+    def translated(self, offset: Any) -> SearchResult:
+        """The same result with every box moved by ``offset``.
+
+        Corners are rounded outward (one ulp), so a moved box never loses a
+        point of the exact translate: a search run in local coordinates
+        (``x - offset``, better conditioned far from the origin) can be
+        reported in the original ones without losing its guarantee.
+        """
+        o = np.asarray(offset, dtype=np.float64)
+
+        def down(a: FloatArray) -> FloatArray:
+            return np.nextafter(a + o, -np.inf)
+
+        def up(a: FloatArray) -> FloatArray:
+            return np.nextafter(a + o, np.inf)
+
+        clusters = [
+            Cluster(
+                lo=tuple(float(v) for v in down(np.asarray(c.lo))),
+                hi=tuple(float(v) for v in up(np.asarray(c.hi))),
+                support=c.support,
+                outliers=c.outliers,
+                leaves=c.leaves,
+            )
+            for c in self.clusters
+        ]
+        return replace(
+            self,
+            initial_box=Box.from_bounds(
+                down(np.asarray(self.initial_box.lo)).tolist(),
+                up(np.asarray(self.initial_box.hi)).tolist(),
+            ),
+            leaves_lo=down(self.leaves_lo),
+            leaves_hi=up(self.leaves_hi),
+            clusters=clusters,
+            explored=[(down(lo), up(hi)) for lo, hi in self.explored],
+        )
 
     @property
     def leaf_sizes(self) -> FloatArray:

@@ -264,6 +264,40 @@ def _status(result: SearchResult, budget: int, n: int) -> tuple[str, str]:
     return "ok", ""
 
 
+def local_origin(positions: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """An origin near the box centre that moves every robot position exactly.
+
+    Certificates are verified with a rounding margin that grows with the
+    squared coordinates, so far from the origin (UTM, ECEF) almost every test
+    would be undecided.  Searching in ``x - origin`` keeps the numbers small;
+    ranges do not change under translation.  The origin is the centre rounded
+    to a multiple of the largest ulp of the positions, and it is used only if
+    ``p - origin`` is exact for every position (checked with the error-free
+    TwoSum), so the searched data are the given data, moved.  Otherwise
+    (data spanning many orders of magnitude) the origin is zero.
+    """
+    pos = np.asarray(positions, dtype=np.float64)
+    unit = float(np.max(np.spacing(np.abs(pos)))) if pos.size else 0.0
+    centre = (np.asarray(lo, dtype=np.float64) + np.asarray(hi, dtype=np.float64)) / 2
+    if not unit > 0.0 or not np.all(np.isfinite(centre)):
+        return np.zeros_like(centre)
+    origin = np.round(centre / unit) * unit
+    # TwoSum (Knuth): moved + error == pos + (-origin) exactly.
+    moved = pos - origin
+    part = moved - pos
+    error = (pos - (moved - part)) + (-origin - part)
+    return origin if not np.any(error) else np.zeros_like(origin)
+
+
+def _shift_outward(
+    lo: np.ndarray, hi: np.ndarray, origin: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``[lo, hi] - origin``, rounded outward so that the moved box loses no point."""
+    if not np.any(origin):
+        return np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+    return np.nextafter(lo - origin, -np.inf), np.nextafter(hi - origin, np.inf)
+
+
 def map_beacon(
     beacon: BeaconData,
     options: MapOptions | None = None,
@@ -299,8 +333,12 @@ def map_beacon(
     else:
         lo, hi = default_box(beacon.positions, beacon.ranges, budget, opts.error_bound)
     name = family_name(dim, opts.error_bound)
-    theta = family_parameters(beacon.positions, beacon.ranges, opts.error_bound)
-    result = sosbox.search(build_family(name), theta, (lo, hi), settings=settings)
+    origin = local_origin(beacon.positions, lo, hi)
+    theta = family_parameters(beacon.positions - origin, beacon.ranges, opts.error_bound)
+    local_lo, local_hi = _shift_outward(lo, hi, origin)
+    result = sosbox.search(build_family(name), theta, (local_lo, local_hi), settings=settings)
+    if np.any(origin):
+        result = result.translated(origin)
     best = result.best
     status, message = _status(result, result.outliers_tolerated, n)
     kinds = {k: int(np.sum(result.leaf_kinds == i)) for i, k in enumerate(LEAF_KINDS)}
