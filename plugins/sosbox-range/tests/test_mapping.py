@@ -65,10 +65,18 @@ def test_far_from_the_origin_the_box_is_as_small_as_near_it(offset: tuple[float,
     """Searching in local coordinates keeps certificates verifiable at UTM-sized coordinates."""
     pos = synthetic.lawnmower(40)
     truth = np.array([3.31, -2.47])
-    near = map_beacon(BeaconData("near", pos, synthetic.ranges(pos, truth)), truth=truth)
-    far_pos, far_truth = pos + np.asarray(offset), truth + np.asarray(offset)
+    box = ((-20.0, -20.0), (20.0, 20.0))
+    near = map_beacon(
+        BeaconData("near", pos, synthetic.ranges(pos, truth)),
+        MapOptions.create(box=box),
+        truth=truth,
+    )
+    o = np.asarray(offset)
+    far_pos, far_truth = pos + o, truth + o
     far = map_beacon(
-        BeaconData("far", far_pos, synthetic.ranges(far_pos, far_truth)), truth=far_truth
+        BeaconData("far", far_pos, synthetic.ranges(far_pos, far_truth)),
+        MapOptions.create(box=(tuple(box[0] + o), tuple(box[1] + o))),
+        truth=far_truth,
     )
     assert far.contains_truth and near.contains_truth
     assert far.size is not None and near.size is not None
