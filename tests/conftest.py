@@ -23,17 +23,17 @@ from sosbox.plugins.manager import Registry, get_registry
 
 FloatArray = NDArray[np.float64]
 
-#: Known-answer sizes: every pair goes to ``separable``, ``auto``, ``batched`` and
-#: ``clarabel``; the slower SDP backends get the first ``SUBSET[name]`` pairs of
-#: each dimension.  Every built-in backend must be listed here.
+#: Known-answer sizes: every built-in backend decides all 10 400 pairs (the issue
+#: asks for at least 10 000); ``SUBSET[name]`` could limit a backend to the first
+#: pairs of each dimension.  Every built-in backend must be listed here.
 KNOWN_ANSWER_PAIRS = {2: 5_200, 3: 5_200}
 SUBSET: dict[str, int | None] = {
     "separable": None,
     "auto": None,
     "batched": None,
     "clarabel": None,
-    "scs": 750,
-    "cvxpy": 300,
+    "scs": None,
+    "cvxpy": None,
 }
 
 

@@ -7,11 +7,10 @@ seed, see ``conftest.known_answer_pairs``) are 5 200 in 2D and 5 200 in 3D,
 each at least 1e-4 box diagonals away from a tie, normalised and signed the way
 ``engine/search.py`` does before calling a backend.
 
-To keep the suite fast, ``separable``, ``clarabel`` (and the cheap ``auto``
-and ``batched``) decide all 10 400 pairs; ``scs`` decides the first 750 of
-each dimension (1 500 in all) and ``cvxpy`` the first 300 of each (600 in
-all).  Every built-in backend must be in the suite.  Pairs whose sample values change sign
-are included too: a backend must not certify them either.
+Every built-in backend decides all 10 400 pairs (scs and cvxpy take about
+20 s of the suite together), and every built-in backend must be in the
+suite.  Pairs whose sample values change sign are included too: a backend must
+not certify them either.
 """
 
 from __future__ import annotations
