@@ -54,7 +54,7 @@ def test_map_writes_the_json_contract_and_a_png(
     assert doc["settings"]["min_size"] == 0.01 and doc["settings"]["error_bound"] == 0.0
     assert set(doc["timing"]["per_beacon"]) == set(BEACONS_2D)
     assert doc["timing"]["total"] == pytest.approx(sum(doc["timing"]["per_beacon"].values()))
-    assert png.read_bytes()[:8] == PNG
+    _assert_png(png)
     assert "contains truth" in run.stdout and "yes" in run.stdout
     assert not list(tmp_path.rglob("*.tmp"))
 
@@ -106,6 +106,16 @@ def test_jobs_two_gives_the_same_json(
             b.pop("elapsed")
         docs.append(doc["beacons"])
     assert docs[0] == docs[1]
+
+
+def _assert_png(path: Path) -> None:
+    """A PNG that decodes to a non-trivial RGB(A) image."""
+    from matplotlib.image import imread
+
+    assert path.read_bytes()[:8] == PNG
+    image = imread(path)
+    assert image.ndim == 3 and image.shape[0] > 200 and image.shape[1] > 200
+    assert image[..., :3].std() > 0.05  # not a blank canvas
 
 
 def _write(tmp: Path, text: str, name: str = "bad.csv") -> Path:
@@ -187,6 +197,10 @@ BAD_INPUTS: dict[str, tuple[Callable[[Path], list[str | Path]], str]] = {
         "--error-bound",
     ),
     "bad jobs": (lambda t: [_write(t, GOOD_HEAD + GOOD_ROWS), "--jobs", "0"], "--jobs"),
+    "one robot position": (
+        lambda t: [_write(t, GOOD_HEAD + "a,1,1,5\n" * 5)],
+        "only 1 distinct robot position",
+    ),
     "bad config key": (
         lambda t: [
             _write(t, GOOD_HEAD + GOOD_ROWS),
@@ -232,7 +246,7 @@ def test_plaza1_end_to_end(sosbox_cli: Cli, tmp_path: Path) -> None:
         "--trajectory",
         d.trajectory,
         "--outliers",
-        "0.1",
+        "0.2",
         "--error-bound",
         "4",
         "--min-size",
@@ -241,12 +255,27 @@ def test_plaza1_end_to_end(sosbox_cli: Cli, tmp_path: Path) -> None:
         out,
         "--plot",
         png,
-    )
+    )  # the README's main job (make demo)
     assert run.returncode == 0, run.stderr
     doc = json.loads(out.read_text())
     assert sorted(b["id"] for b in doc["beacons"]) == ["0", "1", "5", "6"]
     assert sum(b["n_measurements"] for b in doc["beacons"]) == 3529
     for b in doc["beacons"]:
         assert b["stop_reason"] == "exhausted" and b["box"] is not None
+        assert b["contains_truth"], (b["id"], b["box"])  # all four surveyed beacons
         assert b["error"] < 5.0  # the boxes are biased by the ranges' +2.8 m bias, not lost
-    assert png.read_bytes()[:8] == PNG
+    _assert_png(png)
+
+
+@pytest.mark.parametrize(
+    ("flag", "target", "expected"),
+    [("-o", ".", "is a directory, not a file"), ("--plot", "fig.pdf", "must end in .png")],
+)
+def test_unwritable_outputs_are_refused_before_the_search(
+    sosbox_cli: Cli, tmp_path: Path, flag: str, target: str, expected: str
+) -> None:
+    data = _write(tmp_path, GOOD_HEAD + GOOD_ROWS, "ok.csv")
+    run = sosbox_cli("map", data, flag, tmp_path / target, "--quiet")
+    assert run.returncode == 2 and expected in run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ok.csv"]

@@ -158,3 +158,21 @@ def test_user_box_is_used() -> None:
     )
     np.testing.assert_allclose(res.initial_box[0], truth - 1.0)
     assert res.contains_truth
+
+
+def test_a_3d_straight_line_leaves_a_ring_reported_as_ambiguous() -> None:
+    """From positions on a line in 3D, every point of a circle about the line fits."""
+    pos = np.column_stack([np.linspace(-10.0, 10.0, 30), np.zeros(30), np.zeros(30)])
+    truth = np.array([1.3, 4.2, 2.5])
+    res = map_beacon(
+        BeaconData("line", pos, synthetic.ranges(pos, truth)),
+        MapOptions.create(min_size=0.01),
+        truth=truth,
+    )
+    assert res.status == "ambiguous", (res.status, res.message)
+    # The paving still holds the truth and its whole circle of mirror images.
+    assert res.search is not None
+    for angle in np.linspace(0.0, 2 * np.pi, 7):
+        radius = float(np.hypot(truth[1], truth[2]))
+        point = [truth[0], radius * np.cos(angle), radius * np.sin(angle)]
+        assert res.search.contains(point, 1e-9)

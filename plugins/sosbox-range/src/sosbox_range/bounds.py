@@ -12,7 +12,12 @@ from numpy.typing import NDArray
 
 from sosbox.errors import DataError
 
-__all__ = ["check_enough_measurements", "default_box", "min_measurements"]
+__all__ = [
+    "check_distinct_positions",
+    "check_enough_measurements",
+    "default_box",
+    "min_measurements",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -104,4 +109,19 @@ def check_enough_measurements(beacon_id: str, n_measurements: int, budget: int, 
         raise DataError(
             f"beacon {beacon_id!r}: too few measurements to bound it: {detail}; "
             f"at least {need} trusted ranges are needed in {dim}D"
+        )
+
+
+def check_distinct_positions(beacon_id: str, positions: FloatArray, dim: int) -> None:
+    """Raise DataError unless the ranges come from at least ``dim + 1`` distinct positions.
+
+    Ranges repeated from fewer positions leave a whole circle (or a sphere, or
+    a circle in 3D) of candidates however many there are.
+    """
+    distinct = int(np.unique(np.asarray(positions, dtype=np.float64), axis=0).shape[0])
+    need = min_measurements(dim)
+    if distinct < need:
+        raise DataError(
+            f"beacon {beacon_id!r}: its ranges come from only {distinct} distinct robot "
+            f"position(s); at least {need} are needed to bound it in {dim}D"
         )

@@ -109,6 +109,11 @@ def run(args: argparse.Namespace) -> int:
         cfg.options.settings,
         {"backend": "--backend", "split": "--split", "fallback_split": "--fallback-split"},
     )
+    for flag, target in (("-o", args.output), ("--plot", args.plot)):
+        if target:
+            output.check_writable(target, flag)
+    if args.plot and Path(args.plot).suffix.lower() != ".png":
+        raise ConfigError(f"--plot: {args.plot} must end in .png (the figure is a PNG)")
     data = load_measurements(args.measurements)
     if cfg.options.box is not None and len(cfg.options.box[0]) != data.dim:
         raise ConfigError(

@@ -25,7 +25,7 @@ import numpy as np
 from sosbox.core.settings import Settings
 from sosbox.engine.result import LEAF_KINDS, Cluster, SearchResult
 from sosbox.errors import ConfigError, PluginError
-from sosbox_range.bounds import check_enough_measurements, default_box
+from sosbox_range.bounds import check_distinct_positions, check_enough_measurements, default_box
 from sosbox_range.data import BeaconData, Measurements
 from sosbox_range.families import build_family, family_name, family_parameters
 
@@ -244,6 +244,10 @@ def check_names(settings: Settings, labels: Mapping[str, str] | None = None) -> 
             raise ConfigError(f"{(labels or {}).get(key, key)}: {exc}") from None
 
 
+#: A best cluster whose leaves fill less of its hull than this is an arc or a ring.
+_RING_FILL = 0.25
+
+
 def _status(result: SearchResult, budget: int, n: int) -> tuple[str, str]:
     best = result.best
     if result.stop_reason != "exhausted":
@@ -261,6 +265,12 @@ def _status(result: SearchResult, budget: int, n: int) -> tuple[str, str]:
         return "dead_end", "no sub-box of the best box survived: the box is above min_size"
     if n_resolved > 1:
         return "ambiguous", f"{n_resolved} separate clusters reached min_size (e.g. a mirror image)"
+    filled = float(np.sum(result.leaf_sizes[list(best.leaves)])) / best.size if best.size else 1.0
+    if filled < _RING_FILL:
+        return "ambiguous", (
+            f"the best box is mostly empty (its leaves fill {filled:.0%} of it): the consistent "
+            "set is an arc or a ring, the geometry does not pin the beacon down"
+        )
     return "ok", ""
 
 
@@ -323,6 +333,7 @@ def map_beacon(
     n, dim = len(beacon), beacon.dim
     budget = settings.budget(n)
     check_enough_measurements(beacon.id, n, budget, dim)
+    check_distinct_positions(beacon.id, beacon.positions, dim)
     if opts.box is not None:
         if len(opts.box[0]) != dim:
             raise ConfigError(
@@ -434,6 +445,7 @@ def map_beacons(
     truths = _truth_for(chosen, truth, selected=beacons is not None)
     for b in chosen.beacons:  # fail on bad input before any search runs
         check_enough_measurements(b.id, len(b), opts.settings.budget(len(b)), b.dim)
+        check_distinct_positions(b.id, b.positions, b.dim)
     started = time.perf_counter()
     results: list[BeaconResult | None] = [None] * len(chosen.beacons)
     if jobs == 1 or len(chosen.beacons) == 1:
