@@ -197,6 +197,18 @@ BAD_INPUTS: dict[str, tuple[Callable[[Path], list[str | Path]], str]] = {
         "--error-bound",
     ),
     "bad jobs": (lambda t: [_write(t, GOOD_HEAD + GOOD_ROWS), "--jobs", "0"], "--jobs"),
+    "repeated column": (
+        lambda t: [_write(t, "beacon_id,robot_x,robot_y,range,range\na,0,0,1,2\n")],
+        "line 1: column range appears more than once",
+    ),
+    "3D truth for 2D data": (
+        lambda t: [
+            _write(t, GOOD_HEAD + GOOD_ROWS),
+            "--truth",
+            _write(t, "beacon_id,x,y,z\na,1,1,1\n", "t.csv"),
+        ],
+        "the measurements are 2D but the truth file has a z column",
+    ),
     "one robot position": (
         lambda t: [_write(t, GOOD_HEAD + "a,1,1,5\n" * 5)],
         "only 1 distinct robot position",

@@ -123,6 +123,9 @@ def _rows(
         raise DataError(f"{path}: the file is empty (a header row is needed)")
     reader = csv.reader(text.splitlines())
     header = [h.strip() for h in next(reader)]
+    repeated = sorted({h for h in header if h and header.count(h) > 1})
+    if repeated:
+        raise DataError(f"{path}, line 1: column {repeated[0]} appears more than once")
     missing = [c for c in required if c not in header]
     if missing:
         raise DataError(
@@ -206,6 +209,8 @@ def load_truth(path: str | Path, dim: int | None = None) -> dict[str, tuple[floa
     file_dim = 3 if "z" in header else 2
     if dim is not None and dim == 3 and file_dim == 2:
         raise DataError(f"{p}: the measurements are 3D but the truth file has no z column")
+    if dim is not None and dim == 2 and file_dim == 3:
+        raise DataError(f"{p}: the measurements are 2D but the truth file has a z column")
     use = dim or file_dim
     out: dict[str, tuple[float, ...]] = {}
     for line, row in rows:
