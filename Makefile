@@ -35,6 +35,7 @@ lint: install
 	$(BIN)/ruff check src plugins tests examples benchmarks
 	$(BIN)/ruff format --check src plugins tests examples benchmarks
 	$(BIN)/mypy
+	$(BIN)/mypy plugins/sosbox-range/src
 
 bench: install
 	$(BIN)/python benchmarks/bench_backends.py
