@@ -20,6 +20,11 @@ Cheap before expensive:
 * measurements are tested in growing chunks, so a box whose outlier budget is
   spent stops being tested;
 * all (box, measurement) pairs of a chunk go to the backend in one call.
+
+When the search has run to the end, small clusters of min-size leaves (at
+most ``2^n``, the leaves around a shared corner) whose hull exceeds
+``2 * min_size`` are split further, so that a well-determined point gets a box
+of at most twice ``min_size``.
 """
 
 from __future__ import annotations
@@ -46,6 +51,8 @@ from sosbox.splitting.strategies import SplitStrategy
 BoolArray = NDArray[np.bool_]
 StateArray = NDArray[np.int8]
 ProgressCallback = Callable[[int, int], None]
+#: Groups of leaves: ``(lo, hi, certified outlier counts, leaf kind)``.
+Leaves = list[tuple[FloatArray, FloatArray, NDArray[np.int64], int]]
 
 __all__ = ["branch_and_prune"]
 
@@ -258,7 +265,7 @@ def branch_and_prune(
         )
     search = _Search(family, theta, backend, settings)
     N, n = search.N, family.dim
-    leaves: list[tuple[FloatArray, FloatArray, NDArray[np.int64], int]] = []
+    leaves: Leaves = []
     explored: list[tuple[FloatArray, FloatArray]] = []
     stop_reason = "exhausted"
 
@@ -296,7 +303,6 @@ def branch_and_prune(
     return result
 
 
-Leaves = list[tuple[FloatArray, FloatArray, NDArray[np.int64], int]]
 _TIGHTEN_ROUNDS = 6
 
 
@@ -369,7 +375,7 @@ def _next_level(
     frontier: _Frontier,
     split: SplitStrategy,
     fallback: SplitStrategy | None,
-    leaves: list[tuple[FloatArray, FloatArray, NDArray[np.int64], int]],
+    leaves: Leaves,
 ) -> _Frontier:
     """Split every frontier box; return the surviving children, record dead ends."""
     c_lo, c_hi, c_state, C = _split(split, frontier)
@@ -451,7 +457,7 @@ def _cluster_labels(
 def _result(
     search: _Search,
     box: Box,
-    leaves: list[tuple[FloatArray, FloatArray, NDArray[np.int64], int]],
+    leaves: Leaves,
     explored: list[tuple[FloatArray, FloatArray]],
     stop_reason: str,
     n: int,
