@@ -7,6 +7,7 @@ interpreter, and compare what they print with their ``# ->`` comments.
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -106,3 +107,20 @@ def test_tutorial_code_blocks() -> None:
     assert proc.returncode == 0, proc.stderr
     assert "MISMATCH" not in proc.stdout, proc.stdout
     assert proc.stdout.rstrip().endswith("DONE")
+
+
+def test_readme_python_example() -> None:
+    """The README's "From Python" block runs and finds the beacon."""
+    text = (ROOT / "README.md").read_text()
+    start = text.index("```python\n") + len("```python\n")
+    code = text[start : text.index("```", start)]
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert proc.returncode == 0, proc.stderr
+    # It prints the best box's corners and whether the box holds the beacon (3.3, -7.1).
+    corners = [tuple(map(float, c.split(","))) for c in re.findall(r"\(([^)]*)\)", proc.stdout)]
+    assert len(corners) == 2 and proc.stdout.split()[-1] == "True", proc.stdout
+    (x0, y0), (x1, y1) = corners
+    assert x0 <= 3.3 <= x1 and y0 <= -7.1 <= y1
+    assert (x1 - x0) * (y1 - y0) <= 2 * 0.01
