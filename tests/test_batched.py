@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import conftest
 import numpy as np
 import pytest
 import sympy
@@ -35,12 +36,8 @@ TIGHT = {
 }
 
 
-def range_family(dim: int) -> FamilyTemplate:
-    xs = sympy.symbols("x y z")[:dim]
-    ps = sympy.symbols("px py pz")[:dim]
-    r = sympy.Symbol("r")
-    expr = r**2 - sum((a - b) ** 2 for a, b in zip(xs, ps, strict=True))
-    return QuadraticConstraint(f"range{dim}d", xs, (*ps, r), expr, "eq").template
+def range_template(dim: int) -> FamilyTemplate:
+    return conftest.range_family(dim).template
 
 
 def calrange_family() -> FamilyTemplate:
@@ -102,7 +99,7 @@ def test_known_answers_range(dim: int) -> None:
     keep = gap > 1e-6 * (1.0 + d_max)
     robot, lo, hi, r, d_min, d_max = (a[keep] for a in (robot, lo, hi, r, d_min, d_max))
     expected = (r < d_min) | (r > d_max)
-    family = range_family(dim)
+    family = range_template(dim)
     P = normalise(family.constraints[0].gram(np.column_stack([robot, r])), lo, hi)
     backend = BatchedBackend(dim)
     pos, neg = backend.decide(P), backend.decide(-P)
@@ -271,7 +268,7 @@ def test_options_and_fallback() -> None:
 
 
 def test_auto_chooses() -> None:
-    assert isinstance(make_auto(range_family(2), {}), SeparableBackend)
+    assert isinstance(make_auto(range_template(2), {}), SeparableBackend)
     auto = make_auto(CALRANGE, {})
     assert isinstance(auto, BatchedBackend)
     assert isinstance(auto.fallback, ClarabelBackend)
