@@ -21,6 +21,7 @@ import sosbox
 from sosbox import ConfigError, PluginError, QuadraticConstraint, hookimpl
 from sosbox.backends.base import BackendSpec
 from sosbox.backends.separable import make_separable
+from sosbox.cli.main import command_registry
 from sosbox.core.certificate import verify_batch
 from sosbox.core.decisions import Status
 from sosbox.core.normal_form import normalise, sample_values
@@ -266,8 +267,8 @@ def test_sosbox_plugins_lists_everything_with_its_origin(registry: Registry) -> 
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == ""
     lines = proc.stdout.splitlines()
-    rows = registry.describe()
-    assert len(lines) == len(rows)
+    rows = command_registry().describe()  # the registry plus the command line's own commands
+    assert len(lines) == len(rows) == len(registry.describe()) + 1
     for (kind, name, origin, _text), line in zip(rows, lines, strict=True):
         assert line.split()[: len(kind.split())] == kind.split()
         assert f" {name} " in line and origin in line
@@ -278,3 +279,4 @@ def test_sosbox_plugins_lists_everything_with_its_origin(registry: Registry) -> 
     assert any(SPLIT in line and line.startswith("split strategy") for line in ours)
     for builtin in ("separable", "clarabel", "scs", "cvxpy", "quad", "offset", "bisect-longest"):
         assert any(f" {builtin} " in line and "sosbox (built-in)" in line for line in lines)
+    assert any(line.startswith("command") and " search " in line for line in lines)

@@ -10,12 +10,15 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 from sosbox import __version__
 from sosbox.errors import SosboxError
 
-__all__ = ["OneLineParser", "main"]
+if TYPE_CHECKING:
+    from sosbox.plugins.manager import Registry
+
+__all__ = ["OneLineParser", "command_registry", "main"]
 
 EXIT_USAGE = 2
 
@@ -27,10 +30,16 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
-def _run_plugins(args: argparse.Namespace) -> int:
+def command_registry() -> Registry:
+    """The registry with the command line's own commands added (see :mod:`sosbox.cli.commands`)."""
+    from sosbox.cli import commands
     from sosbox.plugins.manager import get_registry
 
-    rows = get_registry().describe()
+    return get_registry((commands,))
+
+
+def _run_plugins(args: argparse.Namespace) -> int:
+    rows = command_registry().describe()
     widths = [max(len(r[i]) for r in rows) for i in range(3)]
     for kind, name, origin, text in rows:
         print(f"{kind:<{widths[0]}}  {name:<{widths[1]}}  {origin:<{widths[2]}}  {text}")
@@ -39,8 +48,6 @@ def _run_plugins(args: argparse.Namespace) -> int:
 
 def build_parser() -> OneLineParser:
     """The full parser, plugin subcommands included."""
-    from sosbox.plugins.manager import get_registry
-
     parser = OneLineParser(
         prog="sosbox", description="Guaranteed boxes from sum-of-squares certificates."
     )
@@ -51,7 +58,7 @@ def build_parser() -> OneLineParser:
         "plugins", help="list registered families, backends, split strategies and commands"
     )
     p.set_defaults(handler=_run_plugins)
-    registry = get_registry()
+    registry = command_registry()
     for name in registry.commands.names():
         command = registry.commands.get(name)
         cp = sub.add_parser(name, help=command.help, description=command.help)

@@ -21,6 +21,8 @@ __all__ = ["Registry", "build_plugin_manager", "get_registry"]
 
 T = TypeVar("T")
 BUILTIN = "sosbox (built-in)"
+#: Plugins registered under a name with this prefix are listed as part of sosbox.
+BUILTIN_PREFIX = "sosbox (built-in"
 
 
 def build_plugin_manager(
@@ -38,7 +40,7 @@ def build_plugin_manager(
         except Exception as exc:
             raise PluginError(f"a 'sosbox' entry-point plugin failed to load: {exc}") from None
     for obj in extra:
-        pm.register(obj)
+        pm.register(obj, name=getattr(obj, "PLUGIN_NAME", None))
     return pm
 
 
@@ -105,7 +107,7 @@ class Registry:
         for dist_plugin, dist in self.plugin_manager.list_plugin_distinfo():
             if dist_plugin is plugin:
                 return f"{dist.project_name} {dist.version} (entry point {plugin_name!r})"
-        return plugin_name if plugin_name == BUILTIN else f"plugin {plugin_name!r}"
+        return plugin_name if plugin_name.startswith(BUILTIN_PREFIX) else f"plugin {plugin_name!r}"
 
     def describe(self) -> list[tuple[str, str, str, str]]:
         """``(kind, name, origin, description)`` for everything registered, sorted."""
@@ -119,6 +121,10 @@ class Registry:
 
 
 @cache
-def get_registry() -> Registry:
-    """The process-wide registry (built on first use, entry points included)."""
-    return Registry(build_plugin_manager())
+def get_registry(extra: tuple[object, ...] = ()) -> Registry:
+    """The process-wide registry (built on first use, entry points included).
+
+    ``extra`` adds plugin objects of upper layers (the command line registers
+    its own commands this way, through the same hook as third parties).
+    """
+    return Registry(build_plugin_manager(extra=extra))

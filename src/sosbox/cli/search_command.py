@@ -1,0 +1,108 @@
+"""``sosbox search FAMILY PARAMETERS.csv --box ...``: any registered family from the shell.
+
+Registered as a built-in through the ``sosbox_cli_commands`` hook, like a
+plugin's command.  Settings: defaults < ``--config FILE.toml`` < flags.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from sosbox.plugins.records import CliCommand
+
+__all__ = ["command"]
+
+HELP = "search a registered constraint family over a box, from a CSV of measurement parameters"
+
+#: Flag destination -> Settings field.
+_FLAGS = {
+    "backend": "backend",
+    "split": "split",
+    "fallback_split": "fallback_split",
+    "outliers": "outlier_fraction",
+    "min_size": "min_size",
+    "verify": "verify",
+    "max_boxes": "max_boxes",
+    "time_budget": "time_budget",
+}
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the command's arguments."""
+    parser.add_argument("family", metavar="FAMILY", help="registered family (see `sosbox plugins`)")
+    parser.add_argument(
+        "parameters",
+        metavar="PARAMETERS.csv",
+        help="one row per measurement, one column per parameter",
+    )
+    parser.add_argument(
+        "--box", nargs="+", type=float, required=True, metavar="N",
+        help="initial box: the n lower corner coordinates, then the n upper ones",
+    )  # fmt: skip
+    parser.add_argument("-o", "--output", metavar="RESULT.json", help="write the result here")
+    parser.add_argument("--config", metavar="FILE.toml", help="settings file")
+    parser.add_argument("--backend", metavar="NAME")
+    parser.add_argument("--split", metavar="NAME")
+    parser.add_argument("--fallback-split", metavar="NAME", help="'none': off")
+    parser.add_argument("--outliers", type=float, metavar="FRACTION", help="outlier_fraction")
+    parser.add_argument("--min-size", type=float, metavar="SIZE")
+    parser.add_argument("--verify", choices=("margin", "exact"))
+    parser.add_argument("--max-boxes", type=int, metavar="N")
+    parser.add_argument("--time-budget", type=float, metavar="SECONDS")
+    parser.add_argument("--leaves", action="store_true", help="include every leaf in the JSON")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Resolve the settings, read the parameters, search, report."""
+    from sosbox.api import resolve_family, search
+    from sosbox.cli.files import read_parameters, write_atomically
+    from sosbox.core.box import Box
+    from sosbox.core.settings import Settings, load_toml
+    from sosbox.errors import ConfigError
+    from sosbox.plugins.manager import get_registry
+
+    settings = Settings()
+    if args.config:
+        table, _ = load_toml(args.config)
+        settings = Settings.from_mapping(table, source=args.config)
+    for dest, field in _FLAGS.items():
+        value = getattr(args, dest)
+        if value is not None:
+            try:
+                settings = settings.updated({field: value}, source=f"--{dest.replace('_', '-')}")
+            except ConfigError as exc:
+                raise ConfigError(f"--{dest.replace('_', '-')}: {exc}") from None
+    registry = get_registry()
+    family = resolve_family(args.family, registry)
+    if len(args.box) != 2 * family.dim:
+        raise ConfigError(
+            f"--box: {len(args.box)} numbers given, family {family.name!r} has {family.dim} "
+            f"unknowns ({', '.join(family.variables)}): {2 * family.dim} numbers needed"
+        )
+    try:
+        box = Box.from_bounds(args.box[: family.dim], args.box[family.dim :])
+    except ConfigError as exc:
+        raise ConfigError(f"--box: {exc}") from None
+    theta = read_parameters(args.parameters, family.parameters)
+    result = search(family, theta, box, settings=settings, registry=registry)
+    if args.output:
+        doc: dict[str, Any] = result.to_dict(include_leaves=args.leaves)
+        doc["inputs"] = {"family": args.family, "parameters": args.parameters}
+        write_atomically(args.output, json.dumps(doc, indent=2).encode())
+    best = result.best
+    tolerated = result.outliers_tolerated
+    print(f"{family.name}: {result.n_measurements} measurements, {tolerated} tolerated as outliers")
+    if best is None:
+        print("no box is consistent with the measurements")
+    else:
+        print(f"best box: lo={list(best.lo)} hi={list(best.hi)} size={best.size:.6g}")
+        print(f"clusters: {len(result.clusters)}, leaves: {result.n_leaves}")
+    print(f"stop: {result.stop_reason}; {result.stats.tests} tests in {result.elapsed:.3f} s")
+    return 0
+
+
+def command() -> CliCommand:
+    """The record registered through the ``sosbox_cli_commands`` hook."""
+    return CliCommand("search", HELP, configure, run)

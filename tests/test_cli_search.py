@@ -1,0 +1,107 @@
+"""``sosbox search``: a registered family from the shell, end to end in a subprocess.
+
+Uses the test plugin's bilinear family ``(x - px)(y - py) = a`` (a cross term,
+so the SDP path), found through its entry point.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+TRUTH = np.array([1.5, -2.0])
+
+
+def _run(*args: str | Path) -> subprocess.CompletedProcess[str]:
+    script = Path(sys.executable).with_name("sosbox")
+    command = [str(script)] if script.exists() else [sys.executable, "-m", "sosbox.cli.main"]
+    return subprocess.run(
+        [*command, *map(str, args)], capture_output=True, text=True, timeout=120, check=False
+    )
+
+
+@pytest.fixture
+def measurements(tmp_path: Path) -> Path:
+    rng = np.random.default_rng(0)
+    robots = rng.uniform(-5.0, 5.0, (12, 2))
+    a = (TRUTH[0] - robots[:, 0]) * (TRUTH[1] - robots[:, 1])
+    path = tmp_path / "bilinear.csv"
+    rows = [
+        f"{i},{float(a[i])!r},{float(robots[i, 0])!r},{float(robots[i, 1])!r}" for i in range(12)
+    ]
+    path.write_text("id,a,px,py\n" + "\n".join(rows) + "\n")  # any column order, extra columns
+    return path
+
+
+def test_search_finds_the_truth_and_writes_json(measurements: Path, tmp_path: Path) -> None:
+    out = tmp_path / "res" / "result.json"
+    run = _run(
+        "search", "testplugin-bilinear", measurements, "--box", "-5", "-5", "5", "5",
+        "--min-size", "1e-3", "-o", out,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    doc = json.loads(out.read_text())
+    lo, hi = np.array(doc["best"]["lo"]), np.array(doc["best"]["hi"])
+    assert np.all(lo <= TRUTH) and np.all(hi >= TRUTH)
+    assert doc["best"]["size"] <= 2e-3
+    assert doc["stop_reason"] == "exhausted" and doc["n_measurements"] == 12
+    assert "best box: lo=" in run.stdout
+
+
+def test_config_file_then_flags(measurements: Path, tmp_path: Path) -> None:
+    config = tmp_path / "c.toml"
+    config.write_text('backend = "clarabel"\nmin_size = 0.1\nsplit = "bisect-longest"\n')
+    out = tmp_path / "r.json"
+    run = _run(
+        "search", "testplugin-bilinear", measurements, "--box", "-5", "-5", "5", "5",
+        "--config", config, "--min-size", "0.01", "--split", "quad", "-o", out,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    settings = json.loads(out.read_text())["settings"]
+    assert settings["backend"] == "clarabel"  # from the file
+    assert settings["min_size"] == 0.01 and settings["split"] == "quad"  # flags win
+
+
+BOX = ["--box", "0", "0", "1", "1"]
+FAMILY = "testplugin-bilinear"
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["nosuch", "{m}", *BOX], "unknown constraint family 'nosuch'"),
+        ([FAMILY, "{m}", "--box", "0", "0", "1"], "--box: 3 numbers given"),
+        ([FAMILY, "{m}", "--box", "1", "0", "0", "1"], "--box: box is empty"),
+        ([FAMILY, "{bad}", *BOX], "line 3: px 'x' is not a number"),
+        ([FAMILY, "{nocol}", *BOX], "missing column a"),
+        ([FAMILY, "{m}", *BOX, "--outliers", "2"], "--outliers"),
+        ([FAMILY, "{m}", *BOX, "--backend", "x"], "unknown backend 'x'"),
+    ],
+)  # fmt: skip
+def test_bad_input_is_one_line_and_status_2(
+    measurements: Path, tmp_path: Path, args: list[str], expected: str
+) -> None:
+    bad = tmp_path / "bad.csv"
+    bad.write_text("px,py,a\n1,2,3\nx,2,3\n")
+    nocol = tmp_path / "nocol.csv"
+    nocol.write_text("px,py\n1,2\n")
+    out = tmp_path / "never.json"
+    filled = [a.format(m=measurements, bad=bad, nocol=nocol) for a in args]
+    run = _run("search", *filled, "-o", out)
+    assert run.returncode == 2
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and expected in lines[0], run.stderr
+    assert not out.exists()
+
+
+def test_search_is_listed_as_a_built_in_command() -> None:
+    run = _run("plugins")
+    row = next(
+        line for line in run.stdout.splitlines() if line.split()[:2] == ["command", "search"]
+    )
+    assert "sosbox (built-in commands)" in row
