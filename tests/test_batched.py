@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
-import conftest
 import numpy as np
 import pytest
+import suite_support
 import sympy
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -37,7 +37,7 @@ TIGHT = {
 
 
 def range_template(dim: int) -> FamilyTemplate:
-    return conftest.range_family(dim).template
+    return suite_support.range_family(dim).template
 
 
 def calrange_family() -> FamilyTemplate:

@@ -17,9 +17,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import sympy
-from conftest import SUBSET, BackendRun, NormalisedPairs, range_family
 from core_helpers import distance_bounds
 from numpy.typing import NDArray
+from suite_support import SUBSET, BackendRun, NormalisedPairs, range_family
 
 from sosbox import ConfigError, QuadraticConstraint
 from sosbox.core.certificate import Certificate, verify_batch, verify_certificate

@@ -10,11 +10,11 @@ from typing import Any
 import numpy as np
 import pytest
 import sympy
-from conftest import range_family
 from core_helpers import distance_bounds, range_parameters, ranges
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
+from suite_support import range_family
 
 import sosbox
 from sosbox import Box, ConfigError, ConstraintFamily, Settings

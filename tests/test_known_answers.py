@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import SUBSET, BackendRun, NormalisedPairs
 from core_helpers import distance_bounds
+from suite_support import SUBSET, BackendRun, NormalisedPairs
 
 from sosbox.core.decisions import Status
 from sosbox.plugins.manager import Registry

@@ -7,8 +7,8 @@ from fractions import Fraction
 import numpy as np
 import pytest
 import sympy
-from conftest import range_family
 from numpy.typing import NDArray
+from suite_support import range_family
 
 from sosbox import ConfigError, ConstraintFamily, QuadraticConstraint, SymbolicError
 

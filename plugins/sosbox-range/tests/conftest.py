@@ -2,49 +2,21 @@
 
 from __future__ import annotations
 
-import subprocess
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
 import synthetic
-
-
-@dataclass
-class Run:
-    returncode: int
-    stdout: str
-    stderr: str
-
-
-def run_sosbox(*args: str | Path, cwd: Path | None = None, timeout: float = 120) -> Run:
-    """Run ``python -m sosbox.cli.main ARGS`` in a subprocess."""
-    proc = subprocess.run(
-        [sys.executable, "-m", "sosbox.cli.main", *map(str, args)],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=timeout,
-    )
-    return Run(proc.returncode, proc.stdout, proc.stderr)
+from cli_support import BEACONS_2D, Run, run_sosbox
 
 
 @pytest.fixture
 def sosbox_cli() -> Callable[..., Run]:
     return run_sosbox
-
-
-BEACONS_2D = {
-    "A": np.array([3.137, -2.281]),
-    "B": np.array([-6.412, 4.873]),
-    "C": np.array([14.29, 7.613]),
-}
 
 
 @pytest.fixture

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import synthetic
-from conftest import BEACONS_2D, Run
+from cli_support import BEACONS_2D, Run
 
 from sosbox_range.data import plaza1
 

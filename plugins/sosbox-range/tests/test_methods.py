@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import BEACONS_2D, Run
+from cli_support import BEACONS_2D, Run
 
 from sosbox.errors import ConfigError
 from sosbox_range.data import load_measurements, load_truth

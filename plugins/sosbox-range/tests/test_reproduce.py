@@ -7,7 +7,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-from conftest import Run
+from cli_support import Run
 
 from sosbox_range.reproduce import MIN_AREA, Reproduction, reproduce
 
