@@ -15,7 +15,7 @@ import numpy as np
 from sosbox.core.box import FloatArray
 from sosbox.errors import ConfigError, DataError
 
-__all__ = ["read_parameters", "write_atomically"]
+__all__ = ["check_writable", "read_parameters", "write_atomically"]
 
 
 def read_parameters(path: str | Path, names: Sequence[str]) -> FloatArray:
@@ -26,7 +26,7 @@ def read_parameters(path: str | Path, names: Sequence[str]) -> FloatArray:
     """
     p = Path(path)
     try:
-        with p.open(newline="", encoding="utf-8") as fh:
+        with p.open(newline="", encoding="utf-8-sig") as fh:
             rows = list(csv.reader(fh))
     except FileNotFoundError:
         raise DataError(f"{p}: no such file") from None
@@ -35,6 +35,9 @@ def read_parameters(path: str | Path, names: Sequence[str]) -> FloatArray:
     if not rows:
         raise DataError(f"{p}: the file is empty (a header row is needed)")
     header = [h.strip() for h in rows[0]]
+    repeated = sorted({h for h in header if h and header.count(h) > 1})
+    if repeated:
+        raise DataError(f"{p}, line 1: column {repeated[0]} appears more than once")
     missing = [n for n in names if n not in header]
     if missing:
         raise DataError(
@@ -61,6 +64,18 @@ def read_parameters(path: str | Path, names: Sequence[str]) -> FloatArray:
     if not values:
         raise DataError(f"{p}: no measurements (only a header row)")
     return np.asarray(values, dtype=np.float64)
+
+
+def check_writable(path: str | Path, flag: str) -> None:
+    """Refuse, before any work, an output path that cannot be written."""
+    target = Path(path)
+    if target.is_dir():
+        raise ConfigError(f"{flag}: {target} is a directory, not a file")
+    parent = target.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise ConfigError(f"{flag}: cannot write {target} ({parent} is not a writable directory)")
 
 
 def write_atomically(path: str | Path, data: bytes) -> None:

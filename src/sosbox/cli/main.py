@@ -8,9 +8,10 @@ argument error) ends the command with one line on stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from sosbox import __version__
 from sosbox.errors import SosboxError
@@ -21,10 +22,19 @@ if TYPE_CHECKING:
 __all__ = ["OneLineParser", "command_registry", "main"]
 
 EXIT_USAGE = 2
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-inf(inity)?$", re.IGNORECASE)
 
 
 class OneLineParser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line: ``sosbox: error: ...``."""
+    """An argument parser whose errors are one line: ``sosbox: error: ...``.
+
+    Negative numbers in any float notation (``-1e3``, ``-inf``) are values, not
+    options: no sosbox option starts with a digit or ``inf``.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
 
     def error(self, message: str) -> NoReturn:
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")

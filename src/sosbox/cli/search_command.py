@@ -57,12 +57,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Resolve the settings, read the parameters, search, report."""
     from sosbox.api import resolve_family, search
-    from sosbox.cli.files import read_parameters, write_atomically
+    from sosbox.cli.files import check_writable, read_parameters, write_atomically
     from sosbox.core.box import Box
     from sosbox.core.settings import Settings, load_toml
     from sosbox.errors import ConfigError
     from sosbox.plugins.manager import get_registry
 
+    if args.output:
+        check_writable(args.output, "-o")
     settings = Settings()
     if args.config:
         table, _ = load_toml(args.config)

@@ -93,8 +93,17 @@ class Settings:
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], source: str = "settings") -> Settings:
-        """Settings from a mapping (a parsed TOML table); unknown keys are refused."""
-        return cls().updated(data, source=source)
+        """Settings from a mapping (a parsed TOML table); unknown keys are refused.
+
+        Every error names ``source`` (the file).
+        """
+        try:
+            return cls().updated(data, source=source)
+        except ConfigError as exc:
+            message = str(exc)
+            raise ConfigError(
+                message if message.startswith(source) else f"{source}: {message}"
+            ) from None
 
     def updated(self, data: Mapping[str, Any], source: str = "overrides") -> Settings:
         """A copy with the entries of ``data`` applied.

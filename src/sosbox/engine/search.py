@@ -22,7 +22,7 @@ Cheap before expensive:
 * all (box, measurement) pairs of a chunk go to the backend in one call.
 
 When the search has run to the end, small clusters of min-size leaves (at
-most ``2^n``, the leaves around a shared corner) whose hull exceeds
+most ``4^n``, the leaves around a shared corner) whose hull exceeds
 ``2 * min_size`` are split further, so that a well-determined point gets a box
 of at most twice ``min_size``.
 """
@@ -304,6 +304,8 @@ def branch_and_prune(
 
 
 _TIGHTEN_ROUNDS = 6
+#: Clusters of at most this many leaves per axis (``4^n`` leaves) are tightened.
+_TIGHTEN_LEAVES = 4
 
 
 def _cluster_tol(box: Box) -> float:
@@ -320,9 +322,10 @@ def _tighten(
 ) -> Leaves:
     """Split small clusters of resolved leaves whose hull exceeds ``2 * min_size``.
 
-    A point on a corner shared by up to ``2^n`` min-size leaves keeps them all,
-    so their hull can reach ``2^n`` times a leaf.  Such clusters (at most
-    ``2^n`` leaves) go through more levels of the search, their surviving
+    A point on a corner shared by up to ``2^n`` min-size leaves keeps them all
+    (and maybe a few neighbours the test cannot refute), so their hull can
+    reach several times a leaf.  Such clusters (at most ``4^n`` leaves) go
+    through more levels of the search, their surviving
     children replacing them (and leaves none of whose children survive
     becoming dead ends, as in the search), until the hull is at most
     ``2 * min_size``.  Children cover their parents, so the paving stays a
@@ -343,16 +346,21 @@ def _tighten(
             for lab in range(int(labels.max()) + 1):
                 members = resolved[labels == lab]
                 hull = np.prod(hi[members].max(axis=0) - lo[members].min(axis=0))
-                if members.size <= 2**n and hull > 2 * min_size:
+                if members.size <= _TIGHTEN_LEAVES**n and hull > 2 * min_size:
                     targets.append(members)
             if not targets:
                 break
             parents = np.concatenate(targets)
+            per_parent = 1 + sum(
+                s.split(lo[:1], hi[:1])[0].shape[1] for s in (split, fallback) if s
+            )
+            if search.stats.boxes_evaluated + parents.size * per_parent > search.settings.max_boxes:
+                break  # the guard also bounds this optional pass
+            search.stats.tightened += parents.size
             state = np.zeros((parents.size, search.N), dtype=np.int8)
             frontier = search.evaluate(lo[parents], hi[parents], state)
             ends: Leaves = []
             children = _next_level(search, frontier, split, fallback, ends)
-            search.stats.tightened += parents.size
             keep = np.ones(lo.shape[0], dtype=bool)
             keep[parents] = False
             new_lo = [lo[keep], children.lo, *(e[0] for e in ends)]

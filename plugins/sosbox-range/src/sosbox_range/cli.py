@@ -81,6 +81,7 @@ def _progress(total: int, quiet: bool) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``sosbox map``; returns the exit status (errors raise SosboxError)."""
+    from sosbox.cli.files import check_writable
     from sosbox.errors import ConfigError
     from sosbox_range import output
     from sosbox_range.config import resolve
@@ -111,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
     )
     for flag, target in (("-o", args.output), ("--plot", args.plot)):
         if target:
-            output.check_writable(target, flag)
+            check_writable(target, flag)
     if args.plot and Path(args.plot).suffix.lower() != ".png":
         raise ConfigError(f"--plot: {args.plot} must end in .png (the figure is a PNG)")
     data = load_measurements(args.measurements)

@@ -139,18 +139,6 @@ def format_table(result: MappingResult) -> str:
     return "\n".join(lines)
 
 
-def check_writable(path: str | Path, flag: str) -> None:
-    """Refuse, before any work, an output path that cannot be written."""
-    target = Path(path)
-    if target.is_dir():
-        raise ConfigError(f"{flag}: {target} is a directory, not a file")
-    parent = target.parent
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise ConfigError(f"{flag}: cannot write {target} ({parent} is not a writable directory)")
-
-
 def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
     """Write ``path`` through a temporary file in its directory, then ``os.replace`` it.
 
