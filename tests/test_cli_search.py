@@ -15,6 +15,8 @@ import numpy as np
 import pytest
 
 TRUTH = np.array([1.5, -2.0])
+FAMILY = "testplugin-bilinear"
+BOX = ["--box", "0", "0", "1", "1"]
 
 
 def _run(*args: str | Path) -> subprocess.CompletedProcess[str]:
@@ -53,6 +55,30 @@ def test_search_finds_the_truth_and_writes_json(measurements: Path, tmp_path: Pa
     assert "best box: lo=" in run.stdout
 
 
+def test_box_in_scientific_notation_and_a_bom(measurements: Path, tmp_path: Path) -> None:
+    """Spreadsheet exports (a UTF-8 BOM) and bounds like -5e0 are accepted."""
+    bom = tmp_path / "bom.csv"
+    bom.write_bytes(b"\xef\xbb\xbf" + measurements.read_bytes())
+    out = tmp_path / "r.json"
+    run = _run(
+        "search",
+        FAMILY,
+        bom,
+        "--box",
+        "-5e0",
+        "-5e0",
+        "5e0",
+        "5e0",
+        "--min-size",
+        "1e-2",
+        "-o",
+        out,
+    )
+    assert run.returncode == 0, run.stderr
+    lo = np.array(json.loads(out.read_text())["best"]["lo"])
+    assert np.all(lo <= TRUTH)
+
+
 def test_config_file_then_flags(measurements: Path, tmp_path: Path) -> None:
     config = tmp_path / "c.toml"
     config.write_text('backend = "clarabel"\nmin_size = 0.1\nsplit = "bisect-longest"\n')
@@ -67,10 +93,6 @@ def test_config_file_then_flags(measurements: Path, tmp_path: Path) -> None:
     assert settings["min_size"] == 0.01 and settings["split"] == "quad"  # flags win
 
 
-BOX = ["--box", "0", "0", "1", "1"]
-FAMILY = "testplugin-bilinear"
-
-
 @pytest.mark.parametrize(
     ("args", "expected"),
     [
@@ -79,6 +101,8 @@ FAMILY = "testplugin-bilinear"
         ([FAMILY, "{m}", "--box", "1", "0", "0", "1"], "--box: box is empty"),
         ([FAMILY, "{bad}", *BOX], "line 3: px 'x' is not a number"),
         ([FAMILY, "{nocol}", *BOX], "missing column a"),
+        ([FAMILY, "{dup}", *BOX], "line 1: column px appears more than once"),
+        ([FAMILY, "{m}", *BOX, "-o", "{tmp}"], "is a directory, not a file"),
         ([FAMILY, "{m}", *BOX, "--outliers", "2"], "--outliers"),
         ([FAMILY, "{m}", *BOX, "--backend", "x"], "unknown backend 'x'"),
     ],
@@ -91,8 +115,10 @@ def test_bad_input_is_one_line_and_status_2(
     nocol = tmp_path / "nocol.csv"
     nocol.write_text("px,py\n1,2\n")
     out = tmp_path / "never.json"
-    filled = [a.format(m=measurements, bad=bad, nocol=nocol) for a in args]
-    run = _run("search", *filled, "-o", out)
+    dup = tmp_path / "dup.csv"
+    dup.write_text("px,px,py,a\n1,1,2,3\n")
+    filled = [a.format(m=measurements, bad=bad, nocol=nocol, dup=dup, tmp=tmp_path) for a in args]
+    run = _run("search", *filled) if "-o" in args else _run("search", *filled, "-o", out)
     assert run.returncode == 2
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and expected in lines[0], run.stderr
