@@ -5,7 +5,9 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= out
 
-.PHONY: install demo test lint bench clean
+OLDEST ?= .venv-oldest
+
+.PHONY: install demo test test-oldest lint bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -21,6 +23,15 @@ $(VENV)/.test-installed: $(VENV)/.installed tests/fixtures/sosbox-testplugin/pyp
 
 install: $(VENV)/.installed
 
+# The same suite against the oldest dependency versions pyproject.toml admits.
+$(OLDEST)/.installed: pyproject.toml plugins/sosbox-range/pyproject.toml constraints/oldest.txt
+	rm -rf $(OLDEST)
+	$(PYTHON) -m venv $(OLDEST)
+	$(OLDEST)/bin/python -m pip install --upgrade pip
+	$(OLDEST)/bin/pip install -c constraints/oldest.txt -e ".[dev]" -e plugins/sosbox-range \
+	    -e tests/fixtures/sosbox-testplugin
+	touch $@
+
 demo: install
 	$(BIN)/sosbox map plugins/sosbox-range/src/sosbox_range/data/plaza1/ranges.csv \
 	    --truth plugins/sosbox-range/src/sosbox_range/data/plaza1/beacons.csv \
@@ -30,6 +41,9 @@ demo: install
 
 test: $(VENV)/.test-installed
 	$(BIN)/python -m pytest
+
+test-oldest: $(OLDEST)/.installed
+	$(OLDEST)/bin/python -m pytest
 
 lint: install
 	$(BIN)/ruff check src plugins tests examples benchmarks
@@ -42,4 +56,4 @@ bench: install
 	$(BIN)/python benchmarks/bench_plaza1.py
 
 clean:
-	rm -rf $(VENV) $(OUT) .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(OLDEST) $(OUT) .pytest_cache .mypy_cache .ruff_cache
