@@ -11,6 +11,10 @@ lossless.  The optimal multiplier of ``1 - u_j^2`` is ``q_j'(t*) / g_j'(t*)``::
 The emitted certificate spends a quarter of ``m`` on ``eps`` and a quarter on
 ``delta = m / (4 n)`` added to every ``sigma_j``, which keeps ``G`` positive
 definite (its Schur complement on the last entry is at least ``m / 2``).
+
+Problems of very small or very large magnitude are rescaled by an exact power
+of two first (``b_j^2`` would underflow or overflow), and the multipliers
+scaled back: the verdict does not depend on the units of the data.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from sosbox.core.box import FloatArray
 from sosbox.core.decisions import Decisions, Status
@@ -43,6 +48,19 @@ def closed_form_minimum(problems: FloatArray) -> tuple[FloatArray, FloatArray]:
     return c + coord_min.sum(axis=-1), sigma
 
 
+#: Problems whose largest entry lies outside ``[2^-LIMIT, 2^LIMIT]`` are rescaled.
+_SCALE_LIMIT = 256
+
+
+def _power_of_two_scale(problems: FloatArray) -> NDArray[np.int64] | None:
+    """Per-problem exponents ``e`` with ``2^-e P`` of order one, or None if none is needed."""
+    peak = np.abs(problems).max(axis=(1, 2))
+    if np.all((peak == 0.0) | ((peak > 2.0**-_SCALE_LIMIT) & (peak < 2.0**_SCALE_LIMIT))):
+        return None
+    _, exponent = np.frexp(np.where(np.isfinite(peak) & (peak > 0.0), peak, 1.0))
+    return np.asarray(exponent, dtype=np.int64)
+
+
 class SeparableBackend:
     """Exact verdicts and closed-form certificates, vectorised over the batch."""
 
@@ -52,12 +70,18 @@ class SeparableBackend:
         """See :class:`~sosbox.backends.base.Backend`."""
         K = problems.shape[0]
         n = problems.shape[-1] - 1
+        exponent = _power_of_two_scale(problems) if K else None
+        if exponent is not None:
+            problems = np.ldexp(problems, -exponent[:, None, None])
         minimum, sigma_opt = closed_form_minimum(problems)
         certified = minimum > 0.0
         status = np.where(certified, np.int8(Status.INCONSISTENT), np.int8(Status.NO_CERTIFICATE))
         slack = np.where(certified, minimum, 0.0)
         sigma = np.where(certified[:, None], sigma_opt + (slack / (4.0 * n))[:, None], 0.0)
-        return Decisions(status=status.astype(np.int8).reshape(K), sigma=sigma, eps=0.25 * slack)
+        eps = 0.25 * slack
+        if exponent is not None:
+            sigma, eps = np.ldexp(sigma, exponent[:, None]), np.ldexp(eps, exponent)
+        return Decisions(status=status.astype(np.int8).reshape(K), sigma=sigma, eps=eps)
 
 
 def make_separable(family: FamilyTemplate, options: Mapping[str, Any]) -> SeparableBackend:

@@ -17,7 +17,10 @@ parameters, the box and the multipliers and
   ``alpha`` bounds every rounding error made on the way (template evaluation,
   congruence, assembly, factorisation; standard ``gamma_k = k u / (1 - k u)``
   bounds as in Higham 2002 and Rump 2006), so success proves ``G`` (exact) is
-  positive definite;
+  positive definite.  The bound holds at every scale: norms are taken after an
+  exact power-of-two rescaling (no squares underflow), and the absolute error
+  of gradual underflow (at most ``eta = 2^-1074`` per operation, amplified by
+  the factors applied after it) is added to ``alpha``;
 * ``"exact"``: redoes everything in rational arithmetic (``fractions.Fraction``)
   and checks the pivots of an exact LDL^T factorisation.
 """
@@ -40,6 +43,10 @@ from sosbox.errors import ConfigError
 VerifyMode = Literal["margin", "exact"]
 BoolArray = NDArray[np.bool_]
 UNIT_ROUNDOFF = 2.0**-53
+#: Exponent of the smallest subnormal ``2^-1074``: the largest absolute error of
+#: one operation whose result underflows, even for library functions (``pow``)
+#: that round faithfully rather than correctly (additions are exact there).
+SUBNORMAL_EXPONENT = -1074
 
 __all__ = [
     "Certificate",
@@ -74,14 +81,61 @@ def cholesky_succeeds(G: FloatArray) -> BoolArray:
     return ok
 
 
+def _safe_frobenius(M: FloatArray) -> FloatArray:
+    """``||M_k||_F`` per matrix, computed after an exact power-of-two rescaling.
+
+    The plain sum of squares underflows to zero once every entry is below
+    about 1e-154 (and overflows above 1e154); dividing by ``2^e`` first, with
+    ``2^e`` near the largest entry, changes no significant bit.
+    """
+    peak = np.abs(M).max(axis=(1, 2))
+    _, exponent = np.frexp(np.where(peak > 0.0, peak, 1.0))
+    scaled = np.ldexp(M, -exponent[:, None, None])
+    norm = np.sqrt(np.einsum("kij,kij->k", scaled, scaled))
+    return np.asarray(np.ldexp(norm, exponent), dtype=np.float64)
+
+
+def _underflow_bound(
+    constraint: GramTemplate, parameters: FloatArray, lo: FloatArray, hi: FloatArray
+) -> FloatArray:
+    """Bound on ``||G_computed - G_exact||_2`` from gradual underflow alone.
+
+    Each operation whose result underflows adds at most ``eta`` to it, which
+    the operations after it multiply by at most:
+
+    * in the template, the other factors of the term (coefficient times
+      parameters): at most ``gram_abs(max(1, |theta|))`` entrywise;
+    * in the congruence ``T^T F T``, two entries of ``|T|``: at most ``s^2``
+      with ``s = max(1 + sum_j |c_j|, max_j h_j)``;
+    * assembly and the Cholesky factorisation add ``eta``-sized errors with no
+      further amplification (Demmel 1984).
+
+    Entrywise bounds become a spectral one by the factor ``m = n + 1``.  The
+    count of ``eta`` units is rounded up to an integer before it is scaled by
+    ``eta = 2^-1074``, so the scaling itself is exact.
+    """
+    m = lo.shape[1] + 1
+    centre_abs = np.abs((lo + hi) * 0.5)
+    half_width = (hi - lo) * 0.5
+    s = np.maximum(1.0 + centre_abs.sum(axis=1), half_width.max(axis=1))
+    amplification = constraint.gram_abs(np.maximum(1.0, np.abs(parameters))).max(axis=(1, 2))
+    template = constraint.rounding_ops * amplification + 2 * m + 4
+    units = m * (s * s * template + m + 1) + 4 * m * (m + 2)
+    return np.asarray(np.ldexp(np.ceil(units * (1.0 + 1e-6)), SUBNORMAL_EXPONENT), dtype=np.float64)
+
+
 def _margin(
     G: FloatArray, M: FloatArray, sigma: FloatArray, eps: FloatArray, ops: int
 ) -> FloatArray:
-    """Upper bound on ``||G_computed - G_exact||_2`` plus Cholesky's backward error."""
+    """Upper bound on ``||G_computed - G_exact||_2`` plus Cholesky's backward error.
+
+    Relative rounding only (``|delta| <= u`` per operation); see
+    :func:`_underflow_bound` for the absolute part.
+    """
     n = sigma.shape[-1]
     m = n + 1
     diag_abs = np.abs(np.diagonal(G, axis1=1, axis2=2))
-    data = gamma(ops + 2 * n + 6) * np.sqrt(np.einsum("kij,kij->k", M, M))
+    data = gamma(ops + 2 * n + 6) * _safe_frobenius(M)
     assembly = gamma(n + 2) * (
         np.abs(eps) + np.abs(sigma).sum(axis=-1)
     ) + UNIT_ROUNDOFF * diag_abs.max(axis=-1)
@@ -158,14 +212,17 @@ def verify_batch(
     if P_u is None:
         P_u = normalise(constraint.gram(parameters) if F is None else F, lo, hi)
     P_u = P_u * sign[:, None, None]
-    M = transform_abs(constraint.gram_abs(parameters), lo, hi)
-    G = certificate_gram(
-        P_u, np.where(well_formed[:, None], sigma, 0.0), np.where(well_formed, eps, 0.0)
-    )
-    alpha = _margin(G, M, sigma, eps, constraint.rounding_ops)
-    idx = np.arange(G.shape[-1])
-    G[:, idx, idx] -= alpha[:, None]
-    return np.asarray(well_formed & cholesky_succeeds(G), dtype=bool)
+    # An overflow makes alpha or G infinite or NaN, which fails the Cholesky test.
+    with np.errstate(over="ignore", invalid="ignore"):
+        M = transform_abs(constraint.gram_abs(parameters), lo, hi)
+        G = certificate_gram(
+            P_u, np.where(well_formed[:, None], sigma, 0.0), np.where(well_formed, eps, 0.0)
+        )
+        alpha = _margin(G, M, sigma, eps, constraint.rounding_ops)
+        alpha += 2.0 * _underflow_bound(constraint, parameters, lo, hi)
+        idx = np.arange(G.shape[-1])
+        G[:, idx, idx] -= alpha[:, None]
+        return np.asarray(well_formed & cholesky_succeeds(G), dtype=bool)
 
 
 def exact_positive_definite(G: Sequence[Sequence[Fraction]]) -> bool:

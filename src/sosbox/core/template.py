@@ -17,12 +17,20 @@ from typing import Literal
 import numpy as np
 
 from sosbox.core.box import FloatArray
-from sosbox.errors import ConfigError
+from sosbox.core.normal_form import transform_abs
+from sosbox.errors import ConfigError, DataError
 
 Kind = Literal["eq", "ge"]
 ExactGram = Callable[[Sequence[Fraction]], list[list[Fraction]]]
 
-__all__ = ["ExactGram", "FamilyTemplate", "GramTemplate", "Kind"]
+__all__ = ["MAX_MAGNITUDE", "ExactGram", "FamilyTemplate", "GramTemplate", "Kind"]
+
+#: Largest coefficient magnitude a search accepts: the coefficients of every
+#: constraint in the box-normalised coordinates of the initial box (their
+#: absolute terms, with parameters below one counted as one) must stay below
+#: ``2^960`` (about 1e289), so that the verifier's rounding bounds, sums and
+#: squares stay finite in double precision.
+MAX_MAGNITUDE = 2.0**960
 
 
 @dataclass(frozen=True)
@@ -115,3 +123,38 @@ class FamilyTemplate:
             row = int(np.argmax(bad.any(axis=1)))
             raise ConfigError(f"family {self.name!r}: measurement {row} has a non-finite parameter")
         return arr
+
+    def check_scale(self, parameters: FloatArray, lo: FloatArray, hi: FloatArray) -> None:
+        """Refuse data too large for double precision on the box ``[lo, hi]``.
+
+        The bound is :data:`MAX_MAGNITUDE` on ``|T|^T A(max(1, |theta|)) |T|``,
+        ``A`` the template's term magnitudes and ``T`` the box normalisation:
+        it dominates every quantity the search and the verifier compute on the
+        box or any sub-box.  Values whose squares overflow (a range of 1e155,
+        an error bound of 1e308) fail it; there is no silent ``inf`` arithmetic.
+
+        Raises
+        ------
+        DataError
+            Naming the first measurement that is too large.
+        """
+        box_lo = np.broadcast_to(np.asarray(lo, dtype=np.float64), (1, self.dim))
+        box_hi = np.broadcast_to(np.asarray(hi, dtype=np.float64), (1, self.dim))
+        theta = np.maximum(1.0, np.abs(parameters))
+        with np.errstate(over="ignore", invalid="ignore"):
+            peak = np.zeros(theta.shape[0])
+            for constraint in self.constraints:
+                M = transform_abs(
+                    constraint.gram_abs(theta),
+                    np.repeat(box_lo, theta.shape[0], axis=0),
+                    np.repeat(box_hi, theta.shape[0], axis=0),
+                )
+                peak = np.maximum(peak, np.where(np.isfinite(M), M, np.inf).max(axis=(1, 2)))
+        too_large = ~(peak <= MAX_MAGNITUDE)
+        if too_large.any():
+            row = int(np.argmax(too_large))
+            raise DataError(
+                f"family {self.name!r}: measurement {row} is too large for double precision "
+                f"on the initial box (a coefficient reaches {peak[row]:.3g}; the limit is "
+                f"{MAX_MAGNITUDE:.3g}): rescale the data to smaller units"
+            )

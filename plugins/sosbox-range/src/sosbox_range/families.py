@@ -40,6 +40,7 @@ __all__ = [
     "family_name",
     "family_parameters",
     "family_specs",
+    "subtract_rounded_down",
 ]
 
 _AXES = ("x", "y", "z")
@@ -58,14 +59,27 @@ def family_parameters(
     """The ``(N, p)`` parameter rows of :func:`family_name` ``(dim, error_bound)``.
 
     ``(p_1, ..., p_n, r)`` for the equality model, ``(p_1, ..., p_n, r, e, r_lo)``
-    with ``r_lo = max(r - e, 0)`` for the bounded-error model.
+    with ``r_lo = max(r - e, 0)`` for the bounded-error model, ``r - e`` rounded
+    down so that the band never excludes a distance the model allows.
     """
     pos = np.asarray(positions, dtype=np.float64)
     r = np.asarray(ranges, dtype=np.float64)
     if error_bound <= 0:
         return np.column_stack([pos, r])
     e = np.full_like(r, float(error_bound))
-    return np.column_stack([pos, r, e, np.maximum(r - e, 0.0)])
+    return np.column_stack([pos, r, e, np.maximum(subtract_rounded_down(r, e), 0.0)])
+
+
+def subtract_rounded_down(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``a - b`` rounded toward minus infinity (the largest float ``<=`` the exact difference).
+
+    Knuth's TwoSum gives the rounding error ``err = (a - b) - fl(a - b)`` exactly;
+    where it is negative the rounded difference is one ulp too large.
+    """
+    diff = a - b
+    virtual = diff - a
+    err = (a - (diff - virtual)) - (b + virtual)
+    return np.where(err < 0.0, np.nextafter(diff, -np.inf), diff)
 
 
 @cache
