@@ -131,3 +131,25 @@ def test_search_is_listed_as_a_built_in_command() -> None:
         line for line in run.stdout.splitlines() if line.split()[:2] == ["command", "search"]
     )
     assert "sosbox (built-in commands)" in row
+
+
+def test_unicode_line_breaks_and_quoted_newlines_stay_in_their_field(
+    measurements: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Only the csv module splits lines; line numbers count physical lines."""
+    from sosbox.cli.main import main
+
+    breaks = "\u2028\u2029\x85\x0b\x0c\x1c\x1d\x1e\u2028\u2029\x85\x0b"
+    head, *rows = measurements.read_text().splitlines()
+    text = f"{head},note\n" + "".join(
+        f'{row},"{ch} and\na second line"\n' for row, ch in zip(rows, breaks, strict=True)
+    )
+    good = tmp_path / "notes.csv"
+    good.write_text(text, encoding="utf-8")
+    out = tmp_path / "r.json"
+    assert main(["search", FAMILY, str(good), *BOX, "--max-boxes", "20", "-o", str(out)]) == 0
+    assert json.loads(out.read_text())["n_measurements"] == 12
+    bad = tmp_path / "bad.csv"
+    bad.write_text(text + "9,x,1,1,\n", encoding="utf-8")  # 12 rows of 2 lines each
+    assert main(["search", FAMILY, str(bad), *BOX]) == 2
+    assert f"{bad}, line 26: a 'x' is not a number" in capsys.readouterr().err

@@ -284,6 +284,7 @@ def test_settings_round_trip_into_the_result(range2d: sosbox.QuadraticConstraint
         "verify": "exact",
         "max_boxes": 123_456,
         "time_budget": 60.0,
+        "on_backend_error": "undecided",
         "record_explored": True,
     }
     assert set(chosen) == set(Settings().to_dict())

@@ -20,8 +20,10 @@ import pytest
 from core_helpers import RangePairs, distance_bounds, random_range_pairs
 from suite_support import normalised_pairs, range_family
 
+import sosbox
 from sosbox.core.certificate import verify_batch
 from sosbox.core.decisions import Status
+from sosbox.errors import DataError
 from sosbox.plugins.manager import Registry
 
 SCALES = [-270, -300, -400, -520]
@@ -100,3 +102,24 @@ def test_verdicts_do_not_depend_on_the_units(
     expected = np.flatnonzero(pairs.inconsistent)
     assert not np.setdiff1d(verified, expected).size
     assert verified.size >= 0.999 * expected.size
+
+
+def test_huge_values_are_refused_not_searched() -> None:
+    robots = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0]])
+    beacon = np.array([3.0, 4.0])
+    ranges = np.linalg.norm(robots - beacon, axis=1)
+    box = ([-20.0, -20.0], [20.0, 20.0])
+    family = range_family(2)
+    ok = sosbox.search(family, np.column_stack([robots, ranges]), box, min_size=0.5)
+    assert ok.contains(beacon, 0.0)
+    huge = np.column_stack([robots, ranges * 1e155])
+    with pytest.raises(DataError, match="too large for double precision"):
+        sosbox.search(family, huge, box, min_size=0.5)
+    with pytest.raises(DataError, match="measurement 0"):
+        sosbox.search(family, np.column_stack([robots, ranges]), ([-1e160] * 2, [1e160] * 2))
+
+
+def test_huge_error_bound_is_refused(bounded_range2d: sosbox.ConstraintFamily) -> None:
+    theta = np.array([[0.0, 0.0, 5.0, 1e308], [10.0, 0.0, 8.0, 1e308]])
+    with pytest.raises(DataError, match="too large for double precision"):
+        sosbox.search(bounded_range2d, theta, ([-20.0, -20.0], [20.0, 20.0]), min_size=0.5)

@@ -23,6 +23,7 @@ DEFAULTS: dict[str, Any] = {
     "verify": "margin",
     "max_boxes": 2_000_000,
     "time_budget": None,
+    "on_backend_error": "stop",
     "record_explored": False,
 }
 
@@ -52,6 +53,7 @@ min_size = 1e-3
 verify = "exact"
 max_boxes = 5000
 time_budget = 12.5
+on_backend_error = "undecided"
 record_explored = true
 
 [backend_options]
@@ -75,6 +77,7 @@ error_bound = 4.0
         "verify": "exact",
         "max_boxes": 5000,
         "time_budget": 12.5,
+        "on_backend_error": "undecided",
         "record_explored": True,
     }
     assert settings.budget(10) == 2

@@ -13,7 +13,7 @@ from sosbox.core.settings import Settings
 from sosbox.core.template import FamilyTemplate
 from sosbox.engine.result import SearchResult
 from sosbox.engine.search import ProgressCallback, branch_and_prune
-from sosbox.errors import ConfigError
+from sosbox.errors import BackendError, ConfigError, SosboxError
 from sosbox.plugins.manager import Registry, get_registry
 from sosbox.splitting.strategies import SplitStrategy
 
@@ -98,9 +98,28 @@ def search(
 def make_backend(
     template: FamilyTemplate, settings: Settings, registry: Registry | None = None
 ) -> Backend:
-    """Build the backend named in ``settings`` for ``template``."""
-    spec = (registry or get_registry()).backends.get(settings.backend)
-    return spec.factory(template, settings.backend_options)  # type: ignore[no-any-return]
+    """Build the backend named in ``settings`` for ``template``.
+
+    A factory that raises anything but a :class:`~sosbox.errors.SosboxError`,
+    or returns an object without a ``decide`` method, is a
+    :class:`~sosbox.errors.BackendError` naming the backend.
+    """
+    name = settings.backend
+    spec = (registry or get_registry()).backends.get(name)
+    try:
+        backend = spec.factory(template, settings.backend_options)
+    except SosboxError:
+        raise
+    except Exception as exc:
+        raise BackendError(
+            f"backend {name!r}: its factory raised {type(exc).__name__}: {exc}"
+        ) from exc
+    if not callable(getattr(backend, "decide", None)):
+        raise BackendError(
+            f"backend {name!r}: its factory returned {type(backend).__name__!r}, "
+            "which has no decide() method"
+        )
+    return backend  # type: ignore[no-any-return]
 
 
 def split_strategy(name: str, registry: Registry | None = None) -> SplitStrategy:

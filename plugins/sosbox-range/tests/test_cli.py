@@ -3,8 +3,15 @@
 from __future__ import annotations
 
 import json
+import multiprocessing
+import os
+import signal
+import subprocess
+import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -291,3 +298,142 @@ def test_unwritable_outputs_are_refused_before_the_search(
     assert run.returncode == 2 and expected in run.stderr
     assert len(run.stderr.strip().splitlines()) == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ok.csv"]
+
+
+# --- CSV line handling, lost workers, interrupted runs, stale temporaries -----
+
+LINE_BREAKS = "\u2028\u2029\x85\x0b\x0c\x1c\x1d\x1e"
+
+
+def test_unicode_line_breaks_and_quoted_newlines_stay_in_their_field(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Only the csv module splits lines: U+2028 & co. and quoted newlines are field content."""
+    from sosbox.cli.main import main
+
+    robots = [(0, 0), (3, 1), (1, 4), (-2, 2), (4, 4), (2, -3), (-1, -1), (5, 0)]
+    rows = "".join(
+        f'a\u2028b,{x},{y},{float(np.hypot(x - 1, y - 1))!r},"note {ch}\nsecond line"\n'
+        for ch, (x, y) in zip(LINE_BREAKS, robots, strict=True)
+    )
+    head = "beacon_id,robot_x,robot_y,range,note\n"
+    data = _write(tmp_path, head + rows, "u.csv")
+    out = tmp_path / "u.json"
+    assert main(["map", str(data), "-o", str(out), "--quiet", "--min-size", "0.01"]) == 0
+    (beacon,) = json.loads(out.read_text())["beacons"]
+    assert beacon["id"] == "a\u2028b" and beacon["n_measurements"] == len(robots)
+    assert beacon["status"] == "ok"
+    bad = _write(tmp_path, head + rows + "a,1,x,1,\n", "v.csv")  # 8 rows of 2 lines each
+    assert main(["map", str(bad)]) == 2
+    assert f"{bad}, line 18: robot_y 'x' is not a number" in capsys.readouterr().err
+
+
+def _oom_for(beacon_id: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make the worker that maps ``beacon_id`` die as the out-of-memory killer would kill it."""
+    import sosbox_range.mapping as mapping
+
+    if multiprocessing.get_start_method() != "fork":
+        pytest.skip("the patch reaches the worker processes through fork")
+    real = mapping.map_beacon
+
+    def killed(beacon: Any, options: Any, truth: Any) -> Any:
+        if beacon.id == beacon_id:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return real(beacon, options, truth)
+
+    monkeypatch.setattr(mapping, "map_beacon", killed)
+
+
+def test_a_killed_worker_fails_its_beacon_and_keeps_the_others(
+    data2d: tuple[Path, Path],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from sosbox.cli.main import main
+
+    _oom_for("B", monkeypatch)
+    ranges, truth = data2d
+    out = tmp_path / "r.json"
+    argv = ["map", str(ranges), "--truth", str(truth), "--jobs", "2", "--min-size", "0.1"]
+    assert main([*argv, "-o", str(out), "--quiet"]) == 0
+    beacons = json.loads(out.read_text())["beacons"]
+    assert [b["id"] for b in beacons] == list(BEACONS_2D)  # file order, as with --jobs 1
+    a, b, c = beacons
+    assert a["status"] == c["status"] == "ok" and a["contains_truth"] and c["contains_truth"]
+    assert b["status"] == "failed" and b["box"] is None and b["estimate"] is None
+    assert "killed by SIGKILL (e.g. by the out-of-memory killer)" in b["message"]
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f"sosbox: warning: beacon 'B' failed: {b['message']}"]
+
+
+def test_an_interrupt_stops_the_workers_at_once(data2d: tuple[Path, Path]) -> None:
+    """SIGTERM/Ctrl-C (KeyboardInterrupt) does not wait for the running searches."""
+    import sosbox_range.mapping as mapping
+    from sosbox_range.data import load_measurements
+
+    if multiprocessing.get_start_method() != "fork":
+        pytest.skip("the patch reaches the worker processes through fork")
+    real = mapping.map_beacon
+
+    def slow(beacon: Any, options: Any, truth: Any) -> Any:
+        if beacon.id != "A":
+            time.sleep(120)
+        return real(beacon, options, truth)
+
+    def interrupt(_: Any) -> None:
+        raise KeyboardInterrupt
+
+    data = load_measurements(data2d[0])
+    started = time.monotonic()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(mapping, "map_beacon", slow)
+        with pytest.raises(KeyboardInterrupt):
+            mapping.map_beacons(data, jobs=3, on_result=interrupt, min_size=0.5)
+    assert time.monotonic() - started < 60
+    assert multiprocessing.active_children() == []
+
+
+def test_a_rerun_removes_the_temporaries_of_a_killed_run(
+    data2d: tuple[Path, Path], tmp_path: Path
+) -> None:
+    from sosbox.cli.main import main
+
+    done = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)  # fmt: skip
+    dead = int(done.stdout)
+    out, png = tmp_path / "res" / "r.json", tmp_path / "res" / "f.png"
+    out.parent.mkdir()
+    left = [out.parent / f".r.json.{dead}.0123abcd.tmp", out.parent / f".f.png.{dead}.89ef.tmp"]
+    for p in left:
+        p.write_bytes(b"partial")
+    argv = ["map", str(data2d[0]), "--beacon", "A", "--min-size", "0.5", "--quiet"]
+    assert main([*argv, "-o", str(out), "--plot", str(png)]) == 0
+    assert sorted(p.name for p in out.parent.iterdir()) == ["f.png", "r.json"]
+
+
+def test_a_worker_error_is_one_line_and_stops_the_other_workers(
+    data2d: tuple[Path, Path],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    import sosbox_range.mapping as mapping
+    from sosbox.cli.main import main
+    from sosbox.errors import DataError
+
+    if multiprocessing.get_start_method() != "fork":
+        pytest.skip("the patch reaches the worker processes through fork")
+
+    def fails_or_hangs(beacon: Any, options: Any, truth: Any) -> Any:
+        if beacon.id == "A":
+            raise DataError(f"beacon {beacon.id!r}: broken")
+        time.sleep(120)
+
+    monkeypatch.setattr(mapping, "map_beacon", fails_or_hangs)
+    started = time.monotonic()
+    out = tmp_path / "r.json"
+    assert main(["map", str(data2d[0]), "--jobs", "3", "-o", str(out), "--quiet"]) == 2
+    assert time.monotonic() - started < 60 and multiprocessing.active_children() == []
+    assert capsys.readouterr().err.splitlines() == ["sosbox: error: beacon 'A': broken"]
+    assert not out.exists()

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from fractions import Fraction
 
 import numpy as np
 import pytest
 
+import sosbox
 from sosbox.plugins.manager import get_registry
 from sosbox_range.families import FAMILY_NAMES, build_family, family_name, family_parameters
 
@@ -67,3 +69,34 @@ def test_hooks_import_nothing_heavy() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_lower_radius_is_rounded_down_so_no_allowed_point_is_pruned() -> None:
+    """r = 5 + 16 ulp/2, e = 2^-51: the exact r - e lies between two floats.
+
+    Rounded to nearest, ``r_lo`` would be ``r`` itself and exclude the distances
+    in ``[r - e, r)`` that the model allows.  The box below holds such points
+    (its largest distance is about ``r - 2^-53``), so exact verification
+    must not prune it.
+    """
+    r, e = 5.0 + 16 * 2.0**-51, 2.0**-51
+    params = family_parameters(np.zeros((1, 2)), np.array([r]), e)
+    r_lo = float(params[0, 4])
+    assert Fraction(r_lo) <= Fraction(r) - Fraction(e) < Fraction(float(np.nextafter(r_lo, np.inf)))
+    x = 5.0 + 14 * 2.0**-51
+    box = ([x - 2.0**-50, 0.0], [x, 8e-8])
+    far = Fraction(x) ** 2 + Fraction(8e-8) ** 2
+    assert (Fraction(r) - Fraction(e)) ** 2 < far < Fraction(r) ** 2  # an allowed point inside
+    kept = sosbox.search("range2d-bounded", params, box, verify="exact", min_size=1.0)
+    assert kept.n_leaves == 1
+    assert r - e == r  # rounded to nearest, r_lo would have been r itself
+
+
+def test_lower_radius_is_the_largest_float_below_r_minus_e() -> None:
+    rng = np.random.default_rng(11)
+    r = rng.uniform(0.0, 10.0, 2_000) * 10.0 ** rng.uniform(-6, 6, 2_000)
+    e = rng.uniform(0.0, 10.0, 2_000) * 10.0 ** rng.uniform(-6, 6, 2_000)
+    for r_k, e_k in zip(r, e, strict=True):
+        r_lo = float(family_parameters(np.zeros((1, 2)), np.array([r_k]), float(e_k))[0, 4])
+        exact = max(Fraction(r_k) - Fraction(e_k), Fraction(0))
+        assert Fraction(r_lo) <= exact < Fraction(float(np.nextafter(r_lo, np.inf)))

@@ -4,7 +4,12 @@ A backend receives ``(K, n+1, n+1)`` Gram matrices ``P`` of polynomials ``p`` in
 box-normalised coordinates and answers, for each, whether it found multipliers
 ``sigma >= 0, eps > 0`` with ``P + diag(sigma, -eps - sum(sigma))`` positive
 definite (see :mod:`sosbox.core.certificate`).  It never prunes anything itself:
-the engine verifies every multiplier it returns before using it.
+the engine checks every answer (:func:`~sosbox.core.decisions.checked_decisions`)
+and verifies every multiplier it returns before using it.  An exception from
+``decide`` stops the search with a :class:`~sosbox.errors.BackendError` or
+leaves the batch undecided (setting ``on_backend_error``).  With a
+``time_budget``, ``decide`` runs in a worker thread (one per search, not the
+one that built the backend) and is abandoned at the deadline.
 """
 
 from __future__ import annotations
@@ -16,8 +21,9 @@ from typing import Any, Protocol, runtime_checkable
 from sosbox.core.box import FloatArray
 from sosbox.core.decisions import Decisions
 from sosbox.core.template import FamilyTemplate
+from sosbox.errors import BackendError
 
-__all__ = ["Backend", "BackendFactory", "BackendSpec"]
+__all__ = ["Backend", "BackendFactory", "BackendSpec", "backend_failure", "backend_label"]
 
 
 @runtime_checkable
@@ -47,3 +53,24 @@ class BackendSpec:
     name: str
     factory: BackendFactory
     description: str = ""
+
+
+def backend_label(backend: object) -> str:
+    """``backend 'name'`` for messages (the class name when ``name`` is no string)."""
+    name = getattr(backend, "name", None)
+    if not isinstance(name, str) or not name:
+        name = type(backend).__name__
+    return f"backend {name!r}"
+
+
+def backend_failure(who: str, exc: Exception) -> BackendError:
+    """One-line error for an exception a backend's ``decide`` raised.
+
+    A :class:`~sosbox.errors.BackendError` that already names a backend
+    (``backend '...``) is kept; anything else is wrapped with ``who`` and the
+    exception's type.
+    """
+    if isinstance(exc, BackendError) and str(exc).startswith("backend '"):
+        return exc
+    detail = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+    return BackendError(f"{who} failed: {detail}")

@@ -57,7 +57,9 @@ Stopping rules (per problem, the batch shrinks to the unsettled ones)
   ``<Z, P> <= -dual_threshold`` (scaled), far above rounding errors;
 * ``UNDECIDED`` after ``max_iter`` Newton steps, when ``mu`` drops below
   ``1e-13`` without a decision (a tie), or on a numerical failure.
-  Undecided problems are sent to the optional ``fallback`` backend.
+  Undecided problems are sent to the optional ``fallback`` backend, whose
+  answer is checked like any backend's (a malformed answer or an exception
+  becomes a ``BackendError`` naming it).
 
 Batches larger than ``chunk_size`` are processed in chunks; every operation is
 element-wise per problem, so the answers do not depend on the chunking.
@@ -72,11 +74,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from sosbox.backends.base import Backend, BackendFactory
+from sosbox.backends.base import Backend, BackendFactory, backend_failure, backend_label
 from sosbox.core.box import FloatArray
-from sosbox.core.decisions import Decisions, Status
+from sosbox.core.decisions import Decisions, Status, checked_decisions
 from sosbox.core.template import FamilyTemplate
-from sosbox.errors import ConfigError
+from sosbox.errors import BackendError, ConfigError
 
 __all__ = ["BatchedBackend", "make_batched"]
 
@@ -426,11 +428,20 @@ class BatchedBackend:
             undecided = np.flatnonzero(out.status == Status.UNDECIDED)
             if undecided.size:
                 self.fallback_calls += int(undecided.size)
-                extra = self.fallback.decide(problems[undecided])
+                extra = self._ask_fallback(self.fallback, problems[undecided])
                 out.status[undecided] = extra.status
                 out.sigma[undecided] = extra.sigma
                 out.eps[undecided] = extra.eps
         return out
+
+    def _ask_fallback(self, fallback: Backend, problems: FloatArray) -> Decisions:
+        """The fallback's checked answer; a failure is a BackendError naming it."""
+        who = f"backend 'batched': fallback {backend_label(fallback)}"
+        try:
+            answer = fallback.decide(problems)
+        except Exception as exc:
+            raise backend_failure(who, exc) from exc
+        return checked_decisions(answer, problems.shape[0], self.n, who)
 
     def _decide_chunk(
         self, P: FloatArray, out: Decisions, iterations: IntArray, offset: int
@@ -521,6 +532,11 @@ def make_batched(
         if not isinstance(fallback_options, Mapping):
             raise ConfigError("backend 'batched': fallback_options must be a table")
         fallback = resolve(fallback_name)(family, fallback_options)
+        if not callable(getattr(fallback, "decide", None)):
+            raise BackendError(
+                f"backend 'batched': fallback {fallback_name!r} built "
+                f"{type(fallback).__name__!r}, which has no decide() method"
+            )
     return BatchedBackend(
         family.dim,
         max_iter=_int_option("max_iter", values["max_iter"], 0),

@@ -7,7 +7,6 @@ plugin's command.  Settings: defaults < ``--config FILE.toml`` < flags.
 from __future__ import annotations
 
 import argparse
-import json
 from typing import Any
 
 from sosbox.plugins.records import CliCommand
@@ -57,13 +56,22 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Resolve the settings, read the parameters, search, report."""
     from sosbox.api import resolve_family, search
-    from sosbox.cli.files import check_writable, read_parameters, write_atomically
+    from sosbox.cli.files import (
+        check_distinct,
+        check_writable,
+        json_bytes,
+        read_parameters,
+        write_atomically,
+    )
     from sosbox.core.box import Box
     from sosbox.core.settings import Settings, load_toml
     from sosbox.errors import ConfigError
     from sosbox.plugins.manager import get_registry
 
     if args.output:
+        check_distinct(
+            {"-o": args.output}, {"PARAMETERS.csv": args.parameters, "--config": args.config}
+        )
         check_writable(args.output, "-o")
     settings = Settings()
     if args.config:
@@ -92,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
     if args.output:
         doc: dict[str, Any] = result.to_dict(include_leaves=args.leaves)
         doc["inputs"] = {"family": args.family, "parameters": args.parameters}
-        write_atomically(args.output, json.dumps(doc, indent=2).encode())
+        write_atomically(args.output, json_bytes(doc, "-o"))
     best = result.best
     tolerated = result.outliers_tolerated
     print(f"{family.name}: {result.n_measurements} measurements, {tolerated} tolerated as outliers")

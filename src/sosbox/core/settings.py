@@ -14,6 +14,7 @@ from sosbox.errors import ConfigError
 __all__ = ["Settings", "load_toml"]
 
 _VERIFY_MODES = ("margin", "exact")
+_ON_BACKEND_ERROR = ("stop", "undecided")
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,17 @@ class Settings:
         Guard: stop (and say so) once this many boxes have been evaluated.
     time_budget
         Guard: stop (and say so) after this many seconds; ``None`` for no limit.
+        It also bounds each backend call: with a budget, calls run in a worker
+        thread that is abandoned when the budget runs out.
+    on_backend_error
+        What a backend call that raises or returns a malformed answer does:
+        ``"stop"`` (default) ends the search with a
+        :class:`~sosbox.errors.BackendError` naming the backend and the
+        exception; ``"undecided"`` leaves the call's pairs undecided (counted
+        in ``stats.solver_errors``) and goes on.  Neither prunes anything.
+        ``"stop"`` is the default because undecided pairs are never pruned: a
+        backend failing on every call would silently give the initial box
+        back, or huge boxes, as an "exhausted" search.
     record_explored
         Keep every surviving box of every level in the result (for figures).
     """
@@ -54,6 +66,7 @@ class Settings:
     verify: str = "margin"
     max_boxes: int = 2_000_000
     time_budget: float | None = None
+    on_backend_error: str = "stop"
     record_explored: bool = False
 
     def __post_init__(self) -> None:
@@ -90,6 +103,11 @@ class Settings:
             raise ConfigError(f"max_boxes must be a positive integer, got {self.max_boxes!r}")
         if self.time_budget is not None and not _number("time_budget", self.time_budget) > 0:
             raise ConfigError(f"time_budget must be > 0 seconds, got {self.time_budget!r}")
+        if self.on_backend_error not in _ON_BACKEND_ERROR:
+            raise ConfigError(
+                f"on_backend_error must be one of {', '.join(_ON_BACKEND_ERROR)}, "
+                f"got {self.on_backend_error!r}"
+            )
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], source: str = "settings") -> Settings:
@@ -152,10 +170,13 @@ def load_toml(
     """
     p = Path(path)
     try:
-        with p.open("rb") as fh:
-            data = tomllib.load(fh)
+        data = tomllib.loads(p.read_bytes().decode("utf-8"))
     except OSError as exc:
         raise ConfigError(f"{p}: cannot read config file ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{p}: not a TOML file: byte {exc.start} is not UTF-8 text ({exc.reason})"
+        ) from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: invalid TOML ({exc})") from None
     allowed = set(sections)

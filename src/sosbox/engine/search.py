@@ -21,6 +21,14 @@ Cheap before expensive:
   spent stops being tested;
 * all (box, measurement) pairs of a chunk go to the backend in one call.
 
+The backend is not trusted: every answer is checked
+(:func:`~sosbox.core.decisions.checked_decisions`) and every certificate
+verified before it prunes.  A call that raises or returns a malformed answer
+stops the search with a :class:`~sosbox.errors.BackendError` or leaves its
+pairs undecided (setting ``on_backend_error``); neither prunes anything.  With a
+``time_budget``, calls run in a worker thread and are abandoned at the deadline
+(see :class:`_BackendCaller`).
+
 When the search has run to the end, small clusters of min-size leaves (at
 most ``4^n``, the leaves around a shared corner) whose hull exceeds
 ``2 * min_size`` are split further, so that a well-determined point gets a box
@@ -29,17 +37,19 @@ of at most twice ``min_size``.
 
 from __future__ import annotations
 
+import queue
+import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from sosbox.backends.base import Backend
+from sosbox.backends.base import Backend, backend_failure, backend_label
 from sosbox.core.box import Box, FloatArray, box_sizes
 from sosbox.core.certificate import VerifyMode, verify_batch
-from sosbox.core.decisions import Decisions, Status
+from sosbox.core.decisions import Decisions, Status, checked_decisions
 from sosbox.core.normal_form import normalise, sample_values
 from sosbox.core.settings import Settings
 from sosbox.core.template import FamilyTemplate
@@ -69,6 +79,85 @@ class _StopSearch(Exception):  # noqa: N818 - a control-flow signal, not an erro
 
 
 @dataclass
+class _Job:
+    """One ``decide`` call handed to the worker thread."""
+
+    problems: FloatArray
+    done: threading.Event = field(default_factory=threading.Event)
+    answer: object = None
+    error: BaseException | None = None
+
+    def run(self, decide: Callable[[FloatArray], object]) -> None:
+        try:
+            self.answer = decide(self.problems)
+        except BaseException as exc:  # re-raised in the searching thread
+            self.error = exc
+        finally:
+            self.done.set()
+
+
+class _BackendCaller:
+    """Calls ``backend.decide``, within the search's deadline when it has one.
+
+    Without a deadline the call runs in the searching thread.  With one, calls
+    run one at a time in a daemon worker thread; if a call has not returned by
+    the deadline, :class:`_StopSearch` ends the search (``"time_budget"``) and
+    the call is abandoned: Python cannot stop a thread, so it runs on until
+    ``decide`` returns, its answer is discarded, and it does not keep the
+    process alive.  Exceptions of the call (``KeyboardInterrupt`` included)
+    are re-raised in the searching thread.
+    """
+
+    def __init__(self, backend: Backend, deadline: float | None) -> None:
+        self.decide: Callable[[FloatArray], object] = backend.decide
+        self.deadline = deadline
+        self._jobs: queue.SimpleQueue[_Job | None] | None = None
+
+    def __call__(self, problems: FloatArray) -> object:
+        if self.deadline is None:
+            return self.decide(problems)
+        remaining = self.deadline - time.perf_counter()
+        if remaining <= 0.0:
+            raise _StopSearch("time_budget")
+        job = _Job(problems)
+        self._queue().put(job)
+        if not job.done.wait(min(remaining, threading.TIMEOUT_MAX)):
+            raise _StopSearch("time_budget")
+        if job.error is not None:
+            raise job.error
+        return job.answer
+
+    def _queue(self) -> queue.SimpleQueue[_Job | None]:
+        if self._jobs is None:
+            jobs: queue.SimpleQueue[_Job | None] = queue.SimpleQueue()
+            worker = threading.Thread(
+                target=_work, args=(jobs, self.decide), name="sosbox-backend", daemon=True
+            )
+            worker.start()
+            self._jobs = jobs
+        return self._jobs
+
+    def close(self) -> None:
+        """Let the worker thread end once its current call (if any) returns."""
+        if self._jobs is not None:
+            self._jobs.put(None)
+            self._jobs = None
+
+
+def _work(jobs: queue.SimpleQueue[_Job | None], decide: Callable[[FloatArray], object]) -> None:
+    while (job := jobs.get()) is not None:
+        job.run(decide)
+
+
+def _solver_errors(backend: object) -> int:
+    """The backend's own count of solves that raised (0 when it keeps none)."""
+    try:
+        return int(getattr(backend, "solver_errors", 0))
+    except Exception:
+        return 0
+
+
+@dataclass
 class _Frontier:
     lo: FloatArray
     hi: FloatArray
@@ -94,6 +183,9 @@ class _Search:
         self.theta = parameters
         self.N = parameters.shape[0]
         self.backend = backend
+        self.who = backend_label(backend)
+        if not callable(getattr(backend, "decide", None)):
+            raise BackendError(f"{self.who} has no decide() method")
         self.budget = settings.budget(self.N)
         self.verify: VerifyMode = "exact" if settings.verify == "exact" else "margin"
         self.grams = [c.gram(parameters) for c in family.constraints]
@@ -103,6 +195,9 @@ class _Search:
         self.deadline = (
             time.perf_counter() + settings.time_budget if settings.time_budget is not None else None
         )
+        self.call = _BackendCaller(backend, self.deadline)
+        #: Problems of backend calls that failed (``on_backend_error = "undecided"``).
+        self.failed = 0
         order = np.random.default_rng(_ORDER_SEED).permutation(self.N)
         self.chunks: list[NDArray[np.int64]] = []
         start, size = 0, _FIRST_CHUNK
@@ -114,6 +209,19 @@ class _Search:
     def check_time(self) -> None:
         if self.deadline is not None and time.perf_counter() > self.deadline:
             raise _StopSearch("time_budget")
+
+    def decide(self, problems: FloatArray) -> Decisions:
+        """The backend's checked answer; on a failure, stop or leave every problem undecided."""
+        K, n = problems.shape[0], self.family.dim
+        try:
+            return checked_decisions(self.call(problems), K, n, self.who)
+        except _StopSearch:
+            raise
+        except Exception as exc:
+            if self.settings.on_backend_error == "stop":
+                raise backend_failure(self.who, exc) from exc
+            self.failed += K
+            return Decisions.empty(K, n)
 
     def evaluate(self, lo: FloatArray, hi: FloatArray, state: StateArray) -> _Frontier:
         """Test pending measurements against boxes until each box is decided."""
@@ -172,8 +280,7 @@ class _Search:
             if out_idx.size + in_idx.size == 0:
                 continue
             problems = np.concatenate([P_u[out_idx] * sign[out_idx, None, None], P_u[in_idx]])
-            decisions = self.backend.decide(problems)
-            _check_decisions(self.backend, decisions, problems.shape[0], self.family.dim)
+            decisions = self.decide(problems)
             self.stats.solves += problems.shape[0]
             status = decisions.status
             proven_in = status[out_idx.size :] == Status.INCONSISTENT
@@ -185,38 +292,25 @@ class _Search:
             if proposed.size == 0:
                 continue
             rows = todo[cand[proposed]]
-            verified = verify_batch(
-                constraint,
-                self.theta[meas[rows]],
-                lo[rows],
-                hi[rows],
-                sign[cand[proposed]],
-                decisions.sigma[proposed],
-                decisions.eps[proposed],
-                mode=self.verify,
-                P_u=P_u[cand[proposed]],
-            )
+            # Untrusted multipliers (1e308, ...) may overflow; such certificates fail.
+            with np.errstate(over="ignore", invalid="ignore"):
+                verified = verify_batch(
+                    constraint,
+                    self.theta[meas[rows]],
+                    lo[rows],
+                    hi[rows],
+                    sign[cand[proposed]],
+                    decisions.sigma[proposed],
+                    decisions.eps[proposed],
+                    mode=self.verify,
+                    P_u=P_u[cand[proposed]],
+                )
             self.stats.certificates += int(verified.sum())
             rejected = int(verified.size - verified.sum())
             self.stats.certificates_rejected += rejected
             self.stats.undecided += rejected
             inconsistent[rows[verified]] = True
         return inconsistent, inside & ~inconsistent
-
-
-def _check_decisions(backend: Backend, decisions: Decisions, count: int, n: int) -> None:
-    """Refuse a malformed answer from a (third-party) backend with a clear error."""
-    shapes = (
-        getattr(getattr(decisions, "status", None), "shape", None),
-        getattr(getattr(decisions, "sigma", None), "shape", None),
-        getattr(getattr(decisions, "eps", None), "shape", None),
-    )
-    if shapes != ((count,), (count, n), (count,)):
-        raise BackendError(
-            f"backend {getattr(backend, 'name', backend)!r} returned decisions of shapes "
-            f"{shapes} for {count} problems; expected status ({count},), sigma ({count}, {n}), "
-            f"eps ({count},)"
-        )
 
 
 def _split(
@@ -263,8 +357,26 @@ def branch_and_prune(
         raise ConfigError(
             f"initial box has {box.dim} axes, family {family.name!r} has {family.dim} unknowns"
         )
+    family.check_scale(theta, np.asarray(box.lo), np.asarray(box.hi))
     search = _Search(family, theta, backend, settings)
-    N, n = search.N, family.dim
+    try:
+        result = _run(search, box, split, fallback, progress)
+    finally:
+        search.call.close()
+    result.elapsed = time.perf_counter() - started
+    return result
+
+
+def _run(
+    search: _Search,
+    box: Box,
+    split: SplitStrategy,
+    fallback: SplitStrategy | None,
+    progress: ProgressCallback | None,
+) -> SearchResult:
+    """The search proper: levels until the frontier is empty or a guard stops it."""
+    N, n = search.N, search.family.dim
+    settings = search.settings
     leaves: Leaves = []
     explored: list[tuple[FloatArray, FloatArray]] = []
     stop_reason = "exhausted"
@@ -297,10 +409,8 @@ def branch_and_prune(
 
     if stop_reason == "exhausted" and leaves:
         leaves = _tighten(search, leaves, split, fallback, settings.min_size, _cluster_tol(box))
-    search.stats.solver_errors = int(getattr(backend, "solver_errors", 0))
-    result = _result(search, box, leaves, explored, stop_reason, n)
-    result.elapsed = time.perf_counter() - started
-    return result
+    search.stats.solver_errors = _solver_errors(search.backend) + search.failed
+    return _result(search, box, leaves, explored, stop_reason, n)
 
 
 _TIGHTEN_ROUNDS = 6

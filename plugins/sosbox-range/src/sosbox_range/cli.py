@@ -12,10 +12,11 @@ from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from sosbox.cli.files import Writer
     from sosbox.plugins.records import CliCommand
-    from sosbox_range.mapping import BeaconResult
+    from sosbox_range.mapping import BeaconResult, MappingResult
 
-__all__ = ["command", "configure", "run"]
+__all__ = ["check_outputs", "command", "configure", "run"]
 
 HELP = "map range-only beacons: a guaranteed box per beacon from range measurements"
 
@@ -79,15 +80,43 @@ def _progress(total: int, quiet: bool) -> Any:
     )
 
 
+def check_outputs(args: argparse.Namespace) -> None:
+    """Refuse, before any work, outputs that cannot be written or would overwrite an input."""
+    from sosbox.cli.files import check_distinct, check_writable
+    from sosbox.errors import ConfigError
+
+    check_distinct(
+        {"-o": args.output, "--plot": args.plot},
+        {
+            "MEASUREMENTS.csv": args.measurements,
+            "--truth": args.truth,
+            "--trajectory": args.trajectory,
+            "--config": args.config,
+        },
+    )
+    for flag, target in (("-o", args.output), ("--plot", args.plot)):
+        if target:
+            check_writable(target, flag)
+    if args.plot and Path(args.plot).suffix.lower() != ".png":
+        raise ConfigError(f"--plot: {args.plot} must end in .png (the figure is a PNG)")
+
+
+def _warn_failed(result: MappingResult) -> None:
+    for b in result.beacons:
+        if b.status == "failed":
+            print(f"sosbox: warning: beacon {b.id!r} failed: {b.message}", file=sys.stderr)
+
+
 def run(args: argparse.Namespace) -> int:
     """Execute ``sosbox map``; returns the exit status (errors raise SosboxError)."""
-    from sosbox.cli.files import check_writable
+    from sosbox.cli.files import json_bytes
     from sosbox.errors import ConfigError
     from sosbox_range import output
     from sosbox_range.config import resolve
     from sosbox_range.data import load_measurements, load_trajectory, load_truth
     from sosbox_range.mapping import check_names, map_beacons
 
+    check_outputs(args)
     cfg = resolve(
         {
             "backend": args.backend,
@@ -110,11 +139,6 @@ def run(args: argparse.Namespace) -> int:
         cfg.options.settings,
         {"backend": "--backend", "split": "--split", "fallback_split": "--fallback-split"},
     )
-    for flag, target in (("-o", args.output), ("--plot", args.plot)):
-        if target:
-            check_writable(target, flag)
-    if args.plot and Path(args.plot).suffix.lower() != ".png":
-        raise ConfigError(f"--plot: {args.plot} must end in .png (the figure is a PNG)")
     data = load_measurements(args.measurements)
     if cfg.options.box is not None and len(cfg.options.box[0]) != data.dim:
         raise ConfigError(
@@ -149,30 +173,25 @@ def run(args: argparse.Namespace) -> int:
         "beacons": None if cfg.beacons is None else list(cfg.beacons),
         "jobs": cfg.jobs,
     }
-    pending: list[tuple[Path, str]] = []
-    try:
-        if args.output:
-            text = output.to_json(result, inputs).encode()
+    files: list[tuple[str, Writer]] = []
+    if args.output:
+        text = json_bytes(output.to_dict(result, inputs), "-o")
 
-            def dump(fh: IO[bytes]) -> None:
-                fh.write(text)
+        def dump(fh: IO[bytes]) -> None:
+            fh.write(text)
 
-            pending.append((output.prepare(args.output, dump), args.output))
-        if args.plot:
-            from sosbox_range.plot import save_figure
+        files.append((args.output, dump))
+    if args.plot:
+        from sosbox_range.plot import save_figure
 
-            positions = selected.robot_positions
+        positions = selected.robot_positions
 
-            def draw(fh: IO[bytes]) -> None:
-                save_figure(fh, result, positions, trajectory)
+        def draw(fh: IO[bytes]) -> None:
+            save_figure(fh, result, positions, trajectory)
 
-            pending.append((output.prepare(args.plot, draw), args.plot))
-    except BaseException:
-        for tmp, _ in pending:
-            output.discard(tmp)
-        raise
-    for tmp, target in pending:
-        output.commit(tmp, target)
+        files.append((args.plot, draw))
+    output.write_together(files)
+    _warn_failed(result)
     if not args.quiet:
         print(output.format_table(result))
     return 0

@@ -24,6 +24,7 @@ from typing import Any
 
 from sosbox.core.settings import Settings, load_toml
 from sosbox.errors import ConfigError
+from sosbox_range.data import MAX_ABS_VALUE
 from sosbox_range.mapping import METHODS, MapOptions
 
 __all__ = ["FLAG_FOR", "MAP_KEYS", "RunConfig", "resolve"]
@@ -80,6 +81,11 @@ def _error_bound(value: Any, source: str) -> float:
         raise ConfigError(f"{source}: error bound must be a finite number, got {value!r}")
     if value < 0:
         raise ConfigError(f"{source}: error bound must be >= 0, got {value:g}")
+    if value > MAX_ABS_VALUE:
+        raise ConfigError(
+            f"{source}: error bound {value:g} is too large (at most {MAX_ABS_VALUE:g}: "
+            "the search squares distances in double precision)"
+        )
     return float(value)
 
 

@@ -1,4 +1,4 @@
-"""Reading and validating range-only data (DESIGN.md section 5).
+"""Reading and validating range-only data (formats: docs/range-mapping.md).
 
 Measurement CSV: a header row with ``beacon_id``, ``robot_x``, ``robot_y``,
 optional ``robot_z`` and ``range``; other columns are ignored.  Truth CSV:
@@ -11,7 +11,6 @@ file and the line (the header is line 1).
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -21,6 +20,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from sosbox.cli.files import read_records
 from sosbox.errors import DataError
 
 __all__ = [
@@ -108,21 +108,12 @@ class Measurements:
 def _rows(
     path: Path, required: Sequence[str]
 ) -> tuple[list[str], Iterator[tuple[int, dict[str, str]]]]:
-    """The header and ``(line number, row)`` pairs of a CSV file, checked for columns."""
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise DataError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise DataError(f"{path}: is a directory, not a CSV file") from None
-    except OSError as exc:
-        raise DataError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    except UnicodeDecodeError:
-        raise DataError(f"{path}: not a text (UTF-8) CSV file") from None
-    if not text.strip():
-        raise DataError(f"{path}: the file is empty (a header row is needed)")
-    reader = csv.reader(text.splitlines())
-    header = [h.strip() for h in next(reader)]
+    """The header and ``(line number, row)`` pairs of a CSV file, checked for columns.
+
+    A row's line number is the line it starts on (a quoted field may span lines).
+    """
+    records = read_records(path)
+    header = [h.strip() for h in records[0][1]]
     repeated = sorted({h for h in header if h and header.count(h) > 1})
     if repeated:
         raise DataError(f"{path}, line 1: column {repeated[0]} appears more than once")
@@ -134,7 +125,7 @@ def _rows(
         )
 
     def rows() -> Iterator[tuple[int, dict[str, str]]]:
-        for line, values in enumerate(reader, start=2):
+        for line, values in records[1:]:
             if not values or all(not v.strip() for v in values):
                 continue
             if len(values) != len(header):
@@ -146,6 +137,11 @@ def _rows(
     return header, rows()
 
 
+#: Largest coordinate, range or error bound accepted: squares and sums of
+#: squares must stay far from the double-precision overflow at 1.8e308.
+MAX_ABS_VALUE = 1e100
+
+
 def _number(path: Path, line: int, column: str, text: str) -> float:
     if text == "":
         raise DataError(f"{path}, line {line}: {column} is empty")
@@ -155,6 +151,11 @@ def _number(path: Path, line: int, column: str, text: str) -> float:
         raise DataError(f"{path}, line {line}: {column} {text!r} is not a number") from None
     if not math.isfinite(value):
         raise DataError(f"{path}, line {line}: {column} is {text!r}, not a finite number")
+    if abs(value) > MAX_ABS_VALUE:
+        raise DataError(
+            f"{path}, line {line}: {column} {text} is too large (the search squares distances "
+            f"in double precision; |values| up to {MAX_ABS_VALUE:g}): use larger units"
+        )
     return value
 
 

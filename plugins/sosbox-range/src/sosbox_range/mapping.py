@@ -13,18 +13,22 @@ deterministic, so ``jobs > 1`` (one process per beacon) gives the same results.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import multiprocessing
+import signal
 import time
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from multiprocessing.connection import Connection, wait
+from multiprocessing.process import BaseProcess
+from typing import Any, cast
 
 import numpy as np
 
 from sosbox.core.settings import Settings
 from sosbox.engine.result import LEAF_KINDS, Cluster, SearchResult
-from sosbox.errors import ConfigError, PluginError
+from sosbox.errors import ConfigError, PluginError, SosboxError
 from sosbox_range.bounds import check_distinct_positions, check_enough_measurements, default_box
 from sosbox_range.data import BeaconData, Measurements
 from sosbox_range.families import build_family, family_name, family_parameters
@@ -223,7 +227,7 @@ class MappingResult:
         raise KeyError(beacon_id)
 
     def to_dict(self, **kwargs: Any) -> dict[str, Any]:
-        """The JSON result of DESIGN.md section 5 (see :func:`sosbox_range.output.to_dict`)."""
+        """The JSON result (see :func:`sosbox_range.output.to_dict`)."""
         from sosbox_range.output import to_dict
 
         return to_dict(self, **kwargs)
@@ -425,7 +429,9 @@ def map_beacons(
     beacons
         Ids to map, in this order (default: all, in file order).
     jobs
-        Beacons searched in parallel processes (same results as ``jobs=1``).
+        Beacons searched in parallel processes (same results as ``jobs=1``),
+        one process per beacon.  A beacon whose process dies (the
+        out-of-memory killer) gets ``status="failed"``; the others are kept.
     on_result
         Called with each beacon's result as it completes (for progress bars).
     """
@@ -447,24 +453,14 @@ def map_beacons(
         check_enough_measurements(b.id, len(b), opts.settings.budget(len(b)), b.dim)
         check_distinct_positions(b.id, b.positions, b.dim)
     started = time.perf_counter()
-    results: list[BeaconResult | None] = [None] * len(chosen.beacons)
     if jobs == 1 or len(chosen.beacons) == 1:
-        for k, b in enumerate(chosen.beacons):
-            results[k] = map_beacon(b, opts, truths[b.id])
+        done = []
+        for b in chosen.beacons:
+            done.append(map_beacon(b, opts, truths[b.id]))
             if on_result is not None:
-                on_result(results[k])  # type: ignore[arg-type]
+                on_result(done[-1])
     else:
-        with ProcessPoolExecutor(max_workers=min(jobs, len(chosen.beacons))) as pool:
-            futures = {
-                pool.submit(map_beacon, b, opts, truths[b.id]): k
-                for k, b in enumerate(chosen.beacons)
-            }
-            for future in as_completed(futures):
-                res = future.result()
-                results[futures[future]] = res
-                if on_result is not None:
-                    on_result(res)
-    done = [r for r in results if r is not None]
+        done = _map_parallel(chosen.beacons, opts, truths, jobs, on_result)
     return MappingResult(
         source=data.source,
         dim=data.dim,
@@ -474,3 +470,133 @@ def map_beacons(
         wall=time.perf_counter() - started,
         jobs=jobs,
     )
+
+
+def _map_parallel(
+    beacons: Sequence[BeaconData],
+    options: MapOptions,
+    truths: Mapping[str, tuple[float, ...] | None],
+    jobs: int,
+    on_result: BeaconCallback | None,
+) -> list[BeaconResult]:
+    """Map each beacon in a process of its own, at most ``jobs`` at a time, in order.
+
+    A process of its own per beacon: a killed one costs only its beacon, and
+    is named.  On any exception (an interrupt included) the running processes
+    are stopped before it propagates.
+    """
+    ctx = multiprocessing.get_context()
+    todo = list(enumerate(beacons))[::-1]
+    running: dict[Connection, tuple[int, BaseProcess]] = {}
+    results: list[BeaconResult | None] = [None] * len(beacons)
+    try:
+        while todo or running:
+            while todo and len(running) < jobs:
+                k, b = todo.pop()
+                receiver, sender = ctx.Pipe(duplex=False)
+                child = ctx.Process(
+                    target=_worker, args=(sender, b, options, truths[b.id]), daemon=True
+                )
+                try:
+                    child.start()
+                except OSError as exc:
+                    receiver.close()
+                    raise SosboxError(f"cannot start a worker process ({exc})") from None
+                finally:
+                    sender.close()
+                running[receiver] = (k, child)
+            for ready in wait(list(running)):
+                conn = cast(Connection, ready)
+                k, proc = running.pop(conn)
+                res = _collect(conn, proc, beacons[k], options)
+                results[k] = res
+                if on_result is not None:
+                    on_result(res)
+    except BaseException:
+        _stop(running)
+        raise
+    return [r for r in results if r is not None]
+
+
+def _worker(
+    conn: Connection, beacon: BeaconData, options: MapOptions, truth: tuple[float, ...] | None
+) -> None:
+    """In the child process: map ``beacon``, send ``(True, result)`` or ``(False, error)``."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    payload: tuple[bool, Any]
+    try:
+        payload = (True, map_beacon(beacon, options, truth))
+    except Exception as exc:
+        payload = (False, exc)
+    try:
+        conn.send(payload)
+    except Exception as exc:  # an unpicklable result or exception (nothing was sent)
+        error = SosboxError(f"beacon {beacon.id!r}: cannot send the result back ({exc})")
+        with contextlib.suppress(Exception):
+            conn.send((False, error))
+    finally:
+        conn.close()
+
+
+def _collect(
+    conn: Connection, proc: BaseProcess, beacon: BeaconData, options: MapOptions
+) -> BeaconResult:
+    """The result a finished child sent; a ``failed`` result if it died first."""
+    try:
+        ok, value = conn.recv()
+    except (EOFError, OSError):
+        ok, value = None, None
+    finally:
+        conn.close()
+    proc.join()
+    if ok is None:
+        return _failed(beacon, options, _death(proc.exitcode))
+    if not ok:
+        raise value
+    return cast(BeaconResult, value)
+
+
+def _death(exitcode: int | None) -> str:
+    """How a child process ended, in words."""
+    if exitcode is None or exitcode >= 0:
+        return f"exited with status {exitcode} before sending a result"
+    try:
+        name = signal.Signals(-exitcode).name
+    except ValueError:
+        name = f"signal {-exitcode}"
+    hint = " (e.g. by the out-of-memory killer)" if -exitcode == signal.SIGKILL else ""
+    return f"was killed by {name}{hint}"
+
+
+def _failed(beacon: BeaconData, options: MapOptions, how: str) -> BeaconResult:
+    """The result of a beacon whose worker process died: no box, ``status="failed"``."""
+    method = options.method
+    return BeaconResult(
+        id=beacon.id,
+        dim=beacon.dim,
+        family=method if method != "sosbox" else family_name(beacon.dim, options.error_bound),
+        n_measurements=len(beacon),
+        outliers_tolerated=options.settings.budget(len(beacon)),
+        initial_box=None,
+        box=None,
+        outliers=None,
+        clusters=(),
+        leaves=0,
+        leaf_kinds={},
+        status="failed",
+        message=f"the worker process mapping this beacon {how}; no result",
+        stop_reason="none",
+        stats={},
+        elapsed=0.0,
+        method=method,
+    )
+
+
+def _stop(running: Mapping[Connection, tuple[int, BaseProcess]]) -> None:
+    """Terminate and reap the running children."""
+    for _, proc in running.values():
+        proc.terminate()
+    for conn, (_, proc) in running.items():
+        proc.join()
+        conn.close()

@@ -1,16 +1,18 @@
-"""The JSON result (DESIGN.md section 5), the summary table and atomic writes."""
+"""The JSON result of ``sosbox map``, its summary table, and atomic writes.
+
+The JSON format is described in docs/range-mapping.md.  Files are written
+with the command line's atomic writer (:mod:`sosbox.cli.files`): ``prepare``
+each file of a group, then ``commit`` them (or :func:`write_together`).
+"""
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
-import tempfile
-from collections.abc import Callable, Sequence
-from pathlib import Path
-from typing import IO, Any
+from collections.abc import Sequence
+from typing import Any
 
-from sosbox.errors import ConfigError
+from sosbox.cli.files import commit, discard, prepare, write_together
+from sosbox.cli.files import write_atomically as atomic_write
 from sosbox_range.mapping import BeaconResult, MappingResult
 
 __all__ = [
@@ -22,6 +24,7 @@ __all__ = [
     "prepare",
     "to_dict",
     "to_json",
+    "write_together",
 ]
 
 FORMAT_VERSION = 1
@@ -137,62 +140,3 @@ def format_table(result: MappingResult) -> str:
         f"(wall {result.wall:.2f} s, {result.jobs} job{'s' if result.jobs > 1 else ''})"
     )
     return "\n".join(lines)
-
-
-def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
-    """Write ``path`` through a temporary file in its directory, then ``os.replace`` it.
-
-    For several files that must appear together (or not at all), use
-    :func:`prepare` for each, then :func:`commit` them.
-    """
-    tmp = prepare(path, write)
-    return commit(tmp, path)
-
-
-def prepare(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
-    """Write the content of ``path`` to a new temporary file beside it; return that file."""
-    target = Path(path)
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, name = tempfile.mkstemp(
-            prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or Path(".")
-        )
-    except OSError as exc:
-        raise ConfigError(f"{target}: cannot write ({exc.strerror or exc})") from None
-    tmp = Path(name)
-    try:
-        # mkstemp creates the file 0600; give it the permissions open() would.
-        os.chmod(fd, 0o666 & ~_umask())
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
-    return tmp
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def commit(tmp: Path, path: str | Path) -> Path:
-    """Move a file from :func:`prepare` into place (atomic on one file system)."""
-    target = Path(path)
-    try:
-        os.replace(tmp, target)
-    except OSError as exc:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise ConfigError(f"{target}: cannot write ({exc.strerror or exc})") from None
-    return target
-
-
-def discard(tmp: Path) -> None:
-    """Remove an uncommitted temporary file."""
-    with contextlib.suppress(OSError):
-        tmp.unlink()
