@@ -61,3 +61,80 @@ def test_boxes_of_many_sizes_in_3d() -> None:
     hi = lo + sizes[:, None] * rng.choice([0.25, 0.5, 1.0], (count, 3))
     labels = connected_components(lo, hi, 1e-9)
     assert _same_partition(labels, _brute_force(lo, hi, 1e-9))
+
+
+def _random_paving(
+    rng: np.random.Generator, count: int, n: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Boxes of mixed dyadic sizes (some degenerate to points) on a grid of their own size."""
+    widths = (2.0 ** -rng.integers(0, 12, count))[:, None] * rng.uniform(0.3, 2.0, (count, n))
+    lo = np.floor(rng.uniform(0.0, 2.0, (count, n)) / widths) * widths
+    hi = lo + widths * (rng.uniform(size=(count, 1)) > 0.05)
+    return lo, hi
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_components_match_brute_force_for_any_tolerance(seed: int) -> None:
+    """Tolerances from 0 to far above the box widths (tiny leaves in a huge initial box)."""
+    rng = np.random.default_rng(1000 + seed)
+    n = int(rng.integers(1, 4))
+    lo, hi = _random_paving(rng, int(rng.integers(1, 400)), n)
+    tol = float(rng.choice([0.0, 1e-12, 1e-9, 1e-4, 3e-3, 0.02, 0.3]))
+    labels = connected_components(lo, hi, tol)
+    assert _same_partition(labels, _brute_force(lo, hi, tol))
+
+
+@pytest.mark.parametrize("small_link", [3, 4096])
+@pytest.mark.parametrize("seed", range(10))
+def test_chunked_links_match_brute_force(
+    seed: int, small_link: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Box pairs checked over many tiny chunks, and large groups by the dual-tree search."""
+    monkeypatch.setattr("sosbox.engine.clusters._PAIR_CHUNK", 7)
+    monkeypatch.setattr("sosbox.engine.clusters._SMALL_LINK", small_link)
+    rng = np.random.default_rng(2000 + seed)
+    lo, hi = _random_paving(rng, 300, 2)
+    tol = float(rng.choice([1e-3, 0.01, 0.05]))
+    assert _same_partition(connected_components(lo, hi, tol), _brute_force(lo, hi, tol))
+
+
+def test_tolerance_at_the_rounding_limit_still_matches() -> None:
+    """A tolerance of a few ulps far from the origin: groups and links stay exact."""
+    rng = np.random.default_rng(3)
+    ulp = float(np.spacing(1e7))
+    lo = 1e7 + np.round(rng.uniform(0, 40, (300, 2))) * ulp
+    hi = lo + ulp * rng.integers(0, 2, (300, 1))
+    tol = 2.5 * ulp
+    assert _same_partition(connected_components(lo, hi, tol), _brute_force(lo, hi, tol))
+
+
+def test_dense_tiny_leaves_in_a_huge_box_are_two_components() -> None:
+    """200 000 leaves of width 1e-10 with tol 2e-4 (a 2e5-wide initial box): fast and small."""
+    import tracemalloc
+
+    side = 320
+    grid = np.stack(np.meshgrid(np.arange(side), np.arange(side)), axis=-1).reshape(-1, 2)
+    block = grid * 1e-10
+    lo = np.concatenate([block, block + 1.0, block + 2e-4 + 1e-9]) + 12345.678
+    hi = lo + 1e-10
+    tracemalloc.start()
+    labels = connected_components(lo, hi, 2e-4)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    # The first block and the one 2e-4 + 1e-9 - side * 1e-10 (< 2e-4) further on touch.
+    expected = np.repeat([0, 1, 0], side * side)
+    np.testing.assert_array_equal(labels, expected)
+    assert peak < 200 * 2**20  # the former pair list needed ~1e10 pairs here
+
+
+def test_leaves_just_beyond_tolerance_stay_apart() -> None:
+    """Two dense blobs of points whose closest gap exceeds ``tol`` by a hair are two components."""
+    rng = np.random.default_rng(5)
+    tol = 1e-3
+    a = rng.uniform(0.0, 0.01, (2000, 2))
+    b = rng.uniform(0.0, 0.01, (2000, 2))
+    b[:, 0] += a[:, 0].max() + tol * 1.001 - b[:, 0].min()
+    lo = np.concatenate([a, b])
+    labels = connected_components(lo, lo.copy(), tol)
+    assert _same_partition(labels, _brute_force(lo, lo.copy(), tol))
+    assert set(labels[:2000]) != set(labels[2000:])

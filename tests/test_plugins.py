@@ -72,7 +72,10 @@ def test_non_separable_family_runs_through_the_sdp_backends(backend: str) -> Non
     assert result.contains(truth, 1e-9)
     best = result.best
     assert best is not None and best.box.contains(truth.tolist()) and best.size < 0.05
-    assert result.stats.certificates > 20 and result.stats.certificates_rejected == 0
+    # A rejected certificate (an iterative solver's inaccurate answer) is sound, so
+    # only a loose bound: how many there are depends on the solver's version.
+    stats = result.stats
+    assert stats.certificates > 20 and stats.certificates_rejected <= 0.05 * stats.certificates
 
 
 def test_separable_backend_refuses_a_non_separable_family(registry: Registry) -> None:

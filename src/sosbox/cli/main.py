@@ -2,15 +2,30 @@
 
 Core subcommands live here; plugins add theirs through the
 ``sosbox_cli_commands`` hook.  Any :class:`~sosbox.errors.SosboxError` (and any
-argument error) ends the command with one line on stderr and exit status 2.
+argument error) ends the command with one line on stderr and exit status 2;
+Ctrl-C with ``sosbox: interrupted`` and 130, SIGTERM with ``sosbox: terminated``
+and 143 (both unwind the command, so partial output files are removed).
+
+``--version`` never loads a plugin; ``--disable-plugin NAME`` (before the
+command, repeatable) skips an entry-point plugin by entry-point or
+distribution name, for every registry the command builds (it extends
+``SOSBOX_DISABLE_PLUGINS`` while the command runs).  A skipped broken plugin
+is reported as one ``sosbox: warning: ...`` line.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import re
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+import warnings
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from functools import cache
+from types import FrameType
 from typing import TYPE_CHECKING, Any, NoReturn
 
 from sosbox import __version__
@@ -19,9 +34,11 @@ from sosbox.errors import SosboxError
 if TYPE_CHECKING:
     from sosbox.plugins.manager import Registry
 
-__all__ = ["OneLineParser", "command_registry", "main"]
+__all__ = ["OneLineParser", "Terminated", "command_registry", "main"]
 
 EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 128 + signal.SIGTERM
 _NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-inf(inity)?$", re.IGNORECASE)
 
 
@@ -59,9 +76,17 @@ def _run_plugins(args: argparse.Namespace) -> int:
 def build_parser() -> OneLineParser:
     """The full parser, plugin subcommands included."""
     parser = OneLineParser(
-        prog="sosbox", description="Guaranteed boxes from sum-of-squares certificates."
+        prog="sosbox",
+        description="Guaranteed boxes from sum-of-squares certificates.",
+        allow_abbrev=False,  # global options are read before this parser exists
     )
     parser.add_argument("--version", action="version", version=f"sosbox {__version__}")
+    parser.add_argument(
+        "--disable-plugin",
+        action="append",
+        metavar="NAME",
+        help="do not load this entry-point plugin (entry-point or distribution name); repeatable",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
     p = sub.add_parser(
@@ -77,19 +102,140 @@ def build_parser() -> OneLineParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """Raised in the main thread on SIGTERM: the command unwinds as on Ctrl-C."""
+
+
+def _global_options(argv: Sequence[str]) -> tuple[bool, list[str]]:
+    """Whether ``--version`` is given before the command, and the ``--disable-plugin`` names."""
+    version, disabled = False, []
+    k = 0
+    while k < len(argv) and argv[k].startswith("-") and argv[k] != "--":
+        token = argv[k]
+        version |= token == "--version"
+        if token == "--disable-plugin" and k + 1 < len(argv):
+            k += 1
+            disabled.append(argv[k])
+        elif token.startswith("--disable-plugin="):
+            disabled.append(token.partition("=")[2])
+        k += 1
+    return version, disabled
+
+
+@contextmanager
+def _disabled(names: list[str]) -> Iterator[None]:
+    """``SOSBOX_DISABLE_PLUGINS`` extended by ``names`` (restored afterwards)."""
+    from sosbox.plugins.manager import DISABLE_ENV
+
+    previous = os.environ.get(DISABLE_ENV)
+    if names:
+        os.environ[DISABLE_ENV] = ",".join([*filter(None, [previous]), *names])
+    try:
+        yield
+    finally:
+        if previous is None:
+            os.environ.pop(DISABLE_ENV, None)
+        else:
+            os.environ[DISABLE_ENV] = previous
+
+
+@contextmanager
+def _one_line_plugin_warnings() -> Iterator[None]:
+    """Show each plugin warning once, as one ``sosbox: warning: ...`` line on stderr.
+
+    Once: a command may build several registries (with and without the
+    command line's own commands), each loading the plugins.
+    """
+    from sosbox.plugins.manager import PluginWarning
+
+    with warnings.catch_warnings():
+        shown = warnings.showwarning
+        seen: set[str] = set()
+
+        def show(message: Warning | str, category: type[Warning], *args: Any, **kw: Any) -> None:
+            if not issubclass(category, PluginWarning):
+                shown(message, category, *args, **kw)
+            elif str(message) not in seen:
+                seen.add(str(message))
+                print(f"sosbox: warning: {message}", file=sys.stderr)
+
+        warnings.showwarning = show
+        warnings.simplefilter("always", PluginWarning)
+        yield
+
+
+def _terminate(signum: int, frame: FrameType | None) -> None:
+    raise Terminated
+
+
+_mask_before_fork: list[set[int | signal.Signals]] = []
+
+
+def _before_fork() -> None:
+    # A forked child must not inherit _terminate: a SIGTERM reaching it before
+    # it resets the handler would be lost.  Held back across the fork, the
+    # signal is delivered in the child only once SIG_DFL is in place.
+    if signal.getsignal(signal.SIGTERM) is _terminate:
+        _mask_before_fork.append(signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM}))
+
+
+def _after_fork_in_parent() -> None:
+    if _mask_before_fork:
+        signal.pthread_sigmask(signal.SIG_SETMASK, _mask_before_fork.pop())
+
+
+def _after_fork_in_child() -> None:
+    if _mask_before_fork:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        signal.pthread_sigmask(signal.SIG_SETMASK, _mask_before_fork.pop())
+
+
+@cache
+def _install_fork_hooks() -> None:
+    """Register the fork hooks once per process, on the first command (not at import)."""
+    os.register_at_fork(
+        before=_before_fork,
+        after_in_parent=_after_fork_in_parent,
+        after_in_child=_after_fork_in_child,
+    )
+
+
+@contextmanager
+def _sigterm_unwinds() -> Iterator[None]:
+    """SIGTERM raises :class:`Terminated` in the main thread (previous handler restored)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    _install_fork_hooks()
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
+    arguments = list(sys.argv[1:] if argv is None else argv)
+    version, disabled = _global_options(arguments)
+    if version:
+        print(f"sosbox {__version__}")
+        return 0
     try:
-        parser = build_parser()
-        args = parser.parse_args(argv)
-        status: int = args.handler(args)
-        return status
+        with _sigterm_unwinds(), _disabled(disabled), _one_line_plugin_warnings():
+            parser = build_parser()
+            args = parser.parse_args(arguments)
+            status: int = args.handler(args)
+            return status
     except SosboxError as exc:
         print(f"sosbox: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except Terminated:
+        print("sosbox: terminated", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         print("sosbox: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,15 +1,29 @@
 """Connected components of a paving (boxes that touch or overlap).
 
-Candidate pairs come from a hierarchy of uniform grids.  In coordinates scaled
-by the smallest box width on each axis, a box of size ``s`` (its largest scaled
-width) has level ``floor(log2 s)`` and is registered in the grid of cell
-``2^level``, where it covers at most 4 cells per axis.  Two closed boxes that
-touch share a point, hence a cell of the coarser one's grid; so every pair is
-found by comparing each level's boxes with the boxes of the same level and
-with the smaller boxes that fall into the cells it occupies.  Candidates are
-checked exactly and the components come from :mod:`scipy.sparse.csgraph`.
-Memory and time stay near-linear in the number of boxes, whatever their mix of
-sizes.
+Two boxes touch when the gap between them is at most ``tol`` on every axis.
+The work is bounded by the number of boxes even where ``tol`` dwarfs them
+(tiny leaves in a huge initial box), in three steps:
+
+1. *Groups.*  Boxes whose lower corners fall in one cell of a grid of side
+   ``tol / 2`` touch (the corners are less than ``tol`` apart on every axis),
+   so each group is joined to its first box by one checked edge.
+2. *Candidates.*  Touching boxes have touching group hulls.  Candidate hull
+   pairs come from a hierarchy of uniform grids: in coordinates scaled by the
+   smallest hull width on each axis (at least ``tol``), a hull of size ``s``
+   (its largest scaled width) has level ``floor(log2 s)`` and is registered
+   in the grid of cell ``2^level``, where it covers at most 4 cells per axis.
+   Two closed hulls that touch share a point, hence a cell of the coarser
+   one's grid; so every pair is found by comparing each level's hulls with
+   the hulls of the same level and with the smaller ones that fall into the
+   cells it occupies.  A cell holds boundedly many hulls: groups of one cell
+   of side ``tol / 2`` do not share it, and levels keep large hulls apart.
+3. *Links.*  A candidate pair of groups is linked as soon as one pair of
+   their boxes touches: first boxes first, then the remaining box pairs in
+   chunks of bounded size, skipping groups already linked.
+
+Every edge is checked exactly and the components come from
+:mod:`scipy.sparse.csgraph`, so the result is the exact component structure
+of the touching relation.
 """
 
 from __future__ import annotations
@@ -79,20 +93,69 @@ def _within(keys: NDArray[np.uint64], own: IntArray) -> tuple[IntArray, IntArray
     return np.concatenate(firsts), np.concatenate(seconds)
 
 
-def connected_components(lo: FloatArray, hi: FloatArray, tol: float) -> IntArray:
-    """Label boxes so that touching boxes (gap <= ``tol`` on every axis) share a label.
+#: Box pairs checked at once in the link step (bounds its memory).
+_PAIR_CHUNK = 1 << 20
+#: Candidate group pairs with more box pairs than this get a dual-tree search.
+_SMALL_LINK = 4096
+#: Fine-cell indices stay far below float64 resolution, so rounding cannot merge far corners.
+_MAX_FINE_INDEX = 2.0**40
 
-    Labels are ``0, 1, ...`` in order of each component's first box.
+
+def _touching(
+    lo: FloatArray, hi: FloatArray, a: IntArray, b: IntArray, tol: float
+) -> NDArray[np.bool_]:
+    """Whether boxes ``a[i]`` and ``b[i]`` are at most ``tol`` apart on every axis."""
+    return np.asarray(np.all((lo[b] <= hi[a] + tol) & (lo[a] <= hi[b] + tol), axis=1))
+
+
+def _first_boxes(group: IntArray) -> IntArray:
+    """Index of the first box of each group ``0, 1, ...``."""
+    _, first = np.unique(group, return_index=True)
+    return np.asarray(first, dtype=np.int64)
+
+
+def _groups(lo: FloatArray, hi: FloatArray, tol: float) -> IntArray:
+    """Group of each box: boxes whose lower corners share a cell of side ``tol / 2``.
+
+    Every box touches its group's first box (checked; a box that rounding
+    would betray gets a group of its own).  Without room for such cells
+    (``tol`` zero or tiny against the extent), every box is its own group.
     """
     L = lo.shape[0]
-    if L == 0:
-        return np.zeros(0, dtype=np.int64)
-    unit = np.maximum(np.min(hi - lo, axis=0), max(tol, 1e-300))
+    side = tol / 2
+    extent = np.max(lo, axis=0) - np.min(lo, axis=0)
+    if not (side > 0 and np.all(extent / side < _MAX_FINE_INDEX)):
+        return np.arange(L, dtype=np.int64)
+    cells = np.floor((lo - np.min(lo, axis=0)) / side).astype(np.int64)
+    _, inverse = np.unique(cells, axis=0, return_inverse=True)
+    group = np.asarray(inverse, dtype=np.int64).reshape(L)
+    loose = ~_touching(lo, hi, np.arange(L), _first_boxes(group)[group], tol)
+    group[loose] = int(group.max()) + 1 + np.arange(int(loose.sum()))
+    return group
+
+
+def _unit(lo: FloatArray, hi: FloatArray, tol: float) -> FloatArray:
+    """Grid unit per axis: the smallest box width, at least ``tol``.
+
+    Zero widths (points) and tiny units against the extent fall back to a
+    coarser unit: any unit keeps the pairing complete, and this one keeps
+    cell indices within int64.
+    """
+    width = hi - lo
+    smallest = np.min(np.where(width > 0, width, np.inf), axis=0)
+    extent = np.max(hi, axis=0) - np.min(lo, axis=0) + 2 * tol
+    unit = np.maximum(np.minimum(smallest, extent), tol)
+    return np.asarray(np.maximum(unit, np.maximum(extent * 2.0**-40, 1e-300)), dtype=np.float64)
+
+
+def _candidate_pairs(lo: FloatArray, hi: FloatArray, tol: float) -> tuple[IntArray, IntArray]:
+    """Every pair ``a < b`` of touching boxes, once, from the grid hierarchy."""
+    unit = _unit(lo, hi, tol)
     origin = np.min(lo, axis=0) - tol
     ulo = (lo - tol - origin) / unit
     uhi = (hi + tol - origin) / unit
     level = np.floor(np.log2(np.maximum(np.max((hi - lo) / unit, axis=1), 1.0))).astype(np.int64)
-    firsts, seconds = [], []
+    firsts, seconds = [np.zeros(0, dtype=np.int64)], [np.zeros(0, dtype=np.int64)]
     for lev in np.unique(level):
         cell = float(2.0**lev)
         coarse = np.flatnonzero(level == lev)
@@ -109,13 +172,139 @@ def connected_components(lo: FloatArray, hi: FloatArray, tol: float) -> IntArray
             seconds.append(b)
     a = np.concatenate(firsts)
     b = np.concatenate(seconds)
-    distinct = a != b
-    a, b = a[distinct], b[distinct]
-    touch = np.all((lo[b] <= hi[a] + tol) & (lo[a] <= hi[b] + tol), axis=1)
-    graph = coo_matrix(
-        (np.ones(int(touch.sum()), dtype=np.int8), (a[touch], b[touch])), shape=(L, L)
-    )
-    _, raw = graph_components(graph, directed=False)
+    a, b = np.minimum(a, b), np.maximum(a, b)
+    keep = (a != b) & _touching(lo, hi, a, b, tol)
+    pairs = np.unique(a[keep] * np.int64(lo.shape[0]) + b[keep])
+    return pairs // lo.shape[0], pairs % lo.shape[0]
+
+
+def _merge(labels: IntArray, a: IntArray, b: IntArray) -> IntArray:
+    """``labels`` with the labels of ``a[i]`` and ``b[i]`` merged (labels index nodes)."""
+    size = labels.size
+    graph = coo_matrix((np.ones(a.size, dtype=np.int8), (a, b)), shape=(size, size))
+    _, joined = graph_components(graph, directed=False)
+    return np.asarray(joined, dtype=np.int64)[labels]
+
+
+def _link(
+    lo: FloatArray, hi: FloatArray, tol: float, group: IntArray, ga: IntArray, gb: IntArray
+) -> IntArray:
+    """Component of each group, linking candidate group pairs that have a touching box pair.
+
+    First boxes go first (in a dense region they link almost every
+    candidate), then all box pairs of small candidates in chunks of
+    ``_PAIR_CHUNK``, then the large candidates one by one.
+    """
+    members = np.argsort(group, kind="stable")
+    size = np.bincount(group)
+    start = np.cumsum(size) - size
+    comp = np.arange(size.size, dtype=np.int64)
+    total = size[ga] * size[gb]
+    done = np.zeros(ga.size, dtype=np.int64)
+    pending = np.arange(ga.size)
+    while pending.size:
+        pending = pending[np.argsort(done[pending] > 0, kind="stable")]
+        take = np.minimum(total[pending] - done[pending], np.where(done[pending], _PAIR_CHUNK, 1))
+        take = np.clip(_PAIR_CHUNK - (np.cumsum(take) - take), 0, take)
+        owner = np.repeat(np.arange(pending.size), take)
+        k = np.arange(owner.size) - np.repeat(np.cumsum(take) - take, take) + done[pending][owner]
+        c = pending[owner]
+        a = members[start[ga[c]] + k // size[gb[c]]]
+        b = members[start[gb[c]] + k % size[gb[c]]]
+        hit = np.unique(c[_touching(lo, hi, a, b, tol)])
+        if hit.size:
+            comp = _merge(comp, comp[ga[hit]], comp[gb[hit]])
+        done[pending] += take
+        open_ = (done[pending] < total[pending]) & (comp[ga[pending]] != comp[gb[pending]])
+        pending = pending[open_ & ((done[pending] == 0) | (total[pending] <= _SMALL_LINK))]
+    large = np.flatnonzero((done < total) & (total > _SMALL_LINK))
+    return _link_large(lo, hi, tol, comp, (members, start, size), ga[large], gb[large])
+
+
+def _link_large(
+    lo: FloatArray,
+    hi: FloatArray,
+    tol: float,
+    comp: IntArray,
+    layout: tuple[IntArray, IntArray, IntArray],
+    ga: IntArray,
+    gb: IntArray,
+) -> IntArray:
+    """``comp`` with the large candidate pairs ``(ga[i], gb[i])`` linked where they touch."""
+    members, start, size = layout
+    parent: dict[int, int] = {}
+
+    def root(x: int) -> int:
+        while x in parent:
+            x = parent[x]
+        return x
+
+    for a, b in zip(ga.tolist(), gb.tolist(), strict=True):
+        ra, rb = root(int(comp[a])), root(int(comp[b]))
+        if ra != rb and _any_touch(
+            lo,
+            hi,
+            members[start[a] : start[a] + size[a]],
+            members[start[b] : start[b] + size[b]],
+            tol,
+        ):
+            parent[ra] = rb
+    if not parent:
+        return comp
+    keys = np.fromiter(parent, dtype=np.int64, count=len(parent))
+    return _merge(comp, keys, np.array([root(int(k)) for k in keys], dtype=np.int64))
+
+
+def _near(
+    lo: FloatArray, hi: FloatArray, hull_lo: FloatArray, hull_hi: FloatArray, tol: float
+) -> NDArray[np.bool_]:
+    """Which boxes touch the box ``[hull_lo, hull_hi]``."""
+    return np.asarray(np.all((hull_lo <= hi + tol) & (lo <= hull_hi + tol), axis=1))
+
+
+def _any_touch(lo: FloatArray, hi: FloatArray, a: IntArray, b: IntArray, tol: float) -> bool:
+    """Whether a box of ``a`` touches a box of ``b``: a dual-tree search.
+
+    Each side keeps only its boxes that touch the other side's hull; sides too
+    large to compare pairwise are halved at the median of their widest axis.
+    """
+    stack = [(a, b)]
+    while stack:
+        a, b = stack.pop()
+        a = a[_near(lo[a], hi[a], lo[b].min(axis=0), hi[b].max(axis=0), tol)]
+        if a.size:
+            b = b[_near(lo[b], hi[b], lo[a].min(axis=0), hi[a].max(axis=0), tol)]
+        if not (a.size and b.size):
+            continue
+        if a.size * b.size <= _PAIR_CHUNK:
+            pairs = np.repeat(a, b.size), np.tile(b, a.size)
+            if _touching(lo, hi, *pairs, tol).any():
+                return True
+            continue
+        if a.size < b.size:
+            a, b = b, a
+        axis = int(np.argmax(hi[a].max(axis=0) - lo[a].min(axis=0)))
+        order = a[np.argsort(lo[a, axis], kind="stable")]
+        half = order.size // 2
+        stack += [(order[:half], b), (order[half:], b)]
+    return False
+
+
+def connected_components(lo: FloatArray, hi: FloatArray, tol: float) -> IntArray:
+    """Label boxes so that touching boxes (gap <= ``tol`` on every axis) share a label.
+
+    Labels are ``0, 1, ...`` in order of each component's first box.
+    """
+    L = lo.shape[0]
+    if L == 0:
+        return np.zeros(0, dtype=np.int64)
+    group = _groups(lo, hi, tol)
+    order = np.argsort(group, kind="stable")
+    bounds = np.flatnonzero(np.r_[True, group[order][1:] != group[order][:-1]])
+    hull_lo = np.minimum.reduceat(lo[order], bounds, axis=0)
+    hull_hi = np.maximum.reduceat(hi[order], bounds, axis=0)
+    ga, gb = _candidate_pairs(hull_lo, hull_hi, tol)
+    raw = _link(lo, hi, tol, group, ga, gb)[group]
     _, first_index, inverse = np.unique(raw, return_index=True, return_inverse=True)
     rank = np.argsort(np.argsort(first_index))
-    return np.asarray(rank[inverse], dtype=np.int64)
+    return np.asarray(rank[inverse.reshape(L)], dtype=np.int64)

@@ -33,7 +33,11 @@ def default_box(
         hi_j = the (b+1)-th smallest of  p_kj + R_k,
 
     then widened to a cube about its centre (so that the quad split produces
-    square leaves, whose hulls are compact) and by a rounding margin.
+    square leaves, whose hulls are compact) and by a margin relative to its
+    own width (``1e-6``), so that the box does not depend on the unit of the
+    data, plus 8 ulps of the largest magnitude involved and one more ulp
+    outward: each of ``r_k + e``, ``p_kj +- R_k``, the centre, the half-width
+    and ``centre +- half`` rounds by at most one ulp of that magnitude.
 
     Proof.  Let x satisfy measurement k, i.e. ``|x - p_k| = r_k`` (range
     model) or ``r_k - e <= |x - p_k| <= r_k + e`` (bounded error).  In both
@@ -80,9 +84,10 @@ def default_box(
     lo, hi = np.minimum(lower, upper), np.maximum(lower, upper)
     centre, half = (lo + hi) / 2, np.full(lo.shape, float(np.max(hi - lo)) / 2)
     lo, hi = centre - half, centre + half
-    scale = max(1.0, float(np.max(np.abs(np.concatenate([lo, hi])))))
-    margin = 1e-9 * scale + 1e-6 * (hi - lo)
-    return lo - margin, hi + margin
+    magnitude = np.max(np.abs(pos) + np.abs(radius)[:, None], axis=0)
+    magnitude = np.maximum(magnitude, np.maximum(np.abs(lo), np.abs(hi)))
+    margin = 1e-6 * (hi - lo) + 8 * np.spacing(magnitude)
+    return np.nextafter(lo - margin, -np.inf), np.nextafter(hi + margin, np.inf)
 
 
 def min_measurements(dim: int) -> int:
