@@ -253,9 +253,11 @@ def test_time_budget_guard_stops_and_keeps_the_truth(bounded_range2d: Constraint
     assert result.stop_reason == "time_budget" and not result.complete
     assert np.any(result.leaf_kinds == UNFINISHED)
     assert result.contains(truth, _tol(box))
-    # The guard bounds what the caller waits for (generous slack for a loaded machine).
+    # The guard bounds what the caller waits for: it catches a search that ignores
+    # it, not a slow one.  Clustering the ~8e5 unfinished leaves takes 2-3 s on an
+    # idle 2-core machine and several times that on a loaded one, hence the slack.
     assert result.elapsed <= wall
-    assert wall < budget + 10.0, f"search() returned after {wall:.1f} s with time_budget={budget}"
+    assert wall < budget + 60.0, f"search() returned after {wall:.1f} s with time_budget={budget}"
 
 
 def test_time_budget_spent_on_the_root_box_keeps_the_root(

@@ -7,13 +7,13 @@ from typing import Any
 
 import numpy as np
 
-from sosbox.backends.base import Backend
+from sosbox.backends.base import Backend, build_backend
 from sosbox.core.box import Box
 from sosbox.core.settings import Settings
 from sosbox.core.template import FamilyTemplate
 from sosbox.engine.result import SearchResult
 from sosbox.engine.search import ProgressCallback, branch_and_prune
-from sosbox.errors import BackendError, ConfigError, SosboxError
+from sosbox.errors import ConfigError
 from sosbox.plugins.manager import Registry, get_registry
 from sosbox.splitting.strategies import SplitStrategy
 
@@ -100,26 +100,14 @@ def make_backend(
 ) -> Backend:
     """Build the backend named in ``settings`` for ``template``.
 
-    A factory that raises anything but a :class:`~sosbox.errors.SosboxError`,
-    or returns an object without a ``decide`` method, is a
-    :class:`~sosbox.errors.BackendError` naming the backend.
+    Backends it builds by name (``batched``'s fallback) are looked up in the
+    same ``registry``.  A factory that raises anything but a
+    :class:`~sosbox.errors.SosboxError`, or returns an object without a
+    ``decide`` method, is a :class:`~sosbox.errors.BackendError` naming the
+    backend (see :func:`~sosbox.backends.base.build_backend`).
     """
-    name = settings.backend
-    spec = (registry or get_registry()).backends.get(name)
-    try:
-        backend = spec.factory(template, settings.backend_options)
-    except SosboxError:
-        raise
-    except Exception as exc:
-        raise BackendError(
-            f"backend {name!r}: its factory raised {type(exc).__name__}: {exc}"
-        ) from exc
-    if not callable(getattr(backend, "decide", None)):
-        raise BackendError(
-            f"backend {name!r}: its factory returned {type(backend).__name__!r}, "
-            "which has no decide() method"
-        )
-    return backend  # type: ignore[no-any-return]
+    lookup = (registry or get_registry()).backends.get
+    return build_backend(lookup(settings.backend), template, settings.backend_options, lookup)
 
 
 def split_strategy(name: str, registry: Registry | None = None) -> SplitStrategy:

@@ -1,5 +1,13 @@
 """Backends decide batches of positivity problems ``p > 0 on [-1, 1]^n``."""
 
-from sosbox.backends.base import Backend, BackendFactory, BackendSpec
+from sosbox.backends.base import Backend, BackendFactory, BackendResolver, BackendSpec
+from sosbox.backends.options import OptionSpec, validate_options
 
-__all__ = ["Backend", "BackendFactory", "BackendSpec"]
+__all__ = [
+    "Backend",
+    "BackendFactory",
+    "BackendResolver",
+    "BackendSpec",
+    "OptionSpec",
+    "validate_options",
+]

@@ -10,20 +10,37 @@ and verifies every multiplier it returns before using it.  An exception from
 leaves the batch undecided (setting ``on_backend_error``).  With a
 ``time_budget``, ``decide`` runs in a worker thread (one per search, not the
 one that built the backend) and is abandoned at the deadline.
+
+A backend may also have ``describe_run() -> dict``: what it did during the
+search (which backend really decided, fallback counts); the engine copies it
+into ``SearchResult.backend_info`` (:func:`run_description`).
 """
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Protocol, cast, runtime_checkable
 
+from sosbox.backends.options import OptionSpec
 from sosbox.core.box import FloatArray
 from sosbox.core.decisions import Decisions
 from sosbox.core.template import FamilyTemplate
-from sosbox.errors import BackendError
+from sosbox.errors import BackendError, ConfigError, SosboxError
 
-__all__ = ["Backend", "BackendFactory", "BackendSpec", "backend_failure", "backend_label"]
+__all__ = [
+    "Backend",
+    "BackendFactory",
+    "BackendResolver",
+    "BackendSpec",
+    "backend_failure",
+    "backend_label",
+    "backend_name",
+    "build_backend",
+    "registry_resolver",
+    "run_description",
+]
 
 
 @runtime_checkable
@@ -38,29 +55,94 @@ class Backend(Protocol):
 
 
 BackendFactory = Callable[[FamilyTemplate, Mapping[str, Any]], Backend]
+#: ``resolve(name)``: a factory building the backend registered as ``name`` in the
+#: running search's registry (checked like the search's own backend).
+BackendResolver = Callable[[str], BackendFactory]
+#: ``lookup(name)``: the record registered as ``name`` (``registry.backends.get``).
+SpecLookup = Callable[[str], Any]
 
 
 @dataclass(frozen=True)
 class BackendSpec:
-    """A named backend factory (what the plugin hook registers).
+    """A named backend factory and what it needs (what the plugin hook registers).
 
     ``factory(family, options)`` builds a backend for one search; it raises
     :class:`~sosbox.errors.ConfigError` when the backend does not apply to the
     family (or an option is invalid) and :class:`~sosbox.errors.BackendError`
     when its solver is missing or broken.
+
+    Attributes
+    ----------
+    options
+        The declared options (for ``sosbox plugins``, the docs and
+        :func:`~sosbox.backends.options.validate_options`); ``()`` for none,
+        ``None`` (the default) when not declared.
+    passthrough
+        Where undeclared options go, checked there (e.g. "any attribute of
+        clarabel.DefaultSettings"); empty when they are refused.
+    requires
+        Modules the backend imports; a missing one is a BackendError before
+        the factory runs.
+    separable_only
+        The backend applies to separable families only (ConfigError otherwise).
+    wants_resolver
+        The factory is called as ``factory(family, options, resolve=resolve)``,
+        ``resolve`` a :data:`BackendResolver` over the search's registry (to
+        build a fallback by name).
     """
 
     name: str
     factory: BackendFactory
     description: str = ""
+    options: tuple[OptionSpec, ...] | None = None
+    passthrough: str = ""
+    requires: tuple[str, ...] = ()
+    separable_only: bool = False
+    wants_resolver: bool = False
+
+    def missing(self) -> tuple[str, ...]:
+        """The modules of ``requires`` that cannot be imported."""
+        return _missing(self.requires)
+
+    def describe(self) -> str:
+        """The description, then one indented line per requirement, restriction and option."""
+        lines = [self.description or self.name]
+        if self.requires:
+            missing = set(self.missing())
+            needs = [f"{m} (not installed)" if m in missing else m for m in self.requires]
+            lines.append(f"  requires: {', '.join(needs)}")
+        if self.separable_only:
+            lines.append("  separable families only")
+        if self.options:
+            lines.append("  options:")
+            lines.extend(f"    {option.describe()}" for option in self.options)
+        elif self.options is not None and not self.passthrough:
+            lines.append("  options: none")
+        if self.passthrough:
+            lines.append(f"  other options: {self.passthrough}")
+        return "\n".join(lines)
+
+
+def _missing(modules: tuple[str, ...]) -> tuple[str, ...]:
+    return tuple(module for module in modules if not _importable(module))
+
+
+def _importable(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):
+        return False
+
+
+def backend_name(backend: object) -> str:
+    """The backend's ``name`` (its class name when ``name`` is no string)."""
+    name = getattr(backend, "name", None)
+    return name if isinstance(name, str) and name else type(backend).__name__
 
 
 def backend_label(backend: object) -> str:
     """``backend 'name'`` for messages (the class name when ``name`` is no string)."""
-    name = getattr(backend, "name", None)
-    if not isinstance(name, str) or not name:
-        name = type(backend).__name__
-    return f"backend {name!r}"
+    return f"backend {backend_name(backend)!r}"
 
 
 def backend_failure(who: str, exc: Exception) -> BackendError:
@@ -74,3 +156,79 @@ def backend_failure(who: str, exc: Exception) -> BackendError:
         return exc
     detail = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
     return BackendError(f"{who} failed: {detail}")
+
+
+def build_backend(
+    spec: BackendSpec, family: FamilyTemplate, options: Mapping[str, Any], lookup: SpecLookup
+) -> Backend:
+    """Build ``spec``'s backend for ``family``; fallbacks are looked up with ``lookup``.
+
+    ``spec`` may be any record with ``name`` and ``factory`` (the other
+    fields default as in :class:`BackendSpec`).  A factory that raises
+    anything but a :class:`~sosbox.errors.SosboxError`, or returns an object
+    without a ``decide`` method, is a :class:`~sosbox.errors.BackendError`
+    naming the backend.
+    """
+    name = spec.name
+    _check_applies(spec, family)
+    factory = cast(Callable[..., Any], spec.factory)
+    try:
+        if getattr(spec, "wants_resolver", False):
+            backend = factory(family, options, resolve=registry_resolver(lookup))
+        else:
+            backend = factory(family, options)
+    except SosboxError:
+        raise
+    except Exception as exc:
+        raise BackendError(
+            f"backend {name!r}: its factory raised {type(exc).__name__}: {exc}"
+        ) from exc
+    if not callable(getattr(backend, "decide", None)):
+        raise BackendError(
+            f"backend {name!r}: its factory returned {type(backend).__name__!r}, "
+            "which has no decide() method"
+        )
+    return cast(Backend, backend)
+
+
+def _check_applies(spec: BackendSpec, family: FamilyTemplate) -> None:
+    """BackendError for a missing required module, ConfigError for a family it refuses."""
+    missing = _missing(tuple(getattr(spec, "requires", ())))
+    if missing:
+        raise BackendError(
+            f"backend {spec.name!r} needs the {', '.join(missing)} package(s), not installed"
+        )
+    if getattr(spec, "separable_only", False) and not family.separable:
+        raise ConfigError(
+            f"backend {spec.name!r} needs a separable family; {family.name!r} has cross terms"
+        )
+
+
+def registry_resolver(lookup: SpecLookup) -> BackendResolver:
+    """``resolve(name)`` building registered backends with :func:`build_backend`."""
+
+    def resolve(name: str) -> BackendFactory:
+        spec = lookup(name)
+
+        def factory(family: FamilyTemplate, options: Mapping[str, Any]) -> Backend:
+            return build_backend(spec, family, options, lookup)
+
+        return factory
+
+    return resolve
+
+
+def run_description(backend: object) -> dict[str, Any]:
+    """``{"chosen": name, **backend.describe_run()}``, for the result.
+
+    A ``describe_run`` that raises or returns no mapping is reported, not raised:
+    the search's answer does not depend on it.
+    """
+    info: dict[str, Any] = {"chosen": backend_name(backend)}
+    describe = getattr(backend, "describe_run", None)
+    if callable(describe):
+        try:
+            info.update(dict(describe()))
+        except Exception as exc:
+            info["describe_run_error"] = f"{type(exc).__name__}: {exc}"
+    return info

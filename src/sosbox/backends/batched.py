@@ -67,31 +67,49 @@ element-wise per problem, so the answers do not depend on the chunking.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from sosbox.backends.base import Backend, BackendFactory, backend_failure, backend_label
+from sosbox.backends.base import (
+    Backend,
+    BackendResolver,
+    backend_failure,
+    backend_label,
+    backend_name,
+)
+from sosbox.backends.options import OptionSpec, validate_options
 from sosbox.core.box import FloatArray
 from sosbox.core.decisions import Decisions, Status, checked_decisions
 from sosbox.core.template import FamilyTemplate
 from sosbox.errors import BackendError, ConfigError
 
-__all__ = ["BatchedBackend", "make_batched"]
+__all__ = ["OPTIONS", "BatchedBackend", "make_batched"]
 
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
-Resolver = Callable[[str], BackendFactory]
 
-_DEFAULTS: dict[str, Any] = {
-    "max_iter": 60,
-    "chunk_size": 50_000,
-    "certify_threshold": 1e-8,
-    "dual_threshold": 1e-10,
-}
+#: The options of ``batched`` (``auto`` takes the same, with another ``fallback`` default).
+OPTIONS = (
+    OptionSpec("max_iter", int, 60, "Newton steps per problem before it is left undecided", 0),
+    OptionSpec("chunk_size", int, 50_000, "problems processed together (bounds the memory)", 1),
+    OptionSpec(
+        "certify_threshold", float, 1e-8, "scaled optimum needed to claim a certificate", 0, True
+    ),
+    OptionSpec(
+        "dual_threshold", float, 1e-10, "scaled dual value needed to claim none exists", 0, True
+    ),
+    OptionSpec(
+        "fallback",
+        str,
+        None,
+        "registered backend for the undecided problems (not auto or batched); none: no fallback",
+    ),
+    OptionSpec("fallback_options", Mapping, None, "options passed to the fallback's factory"),
+)
+_DEFAULTS: dict[str, Any] = {o.name: o.default for o in OPTIONS}
 _MU_FACTOR = 0.1
 _MU_MIN = 1e-13
 _CENTRED = 1.0
@@ -185,7 +203,6 @@ class _Outcome:
         self.status = np.full(K, int(Status.UNDECIDED), dtype=np.int8)
         self.sigma = np.zeros((n, K))
         self.eps = np.zeros(K)
-        self.iterations = np.zeros(K, dtype=np.int64)
 
 
 def _warm_start(
@@ -265,7 +282,6 @@ def _barrier(
     t = (S0[diag, diag] - radius).min(axis=0) - 1.0
     mu: FloatArray | None = None
     for it in range(max_iter + 1):
-        out.iterations[rows] = it
         L, ok = _cholesky(_add_d(Q, sigma, t))
         W = _inverse_from_cholesky(L)
         trace_w = np.trace(W)
@@ -410,20 +426,21 @@ class BatchedBackend:
         self.certify_threshold = certify_threshold
         self.dual_threshold = dual_threshold
         self.fallback = fallback
-        #: Newton steps of the last batch (per problem) and counters over the lifetime.
-        self.last_iterations: IntArray = np.zeros(0, dtype=np.int64)
+        #: Problems sent to the fallback, and those it decided, left undecided or
+        #: failed on (its call raised or returned a malformed answer), over the lifetime.
         self.fallback_calls = 0
+        self.fallback_decided = 0
+        self.fallback_undecided = 0
+        self.fallback_failed = 0
 
     def decide(self, problems: FloatArray) -> Decisions:
         """See :class:`~sosbox.backends.base.Backend`."""
         problems = np.asarray(problems, dtype=np.float64)
         K = problems.shape[0]
         out = Decisions.empty(K, self.n)
-        iterations = np.zeros(K, dtype=np.int64)
         for start in range(0, K, self.chunk_size):
             stop = min(start + self.chunk_size, K)
-            self._decide_chunk(problems[start:stop], out, iterations, start)
-        self.last_iterations = iterations
+            self._decide_chunk(problems[start:stop], out, start)
         if self.fallback is not None:
             undecided = np.flatnonzero(out.status == Status.UNDECIDED)
             if undecided.size:
@@ -439,13 +456,29 @@ class BatchedBackend:
         who = f"backend 'batched': fallback {backend_label(fallback)}"
         try:
             answer = fallback.decide(problems)
+            checked = checked_decisions(answer, problems.shape[0], self.n, who)
         except Exception as exc:
+            self.fallback_failed += problems.shape[0]
             raise backend_failure(who, exc) from exc
-        return checked_decisions(answer, problems.shape[0], self.n, who)
+        undecided = int(np.count_nonzero(checked.status == Status.UNDECIDED))
+        self.fallback_undecided += undecided
+        self.fallback_decided += problems.shape[0] - undecided
+        return checked
 
-    def _decide_chunk(
-        self, P: FloatArray, out: Decisions, iterations: IntArray, offset: int
-    ) -> None:
+    def describe_run(self) -> dict[str, Any]:
+        """Who decided (``batched`` or ``batched+FALLBACK``) and the fallback's counts."""
+        if self.fallback is None:
+            return {"chosen": self.name}
+        return {
+            "chosen": f"{self.name}+{backend_name(self.fallback)}",
+            "fallback_problems": self.fallback_calls,
+            "fallback_decided": self.fallback_decided,
+            "fallback_undecided": self.fallback_undecided,
+            "fallback_failed": self.fallback_failed,
+            "fallback_solver_errors": _solver_errors(self.fallback),
+        }
+
+    def _decide_chunk(self, P: FloatArray, out: Decisions, offset: int) -> None:
         K = P.shape[0]
         scale = np.abs(P).reshape(K, -1).max(axis=1)
         finite = np.isfinite(scale)
@@ -466,7 +499,6 @@ class BatchedBackend:
         claimed = res.status == Status.INCONSISTENT
         out.sigma[rows] = np.where(claimed[:, None], res.sigma.T * s[:, None], 0.0)
         out.eps[rows] = np.where(claimed, res.eps * s, 0.0)
-        iterations[rows] = res.iterations
 
     def _stages(self, Q: FloatArray, res: _Outcome) -> None:
         todo, sigma_cf = _warm_start(Q, self.certify_threshold, self.dual_threshold, res)
@@ -482,66 +514,39 @@ class BatchedBackend:
             )
 
 
-def _int_option(name: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise ConfigError(
-            f"backend 'batched': {name} must be an integer >= {minimum}, got {value!r}"
-        )
-    return int(value)
-
-
-def _float_option(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
-        raise ConfigError(f"backend 'batched': {name} must be a number, got {value!r}")
-    number = float(value)
-    if not (math.isfinite(number) and number > 0.0):
-        raise ConfigError(f"backend 'batched': {name} must be finite and > 0, got {value!r}")
-    return number
+def _solver_errors(backend: object) -> int:
+    """A backend's own count of solves that raised (0 when it keeps none)."""
+    count = getattr(backend, "solver_errors", 0)
+    return int(count) if isinstance(count, int | np.integer) else 0
 
 
 def make_batched(
-    family: FamilyTemplate, options: Mapping[str, Any], resolve: Resolver | None = None
+    family: FamilyTemplate, options: Mapping[str, Any], resolve: BackendResolver | None = None
 ) -> BatchedBackend:
     """Factory of the ``batched`` backend.
 
-    Options: ``max_iter``, ``chunk_size``, ``certify_threshold``, ``dual_threshold``
-    (see :class:`BatchedBackend`), ``fallback`` (a backend name for the undecided
-    problems, looked up with ``resolve``) and ``fallback_options`` (its options).
+    Options: see :data:`OPTIONS`; ``fallback`` names a backend for the
+    undecided problems, built by ``resolve`` with ``fallback_options``.
     """
-    opts = dict(options)
-    fallback_name = opts.pop("fallback", None)
-    fallback_options = opts.pop("fallback_options", {})
-    known = set(_DEFAULTS)
-    unknown = sorted(set(opts) - known)
-    if unknown:
-        raise ConfigError(
-            f"backend 'batched': unknown option {unknown[0]!r}; known: "
-            f"{', '.join(sorted((*known, 'fallback', 'fallback_options')))}"
-        )
-    values = {**_DEFAULTS, **opts}
+    values, _ = validate_options("batched", OPTIONS, options)
     fallback: Backend | None = None
-    if fallback_name not in (None, "", "none"):
-        if not isinstance(fallback_name, str):
-            raise ConfigError(
-                f"backend 'batched': fallback must be a backend name, got {fallback_name!r}"
-            )
-        if fallback_name in ("batched", "auto"):
-            raise ConfigError(f"backend 'batched': fallback {fallback_name!r} would recurse")
+    name = values["fallback"]
+    if name not in (None, "", "none"):
+        if name in ("batched", "auto"):
+            raise ConfigError(f"backend 'batched': fallback {name!r} would recurse")
         if resolve is None:
             raise ConfigError("backend 'batched': a fallback needs a registry to look it up")
-        if not isinstance(fallback_options, Mapping):
-            raise ConfigError("backend 'batched': fallback_options must be a table")
-        fallback = resolve(fallback_name)(family, fallback_options)
+        fallback = resolve(name)(family, values["fallback_options"] or {})
         if not callable(getattr(fallback, "decide", None)):
             raise BackendError(
-                f"backend 'batched': fallback {fallback_name!r} built "
+                f"backend 'batched': fallback {name!r} built "
                 f"{type(fallback).__name__!r}, which has no decide() method"
             )
     return BatchedBackend(
         family.dim,
-        max_iter=_int_option("max_iter", values["max_iter"], 0),
-        chunk_size=_int_option("chunk_size", values["chunk_size"], 1),
-        certify_threshold=_float_option("certify_threshold", values["certify_threshold"]),
-        dual_threshold=_float_option("dual_threshold", values["dual_threshold"]),
+        max_iter=values["max_iter"],
+        chunk_size=values["chunk_size"],
+        certify_threshold=values["certify_threshold"],
+        dual_threshold=values["dual_threshold"],
         fallback=fallback,
     )

@@ -13,19 +13,26 @@ from typing import Any
 import numpy as np
 
 from sosbox.backends.lmi import LmiBackend, conic_matrix, svec_indices, svec_scale
+from sosbox.backends.options import OptionSpec, validate_options
 from sosbox.core.box import FloatArray
 from sosbox.core.template import FamilyTemplate
 from sosbox.errors import BackendError, ConfigError
 
-__all__ = ["ClarabelBackend", "make_clarabel"]
+__all__ = ["OPTIONS", "PASSTHROUGH", "ClarabelBackend", "make_clarabel"]
 
-# Chordal decomposition forbids data updates (and buys nothing on one tiny cone).
-_DEFAULTS: dict[str, Any] = {
-    "verbose": False,
-    "max_iter": 100,
-    "time_limit": 5.0,
-    "chordal_decomposition_enable": False,
-}
+#: The Clarabel settings sosbox sets itself; every other key goes to Clarabel.
+OPTIONS = (
+    OptionSpec("verbose", bool, False, "print Clarabel's iterations"),
+    OptionSpec("max_iter", int, 100, "interior-point iterations per problem", 0),
+    OptionSpec("time_limit", float, 5.0, "seconds per problem"),
+    OptionSpec(
+        "chordal_decomposition_enable",
+        bool,
+        False,
+        "keep off: it forbids the data updates, so the solver is rebuilt per problem",
+    ),
+)
+PASSTHROUGH = "any other attribute of clarabel.DefaultSettings, checked by Clarabel"
 
 
 class ClarabelBackend(LmiBackend):
@@ -50,15 +57,7 @@ class ClarabelBackend(LmiBackend):
         self._q = np.zeros(n_var)
         self._q[n] = -1.0
         self._cones = [clarabel.NonnegativeConeT(n), clarabel.PSDTriangleConeT(m)]
-        settings = clarabel.DefaultSettings()
-        for key, value in {**_DEFAULTS, **options}.items():
-            if not hasattr(settings, key):
-                raise ConfigError(f"backend 'clarabel': unknown option {key!r}")
-            try:
-                setattr(settings, key, value)
-            except (TypeError, ValueError) as exc:
-                raise ConfigError(f"backend 'clarabel': bad value for {key!r}: {exc}") from None
-        self._settings = settings
+        self._settings = _settings(clarabel.DefaultSettings(), options)
         self._solver: Any = None
         super().__init__(n, options)
 
@@ -79,6 +78,26 @@ class ClarabelBackend(LmiBackend):
         ok = sol.status == self._clarabel.SolverStatus.Solved
         x = np.asarray(sol.x, dtype=float)
         return ok, x[: self.n], float(x[self.n])
+
+
+def _settings(settings: Any, options: Mapping[str, Any]) -> Any:
+    """``settings`` with the validated options set (Clarabel checks the pass-through ones)."""
+    values, extra = validate_options("clarabel", OPTIONS, options, passthrough=True)
+    valid = sorted(
+        key
+        for key in dir(settings)
+        if not key.startswith("_") and not callable(getattr(settings, key))
+    )
+    for key, value in {**values, **extra}.items():
+        if key not in valid:
+            raise ConfigError(
+                f"backend 'clarabel': unknown option {key!r}; valid options: {', '.join(valid)}"
+            )
+        try:
+            setattr(settings, key, value)
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise ConfigError(f"backend 'clarabel': bad value for {key!r}: {exc}") from None
+    return settings
 
 
 def make_clarabel(family: FamilyTemplate, options: Mapping[str, Any]) -> ClarabelBackend:

@@ -16,11 +16,18 @@ from typing import Any
 import numpy as np
 
 from sosbox.backends.lmi import LmiBackend
+from sosbox.backends.options import OptionSpec, validate_options
 from sosbox.core.box import FloatArray
 from sosbox.core.template import FamilyTemplate
 from sosbox.errors import BackendError, ConfigError
 
-__all__ = ["CvxpyBackend", "make_cvxpy"]
+__all__ = ["OPTIONS", "PASSTHROUGH", "CvxpyBackend", "make_cvxpy"]
+
+OPTIONS = (
+    OptionSpec("solver", str, "CLARABEL", "an installed cvxpy solver (case-insensitive)"),
+    OptionSpec("rebuild", bool, False, "build a new problem per test (for benchmarks)"),
+)
+PASSTHROUGH = "keywords of cvxpy's Problem.solve, checked by cvxpy"
 
 
 class CvxpyBackend(LmiBackend):
@@ -35,16 +42,16 @@ class CvxpyBackend(LmiBackend):
             raise BackendError(f"backend 'cvxpy' needs the cvxpy package: {exc}") from None
         self._cp = cp
         self.n = n
-        opts = dict(options)
-        self._solver_name = str(opts.pop("solver", "CLARABEL")).upper()
-        self._rebuild = bool(opts.pop("rebuild", False))
+        values, extra = validate_options("cvxpy", OPTIONS, options, passthrough=True)
+        self._solver_name = str(values["solver"]).upper()
+        self._rebuild = bool(values["rebuild"])
         installed: list[str] = cp.installed_solvers()  # type: ignore[no-untyped-call]
         if self._solver_name not in installed:
             raise ConfigError(
                 f"backend 'cvxpy': solver {self._solver_name!r} is not installed; "
                 f"installed: {', '.join(installed)}"
             )
-        self._solve_kwargs = opts
+        self._solve_kwargs = extra
         m = n + 1
         self._basis = [
             np.outer(np.eye(m)[j], np.eye(m)[j]) - np.outer(np.eye(m)[n], np.eye(m)[n])

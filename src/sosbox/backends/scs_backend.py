@@ -13,18 +13,31 @@ from typing import Any
 import numpy as np
 
 from sosbox.backends.lmi import LmiBackend, conic_matrix, svec_indices, svec_scale
+from sosbox.backends.options import OptionSpec, validate_options
 from sosbox.core.box import FloatArray
 from sosbox.core.template import FamilyTemplate
-from sosbox.errors import BackendError, ConfigError
+from sosbox.errors import BackendError
 
-__all__ = ["ScsBackend", "make_scs"]
+__all__ = ["OPTIONS", "ScsBackend", "make_scs"]
 
-_DEFAULTS: dict[str, Any] = {"verbose": False, "eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 20000}
-_KNOWN = {
-    "verbose", "eps_abs", "eps_rel", "eps_infeas", "max_iters", "time_limit_secs", "normalize",
-    "scale", "adaptive_scale", "rho_x", "alpha", "acceleration_lookback", "acceleration_interval",
-    "use_indirect", "warm_start",
-}  # fmt: skip
+#: SCS settings; SCS checks the values.  Default none: SCS's own default.
+OPTIONS = (
+    OptionSpec("verbose", bool, False, "print SCS's iterations"),
+    OptionSpec("eps_abs", float, 1e-9, "absolute tolerance"),
+    OptionSpec("eps_rel", float, 1e-9, "relative tolerance"),
+    OptionSpec("eps_infeas", float, None, "infeasibility tolerance"),
+    OptionSpec("max_iters", int, 20000, "iterations per problem"),
+    OptionSpec("time_limit_secs", float, None, "seconds per problem"),
+    OptionSpec("normalize", bool, None, "heuristic data rescaling"),
+    OptionSpec("scale", float, None, "initial dual scale factor"),
+    OptionSpec("adaptive_scale", bool, None, "update the scale factor"),
+    OptionSpec("rho_x", float, None, "primal constraint scaling"),
+    OptionSpec("alpha", float, None, "relaxation parameter"),
+    OptionSpec("acceleration_lookback", int, None, "Anderson acceleration memory"),
+    OptionSpec("acceleration_interval", int, None, "iterations between accelerations"),
+    OptionSpec("use_indirect", bool, None, "indirect linear solver"),
+    OptionSpec("warm_start", bool, None, "warm-start from the previous solution"),
+)
 
 
 class ScsBackend(LmiBackend):
@@ -38,11 +51,7 @@ class ScsBackend(LmiBackend):
             import scs
         except ImportError as exc:
             raise BackendError(f"backend 'scs' needs the scs package: {exc}") from None
-        unknown = sorted(set(options) - _KNOWN)
-        if unknown:
-            raise ConfigError(
-                f"backend 'scs': unknown option {unknown[0]!r}; known: {', '.join(sorted(_KNOWN))}"
-            )
+        values, _ = validate_options("scs", OPTIONS, options)
         self._scs = scs
         m = n + 1
         rows, cols = svec_indices(m, "lower")
@@ -52,7 +61,7 @@ class ScsBackend(LmiBackend):
         self._c = np.zeros(n + 1)
         self._c[n] = -1.0
         self._cone = {"l": n, "s": [m]}
-        self._settings = {**_DEFAULTS, **options}
+        self._settings = {key: value for key, value in values.items() if value is not None}
         self._solver: Any = None
         super().__init__(n, options)
 

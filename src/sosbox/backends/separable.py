@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from sosbox.backends.options import validate_options
 from sosbox.core.box import FloatArray
 from sosbox.core.decisions import Decisions, Status
 from sosbox.core.template import FamilyTemplate
@@ -86,8 +87,7 @@ class SeparableBackend:
 
 def make_separable(family: FamilyTemplate, options: Mapping[str, Any]) -> SeparableBackend:
     """Factory of the ``separable`` backend (refuses non-separable families)."""
-    if options:
-        raise ConfigError(f"backend 'separable' takes no options, got {', '.join(sorted(options))}")
+    validate_options("separable", (), options)
     if not family.separable:
         raise ConfigError(
             f"backend 'separable' needs a separable family; {family.name!r} has cross terms "

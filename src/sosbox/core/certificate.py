@@ -290,7 +290,6 @@ class Certificate:
     sign: int
     sigma: tuple[float, ...]
     eps: float
-    constraint_index: int = 0
 
     @property
     def sigma_original(self) -> tuple[float, ...]:

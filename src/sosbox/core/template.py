@@ -10,7 +10,7 @@ form ``f = Q^T F(theta) Q`` with ``Q = (x_1, ..., x_n, 1)``.  A template turns a
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from fractions import Fraction
 from typing import Literal
 
@@ -64,7 +64,6 @@ class GramTemplate:
     rounding_ops: int
     separable: bool
     exact_gram: ExactGram | None = None
-    label: str = ""
 
 
 @dataclass(frozen=True)
@@ -80,7 +79,6 @@ class FamilyTemplate:
     parameters: tuple[str, ...]
     constraints: tuple[GramTemplate, ...]
     description: str = ""
-    metadata: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not self.constraints:

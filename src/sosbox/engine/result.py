@@ -101,6 +101,9 @@ class SearchResult:
     Every point at which at most ``outliers_tolerated`` measurements are
     violated lies in the union of the leaves (given sound certificates); with
     noisy data the leaves are the smallest boxes consistent with that many.
+    ``backend_info`` is what the backend reported of its run: ``chosen``, the
+    backend that decided (e.g. ``"separable"``, ``"batched+clarabel"``), and
+    its own counts (``fallback_decided``, ``fallback_failed``, ...).
     """
 
     family: str
@@ -117,6 +120,7 @@ class SearchResult:
     settings: dict[str, Any]
     elapsed: float
     explored: list[tuple[FloatArray, FloatArray]] = field(default_factory=list)
+    backend_info: dict[str, Any] = field(default_factory=dict)
 
     @property
     def best(self) -> Cluster | None:
@@ -157,6 +161,7 @@ class SearchResult:
             "clusters": [c.to_dict() for c in self.clusters],
             "n_leaves": self.n_leaves,
             "stats": asdict(self.stats),
+            "backend": dict(self.backend_info),
             "settings": self.settings,
             "elapsed": self.elapsed,
         }

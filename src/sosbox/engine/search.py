@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from sosbox.backends.base import Backend, backend_failure, backend_label
+from sosbox.backends.base import Backend, backend_failure, backend_label, run_description
 from sosbox.core.box import Box, FloatArray, box_sizes
 from sosbox.core.certificate import VerifyMode, verify_batch
 from sosbox.core.decisions import Decisions, Status, checked_decisions
@@ -364,6 +364,7 @@ def branch_and_prune(
     finally:
         search.call.close()
     result.elapsed = time.perf_counter() - started
+    result.backend_info = run_description(backend)
     return result
 
 

@@ -134,7 +134,7 @@ def _rounding_ops(entry: sympy.Expr, parameters: Sequence[sympy.Symbol]) -> int:
 
 
 def compile_template(
-    G: sympy.Matrix, parameters: Sequence[sympy.Symbol], kind: Kind, label: str
+    G: sympy.Matrix, parameters: Sequence[sympy.Symbol], kind: Kind
 ) -> GramTemplate:
     """Compile a symbolic Gram matrix into a vectorised :class:`GramTemplate`."""
     m = G.shape[0]
@@ -184,7 +184,6 @@ def compile_template(
         rounding_ops=max(_rounding_ops(e, parameters) for e in entries),
         separable=separable,
         exact_gram=exact_gram,
-        label=label,
     )
 
 
@@ -251,13 +250,7 @@ class ConstraintFamily:
             variables=tuple(map(str, self.variables)),
             parameters=tuple(map(str, self.parameters)),
             constraints=tuple(
-                compile_template(
-                    c.gram,
-                    self.parameters,
-                    c.kind,
-                    f"{c.expr} {'= 0' if c.kind == 'eq' else '>= 0'}",
-                )
-                for c in self._components
+                compile_template(c.gram, self.parameters, c.kind) for c in self._components
             ),
             description=description,
         )
