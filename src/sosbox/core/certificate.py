@@ -81,47 +81,71 @@ def cholesky_succeeds(G: FloatArray) -> BoolArray:
     return ok
 
 
-def _safe_frobenius(M: FloatArray) -> FloatArray:
-    """``||M_k||_F`` per matrix, computed after an exact power-of-two rescaling.
+def _frobenius(M: FloatArray) -> FloatArray:
+    """``||M_k||_F`` per matrix, without underflow or overflow of the squares.
 
     The plain sum of squares underflows to zero once every entry is below
-    about 1e-154 (and overflows above 1e154); dividing by ``2^e`` first, with
-    ``2^e`` near the largest entry, changes no significant bit.
+    about 1e-154 (and overflows above 1e154); such matrices are divided by a
+    power of two ``2^e`` near their largest entry first, which changes no
+    significant bit.
     """
-    peak = np.abs(M).max(axis=(1, 2))
-    _, exponent = np.frexp(np.where(peak > 0.0, peak, 1.0))
-    scaled = np.ldexp(M, -exponent[:, None, None])
-    norm = np.sqrt(np.einsum("kij,kij->k", scaled, scaled))
-    return np.asarray(np.ldexp(norm, exponent), dtype=np.float64)
+    norm = np.sqrt(np.einsum("kij,kij->k", M, M))
+    unsafe = ~((norm > _SAFE_NORM_LO) & (norm < _SAFE_NORM_HI))
+    if unsafe.any():
+        Mu = M[unsafe]
+        peak = np.abs(Mu).max(axis=(1, 2))
+        _, exponent = np.frexp(np.where(peak > 0.0, peak, 1.0))
+        scaled = np.ldexp(Mu, -exponent[:, None, None])
+        norm[unsafe] = np.ldexp(np.sqrt(np.einsum("kij,kij->k", scaled, scaled)), exponent)
+    return np.asarray(norm, dtype=np.float64)
+
+
+_SAFE_NORM_LO, _SAFE_NORM_HI = 2.0**-450, 2.0**450
 
 
 def _underflow_bound(
     constraint: GramTemplate, parameters: FloatArray, lo: FloatArray, hi: FloatArray
-) -> FloatArray:
-    """Bound on ``||G_computed - G_exact||_2`` from gradual underflow alone.
+) -> float:
+    """Bound on ``||G_computed - G_exact||_2`` from gradual underflow alone, for the batch.
 
     Each operation whose result underflows adds at most ``eta`` to it, which
     the operations after it multiply by at most:
 
     * in the template, the other factors of the term (coefficient times
-      parameters): at most ``gram_abs(max(1, |theta|))`` entrywise;
+      parameters): at most ``A = max gram_abs(max(1, |theta|))``;
     * in the congruence ``T^T F T``, two entries of ``|T|``: at most ``s^2``
-      with ``s = max(1 + sum_j |c_j|, max_j h_j)``;
+      with ``s = 1 + n max(|lo|, |hi|)``;
     * assembly and the Cholesky factorisation add ``eta``-sized errors with no
       further amplification (Demmel 1984).
 
-    Entrywise bounds become a spectral one by the factor ``m = n + 1``.  The
-    count of ``eta`` units is rounded up to an integer before it is scaled by
-    ``eta = 2^-1074``, so the scaling itself is exact.
+    Entrywise bounds become a spectral one by the factor ``m = n + 1``.  One
+    bound serves the whole batch (maxima over it): it is far below the
+    relative margin unless the Gram entries are themselves near ``2^-1000``.
+    The count of ``eta`` units is rounded up to an integer before it is
+    scaled by ``eta = 2^-1074``, so the scaling itself is exact.
     """
-    m = lo.shape[1] + 1
-    centre_abs = np.abs((lo + hi) * 0.5)
-    half_width = (hi - lo) * 0.5
-    s = np.maximum(1.0 + centre_abs.sum(axis=1), half_width.max(axis=1))
-    amplification = constraint.gram_abs(np.maximum(1.0, np.abs(parameters))).max(axis=(1, 2))
-    template = constraint.rounding_ops * amplification + 2 * m + 4
+    n = lo.shape[1]
+    m = n + 1
+    s = 1.0 + n * max(float(np.abs(lo).max()), float(np.abs(hi).max()))
+    template = constraint.rounding_ops * _term_amplification(constraint, parameters) + 2 * m + 4
     units = m * (s * s * template + m + 1) + 4 * m * (m + 2)
-    return np.asarray(np.ldexp(np.ceil(units * (1.0 + 1e-6)), SUBNORMAL_EXPONENT), dtype=np.float64)
+    return float(np.ldexp(np.ceil(units * (1.0 + 1e-6)), SUBNORMAL_EXPONENT))
+
+
+def _term_amplification(constraint: GramTemplate, parameters: FloatArray) -> float:
+    """An upper bound on ``max gram_abs(max(1, |theta|))`` over the batch.
+
+    For polynomial entries of degree ``d <= rounding_ops`` and ``Theta =
+    max(1, max |theta|)``, every term is at most ``|coefficient| Theta^d``, so
+    ``gram_abs(max(1, |theta|)) <= Theta^rounding_ops gram_abs(1, ..., 1)``:
+    one evaluation at a row of ones.  When that bound is not finite (and for
+    non-polynomial entries) the template is evaluated at every row.
+    """
+    theta = float(np.abs(parameters).max())
+    if constraint.exact_gram is not None and theta < 2.0**64:
+        unit = float(constraint.gram_abs(np.ones((1, parameters.shape[1]))).max())
+        return max(1.0, theta) ** constraint.rounding_ops * unit
+    return float(constraint.gram_abs(np.maximum(1.0, np.abs(parameters))).max())
 
 
 def _margin(
@@ -135,7 +159,7 @@ def _margin(
     n = sigma.shape[-1]
     m = n + 1
     diag_abs = np.abs(np.diagonal(G, axis1=1, axis2=2))
-    data = gamma(ops + 2 * n + 6) * _safe_frobenius(M)
+    data = gamma(ops + 2 * n + 6) * _frobenius(M)
     assembly = gamma(n + 2) * (
         np.abs(eps) + np.abs(sigma).sum(axis=-1)
     ) + UNIT_ROUNDOFF * diag_abs.max(axis=-1)
