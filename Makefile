@@ -13,8 +13,9 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --upgrade pip
 
-$(VENV)/.installed: $(BIN)/python pyproject.toml plugins/sosbox-range/pyproject.toml
-	$(BIN)/pip install -e ".[dev]" -e plugins/sosbox-range
+$(VENV)/.installed: $(BIN)/python pyproject.toml plugins/sosbox-range/pyproject.toml \
+    plugins/sosbox-paper/pyproject.toml
+	$(BIN)/pip install -e ".[dev]" -e plugins/sosbox-range -e plugins/sosbox-paper
 	touch $@
 
 $(VENV)/.test-installed: $(VENV)/.installed tests/fixtures/sosbox-testplugin/pyproject.toml
@@ -24,12 +25,13 @@ $(VENV)/.test-installed: $(VENV)/.installed tests/fixtures/sosbox-testplugin/pyp
 install: $(VENV)/.installed
 
 # The same suite against the oldest dependency versions pyproject.toml admits.
-$(OLDEST)/.installed: pyproject.toml plugins/sosbox-range/pyproject.toml constraints/oldest.txt
+$(OLDEST)/.installed: pyproject.toml plugins/sosbox-range/pyproject.toml \
+    plugins/sosbox-paper/pyproject.toml constraints/oldest.txt
 	rm -rf $(OLDEST)
 	$(PYTHON) -m venv $(OLDEST)
 	$(OLDEST)/bin/python -m pip install --upgrade pip
 	$(OLDEST)/bin/pip install -c constraints/oldest.txt -e ".[dev]" -e plugins/sosbox-range \
-	    -e tests/fixtures/sosbox-testplugin
+	    -e plugins/sosbox-paper -e tests/fixtures/sosbox-testplugin
 	touch $@
 
 demo: install
@@ -50,6 +52,7 @@ lint: install
 	$(BIN)/ruff format --check src plugins tests examples benchmarks
 	$(BIN)/mypy
 	$(BIN)/mypy plugins/sosbox-range/src
+	$(BIN)/mypy plugins/sosbox-paper/src
 
 bench: install
 	$(BIN)/python benchmarks/bench_backends.py

@@ -32,7 +32,7 @@ Exact geometry (:func:`exact_inconsistent`)
     :class:`fractions.Fraction` (slow), to cross-check the fast one.
 
 Pipeline (:func:`run_pipeline`)
-    The engine's own ``_Search.test_pairs`` (normalisation, sample-sign check,
+    The engine's own ``SearchContext.test_pairs`` (normalisation, sample-sign check,
     ``backend.decide``, ``verify_batch``) on chunks of pairs.  A *false prune*
     is a pair it certifies inconsistent while the exact geometry says the
     measurement is consistent with the box.
@@ -49,7 +49,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sosbox.core.settings import Settings
-from sosbox.engine.search import _Search
+from sosbox.engine.context import SearchContext
 from sosbox.plugins.manager import get_registry
 from sosbox_range.families import FAMILY_NAMES, build_family
 
@@ -348,7 +348,7 @@ def run_pipeline(
     verify: str = "margin",
     chunk: int = CHUNK,
 ) -> PipelineResult:
-    """Run ``_Search.test_pairs`` (what the engine does per pair) on every pair."""
+    """Run ``SearchContext.test_pairs`` (what the engine does per pair) on every pair."""
     template = build_family(pairs.family)
     solver = make_backend(pairs.family, backend, options)
     settings = Settings(backend=backend, verify=verify)
@@ -358,7 +358,7 @@ def run_pipeline(
     for start in range(0, len(pairs), chunk):
         stop = min(start + chunk, len(pairs))
         theta = template.check_parameters(pairs.theta[start:stop])
-        search = _Search(template, theta, solver, settings)
+        search = SearchContext(template, theta, solver, settings)
         out, _ = search.test_pairs(
             pairs.lo[start:stop], pairs.hi[start:stop], np.arange(stop - start, dtype=np.int64)
         )

@@ -48,7 +48,7 @@ def ranges(positions: FloatArray, beacon: FloatArray) -> FloatArray:
 def write_measurements(
     path: Path, positions: FloatArray, beacons: dict[str, FloatArray], r: dict[str, FloatArray]
 ) -> Path:
-    """A measurement CSV in the DESIGN.md section 5 format (with a t column)."""
+    """A measurement CSV in the format of docs/range-mapping.md (with a t column)."""
     dim = positions.shape[1]
     cols = ["t", "beacon_id", "robot_x", "robot_y", *(["robot_z"] if dim == 3 else []), "range"]
     with path.open("w", newline="") as fh:

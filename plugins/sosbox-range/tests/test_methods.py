@@ -31,11 +31,13 @@ def test_api_methods_recover_noise_free_beacons(method: str, data2d: tuple[Path,
         elif method == "occgrid":
             assert b.box is not None and b.size == pytest.approx(0.25)  # the winning cell
         else:
-            assert b.box is None and b.contains_truth is None and b.initial_box is None
+            assert b.box is None and b.contains_truth is None
     doc = to_dict(res)
     assert doc["settings"]["method"] == method
     for entry in doc["beacons"]:
         assert {"id", "method", "estimate", "box", "error"} <= set(entry)
+        if method != "sosbox":
+            assert entry["initial_box"] is None
     json.dumps(doc, allow_nan=False)
 
 

@@ -1,5 +1,8 @@
 """File helpers of the command line: CSV records, output checks and atomic writes.
 
+:func:`json_bytes` (standard JSON for an output file) lives in :mod:`sosbox.jsonio`
+and is re-exported here.
+
 Outputs are written atomically: the content goes to a hidden temporary file
 ``.NAME.PID.TOKEN.tmp`` beside the target, is flushed to disk (``fsync``), and
 then moved into place with ``os.replace``, so a reader sees the old file or
@@ -15,7 +18,6 @@ from __future__ import annotations
 import contextlib
 import csv
 import io
-import json
 import math
 import os
 import re
@@ -23,12 +25,13 @@ import secrets
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import IO, Any
+from typing import IO
 
 import numpy as np
 
 from sosbox.core.box import FloatArray
 from sosbox.errors import ConfigError, DataError
+from sosbox.jsonio import json_bytes
 
 __all__ = [
     "STALE_AFTER",
@@ -213,17 +216,6 @@ def check_writable(path: str | Path, flag: str) -> None:
 
 
 # --- atomic writes -----------------------------------------------------------
-
-
-def json_bytes(doc: Any, flag: str) -> bytes:
-    """``doc`` as indented, standard JSON (no ``NaN``/``Infinity``), for the output ``flag``."""
-    try:
-        return (json.dumps(doc, indent=2, allow_nan=False) + "\n").encode()
-    except ValueError:
-        raise DataError(
-            f"{flag}: the result holds a non-finite number (an overflow: coordinates or a box "
-            "this large cannot be searched); nothing written"
-        ) from None
 
 
 def _temporary_name(name: str) -> str:

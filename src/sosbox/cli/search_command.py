@@ -9,23 +9,12 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from sosbox.cli.search_flags import add_search_flags, apply_overrides, settings_overrides
 from sosbox.plugins.records import CliCommand
 
 __all__ = ["command"]
 
 HELP = "search a registered constraint family over a box, from a CSV of measurement parameters"
-
-#: Flag destination -> Settings field.
-_FLAGS = {
-    "backend": "backend",
-    "split": "split",
-    "fallback_split": "fallback_split",
-    "outliers": "outlier_fraction",
-    "min_size": "min_size",
-    "verify": "verify",
-    "max_boxes": "max_boxes",
-    "time_budget": "time_budget",
-}
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -42,14 +31,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     parser.add_argument("-o", "--output", metavar="RESULT.json", help="write the result here")
     parser.add_argument("--config", metavar="FILE.toml", help="settings file")
-    parser.add_argument("--backend", metavar="NAME")
-    parser.add_argument("--split", metavar="NAME")
-    parser.add_argument("--fallback-split", metavar="NAME", help="'none': off")
-    parser.add_argument("--outliers", type=float, metavar="FRACTION", help="outlier_fraction")
-    parser.add_argument("--min-size", type=float, metavar="SIZE")
-    parser.add_argument("--verify", choices=("margin", "exact"))
-    parser.add_argument("--max-boxes", type=int, metavar="N")
-    parser.add_argument("--time-budget", type=float, metavar="SECONDS")
+    add_search_flags(parser.add_argument_group("search settings"))
     parser.add_argument("--leaves", action="store_true", help="include every leaf in the JSON")
 
 
@@ -77,13 +59,7 @@ def run(args: argparse.Namespace) -> int:
     if args.config:
         table, _ = load_toml(args.config)
         settings = Settings.from_mapping(table, source=args.config)
-    for dest, field in _FLAGS.items():
-        value = getattr(args, dest)
-        if value is not None:
-            try:
-                settings = settings.updated({field: value}, source=f"--{dest.replace('_', '-')}")
-            except ConfigError as exc:
-                raise ConfigError(f"--{dest.replace('_', '-')}: {exc}") from None
+    settings = apply_overrides(settings, settings_overrides(args))
     registry = get_registry()
     family = resolve_family(args.family, registry)
     if len(args.box) != 2 * family.dim:

@@ -1,9 +1,10 @@
-"""Axis-aligned boxes and their validation."""
+"""Axis-aligned boxes, their validation, and which points lie in them."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -12,7 +13,7 @@ from sosbox.errors import ConfigError
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["Box", "FloatArray", "box_sizes"]
+__all__ = ["Box", "FloatArray", "box_sizes", "points_in_boxes"]
 
 
 @dataclass(frozen=True)
@@ -65,12 +66,48 @@ class Box:
 
     def contains(self, point: Sequence[float], tol: float = 0.0) -> bool:
         """Whether ``point`` lies in the box enlarged by ``tol`` on every side."""
-        p = np.asarray(point, float)
-        return bool(
-            np.all(p >= np.asarray(self.lo) - tol) and np.all(p <= np.asarray(self.hi) + tol)
-        )
+        return bool(points_in_boxes(point, self.lo, self.hi, tol))
 
 
 def box_sizes(lo: FloatArray, hi: FloatArray) -> FloatArray:
     """Sizes (products of widths) of boxes stored row-wise in ``lo`` and ``hi``."""
     return np.asarray(np.prod(hi - lo, axis=-1), dtype=np.float64)
+
+
+def points_in_boxes(points: Any, lo: Any, hi: Any, tol: float = 0.0) -> NDArray[np.bool_]:
+    """Which points lie in which closed boxes enlarged by ``tol``.
+
+    Point ``p`` is in box ``k`` when ``lo_kj - tol <= p_j <= hi_kj + tol`` on
+    every axis ``j`` (a NaN coordinate is in no box).
+
+    Parameters
+    ----------
+    points
+        One point ``(n,)`` or ``P`` points ``(P, n)``.
+    lo, hi
+        Corners of one box ``(n,)`` or of ``M`` boxes ``(M, n)``.
+    tol
+        Enlargement on every side (``0``: the boxes themselves).
+
+    Returns
+    -------
+    ndarray of bool
+        ``(P, M)`` for many points and boxes; an axis is dropped where a single
+        point or a single box was given (0-d for one of each).
+    """
+    p = np.asarray(points, dtype=np.float64)
+    low = np.asarray(lo, dtype=np.float64)
+    high = np.asarray(hi, dtype=np.float64)
+    if low.shape != high.shape or low.ndim not in (1, 2) or p.ndim not in (1, 2):
+        raise ValueError(
+            f"points must be (n,) or (P, n) and corners (n,) or (M, n) of one shape, got "
+            f"{p.shape}, {low.shape} and {high.shape}"
+        )
+    if p.shape[-1] != low.shape[-1]:
+        raise ValueError(f"points have {p.shape[-1]} coordinates, the boxes {low.shape[-1]} axes")
+    pts = np.atleast_2d(p)[:, None, :]
+    within = (np.atleast_2d(low)[None] - tol <= pts) & (pts <= np.atleast_2d(high)[None] + tol)
+    inside: NDArray[np.bool_] = np.all(within, axis=-1)
+    if low.ndim == 1:
+        inside = inside[:, 0]
+    return inside[0, ...] if p.ndim == 1 else inside

@@ -10,13 +10,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sosbox.core.box import Box, FloatArray, box_sizes
+from sosbox.engine.leaves import LEAF_KINDS, LeafKind
 
-__all__ = ["LEAF_KINDS", "STOP_REASONS", "Cluster", "SearchResult", "SearchStats"]
+__all__ = ["LEAF_KINDS", "STOP_REASONS", "Cluster", "LeafKind", "SearchResult", "SearchStats"]
 
-#: ``resolved``: reached ``min_size``; ``dead_end``: survived but none of its
-#: children did (after the fallback split too); ``unfinished``: still on the
-#: frontier when a guard stopped the search.
-LEAF_KINDS = ("resolved", "dead_end", "unfinished")
 STOP_REASONS = ("exhausted", "max_boxes", "time_budget")
 
 
@@ -104,6 +101,10 @@ class SearchResult:
     ``backend_info`` is what the backend reported of its run: ``chosen``, the
     backend that decided (e.g. ``"separable"``, ``"batched+clarabel"``), and
     its own counts (``fallback_decided``, ``fallback_failed``, ...).
+
+    ``leaf_kinds`` holds :class:`~sosbox.engine.leaves.LeafKind` values
+    (int8); :data:`LEAF_KINDS` names them (``"resolved"``, ``"dead_end"``,
+    ``"unfinished"``) as in :meth:`to_dict`.
     """
 
     family: str

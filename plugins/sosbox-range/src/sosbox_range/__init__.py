@@ -31,19 +31,27 @@ if TYPE_CHECKING:
         load_truth,
         plaza1,
     )
+    from sosbox_range.estimators import ESTIMATORS, EstimateResult, Estimator
     from sosbox_range.families import build_family, family_name, family_parameters
     from sosbox_range.mapping import (
+        BeaconOutcome,
         BeaconResult,
         MapOptions,
         MappingResult,
         map_beacon,
         map_beacons,
+        search_beacon,
     )
+    from sosbox_range.models import BoundedError, ExactRange, RangeModel
+    from sosbox_range.workers import ProcessPerTask
 
 __version__ = "0.1.0"
 
 _LAZY = {
     "default_box": "sosbox_range.bounds",
+    "ESTIMATORS": "sosbox_range.estimators",
+    "EstimateResult": "sosbox_range.estimators",
+    "Estimator": "sosbox_range.estimators",
     "BeaconData": "sosbox_range.data",
     "Dataset": "sosbox_range.data",
     "Measurements": "sosbox_range.data",
@@ -60,15 +68,29 @@ _LAZY = {
     "MappingResult": "sosbox_range.mapping",
     "map_beacon": "sosbox_range.mapping",
     "map_beacons": "sosbox_range.mapping",
+    "search_beacon": "sosbox_range.mapping",
+    "BeaconOutcome": "sosbox_range.mapping",
+    "BoundedError": "sosbox_range.models",
+    "ExactRange": "sosbox_range.models",
+    "RangeModel": "sosbox_range.models",
+    "ProcessPerTask": "sosbox_range.workers",
 }
 
 __all__ = [
+    "ESTIMATORS",
     "BeaconData",
+    "BeaconOutcome",
     "BeaconResult",
+    "BoundedError",
     "Dataset",
+    "EstimateResult",
+    "Estimator",
+    "ExactRange",
     "MapOptions",
     "MappingResult",
     "Measurements",
+    "ProcessPerTask",
+    "RangeModel",
     "__version__",
     "build_family",
     "bundled_dataset",
@@ -81,6 +103,7 @@ __all__ = [
     "map_beacon",
     "map_beacons",
     "plaza1",
+    "search_beacon",
 ]
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from sosbox.errors import DataError
+from sosbox.plugin_api import DataError
 
 __all__ = [
     "check_distinct_positions",

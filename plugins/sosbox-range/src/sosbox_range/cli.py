@@ -12,17 +12,28 @@ from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from sosbox.cli.files import Writer
-    from sosbox.plugins.records import CliCommand
-    from sosbox_range.mapping import BeaconResult, MappingResult
+    from sosbox.plugin_api import CliCommand, Writer
+    from sosbox_range.mapping import BeaconOutcome, MappingResult
 
 __all__ = ["check_outputs", "command", "configure", "run"]
 
 HELP = "map range-only beacons: a guaranteed box per beacon from range measurements"
 
+#: Help of the shared search flags where ``sosbox map`` says more.
+_SEARCH_HELP = {
+    "outlier_fraction": "tolerated outlier share",
+    "min_size": "stop splitting at this size",
+    "backend": "LMI backend (see `sosbox plugins`)",
+    "fallback_split": "split for dead ends ('none': off)",
+    "max_boxes": "guard: stop after N boxes",
+    "time_budget": "guard: seconds per beacon",
+}
+
 
 def configure(p: argparse.ArgumentParser) -> None:
     """Add the arguments of ``sosbox map``."""
+    from sosbox.plugin_api import add_search_flags
+
     p.add_argument("measurements", metavar="MEASUREMENTS.csv", help="range measurement CSV")
     p.add_argument("-o", "--output", metavar="RESULT.json", help="write the JSON result here")
     p.add_argument("--truth", metavar="BEACONS.csv", help="true beacon positions, to evaluate")
@@ -37,17 +48,12 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="sosbox (default: guaranteed boxes) or a point-estimate baseline: "
         "trilat, lm, occgrid, robust-lm (robust fit started from the sosbox box)",
     )
-    g.add_argument("--outliers", type=float, metavar="FRACTION", help="tolerated outlier share")
     g.add_argument(
         "--error-bound",
         type=float,
         metavar="E",
         help="ranges are within +-E of the true distance (default 0: exact model)",
     )
-    g.add_argument("--min-size", type=float, metavar="SIZE", help="stop splitting at this size")
-    g.add_argument("--backend", metavar="NAME", help="LMI backend (see `sosbox plugins`)")
-    g.add_argument("--split", metavar="NAME", help="split strategy")
-    g.add_argument("--fallback-split", metavar="NAME", help="split for dead ends ('none': off)")
     g.add_argument(
         "--box",
         type=float,
@@ -57,8 +63,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         "default: derived from each beacon's ranges",
     )
     g.add_argument("--beacon", action="append", metavar="ID", help="map only this beacon")
-    g.add_argument("--max-boxes", type=int, metavar="N", help="guard: stop after N boxes")
-    g.add_argument("--time-budget", type=float, metavar="SECONDS", help="guard: seconds per beacon")
+    add_search_flags(g, help=_SEARCH_HELP)
     r = p.add_argument_group("run")
     r.add_argument("--config", metavar="FILE.toml", help="settings file ([map] for map options)")
     r.add_argument("--jobs", type=int, metavar="N", help="beacons searched in parallel processes")
@@ -82,8 +87,7 @@ def _progress(total: int, quiet: bool) -> Any:
 
 def check_outputs(args: argparse.Namespace) -> None:
     """Refuse, before any work, outputs that cannot be written or would overwrite an input."""
-    from sosbox.cli.files import check_distinct, check_writable
-    from sosbox.errors import ConfigError
+    from sosbox.plugin_api import ConfigError, check_distinct, check_writable
 
     check_distinct(
         {"-o": args.output, "--plot": args.plot},
@@ -109,8 +113,7 @@ def _warn_failed(result: MappingResult) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``sosbox map``; returns the exit status (errors raise SosboxError)."""
-    from sosbox.cli.files import json_bytes
-    from sosbox.errors import ConfigError
+    from sosbox.plugin_api import ConfigError, json_bytes, settings_overrides
     from sosbox_range import output
     from sosbox_range.config import resolve
     from sosbox_range.data import load_measurements, load_trajectory, load_truth
@@ -118,16 +121,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_outputs(args)
     cfg = resolve(
-        {
-            "backend": args.backend,
-            "split": args.split,
-            "fallback_split": args.fallback_split,
-            "outlier_fraction": args.outliers,
-            "min_size": args.min_size,
-            "max_boxes": args.max_boxes,
-            "time_budget": args.time_budget,
-            "record_explored": True if args.plot else None,
-        },
+        {**settings_overrides(args), "record_explored": True if args.plot else None},
         args.config,
         error_bound=args.error_bound,
         box=args.box,
@@ -151,7 +145,7 @@ def run(args: argparse.Namespace) -> int:
 
     bar = _progress(len(selected.beacons), args.quiet)
 
-    def advance(res: BeaconResult) -> None:
+    def advance(res: BeaconOutcome) -> None:
         bar.set_postfix_str(f"beacon {res.id}")
         bar.update(1)
 
@@ -199,6 +193,6 @@ def run(args: argparse.Namespace) -> int:
 
 def command() -> CliCommand:
     """The record registered through the ``sosbox_cli_commands`` hook."""
-    from sosbox.plugins.records import CliCommand
+    from sosbox.plugin_api import CliCommand
 
     return CliCommand("map", HELP, configure, run)

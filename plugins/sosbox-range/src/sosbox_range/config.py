@@ -22,23 +22,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sosbox.core.settings import Settings, load_toml
-from sosbox.errors import ConfigError
+from sosbox.plugin_api import FLAG_FOR, ConfigError, Settings, apply_overrides, load_toml
 from sosbox_range.data import MAX_ABS_VALUE
 from sosbox_range.mapping import METHODS, MapOptions
 
 __all__ = ["FLAG_FOR", "MAP_KEYS", "RunConfig", "resolve"]
 
-#: Settings field -> the command-line flag that sets it.
-FLAG_FOR = {
-    "backend": "--backend",
-    "split": "--split",
-    "fallback_split": "--fallback-split",
-    "outlier_fraction": "--outliers",
-    "min_size": "--min-size",
-    "max_boxes": "--max-boxes",
-    "time_budget": "--time-budget",
-}
 MAP_KEYS = ("error_bound", "box", "jobs", "beacons", "method")
 
 
@@ -124,13 +113,7 @@ def resolve(
             raise ConfigError(
                 f"{config_file}: unknown [map] option {unknown[0]!r}; valid: {', '.join(MAP_KEYS)}"
             )
-    for key, value in flags.items():
-        if value is None:
-            continue
-        try:
-            settings = settings.updated({key: value}, source=FLAG_FOR.get(key, key))
-        except ConfigError as exc:
-            raise ConfigError(f"{FLAG_FOR.get(key, key)}: {exc}") from None
+    settings = apply_overrides(settings, flags)
     src = f"{config_file} [map]"
     e = 0.0
     if "error_bound" in extra:

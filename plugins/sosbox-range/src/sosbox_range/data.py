@@ -20,8 +20,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from sosbox.cli.files import read_records
-from sosbox.errors import DataError
+from sosbox.plugin_api import DataError, read_records
 
 __all__ = [
     "BeaconData",
@@ -245,7 +244,6 @@ class Dataset:
     ranges: Path
     beacons: Path
     trajectory: Path
-    readme: Path
 
 
 def bundled_dataset(name: str = "plaza1") -> Dataset:
@@ -253,9 +251,7 @@ def bundled_dataset(name: str = "plaza1") -> Dataset:
     root = Path(str(resources.files("sosbox_range") / "data" / name))
     if not (root / "ranges.csv").is_file():
         raise DataError(f"no bundled data set {name!r}; available: plaza1")
-    return Dataset(
-        name, root / "ranges.csv", root / "beacons.csv", root / "trajectory.csv", root / "README.md"
-    )
+    return Dataset(name, root / "ranges.csv", root / "beacons.csv", root / "trajectory.csv")
 
 
 def plaza1() -> Dataset:

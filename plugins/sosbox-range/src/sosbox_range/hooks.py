@@ -8,10 +8,10 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from sosbox.plugins.hookspecs import hookimpl
+from sosbox.plugin_api import hookimpl
 
 if TYPE_CHECKING:
-    from sosbox.plugins.records import CliCommand, ConstraintFamilySpec
+    from sosbox.plugin_api import CliCommand, ConstraintFamilySpec
 
 __all__ = ["sosbox_cli_commands", "sosbox_constraint_families"]
 
@@ -26,8 +26,7 @@ def sosbox_constraint_families() -> list[ConstraintFamilySpec]:
 
 @hookimpl
 def sosbox_cli_commands() -> list[CliCommand]:
-    """The ``sosbox map`` and ``sosbox reproduce`` subcommands."""
-    from sosbox_range import reproduce
+    """The ``sosbox map`` subcommand."""
     from sosbox_range.cli import command
 
-    return [command(), reproduce.command()]
+    return [command()]

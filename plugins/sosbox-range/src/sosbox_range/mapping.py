@@ -6,55 +6,64 @@
 ...                      outlier_fraction=0.1, error_bound=4.0)      # doctest: +SKIP
 >>> [(b.id, b.size, b.contains_truth) for b in result.beacons]      # doctest: +SKIP
 
-Each beacon is one :func:`sosbox.search` over its own measurements, started
-from :func:`~sosbox_range.bounds.default_box` (or a given box).  Searches are
-deterministic, so ``jobs > 1`` (one process per beacon) gives the same results.
+Each beacon is one :func:`sosbox.search` over its own measurements with the
+:class:`~sosbox_range.models.RangeModel` of the options, started from the
+model's default box (or a given box); a baseline ``method`` is run by its
+:class:`~sosbox_range.estimators.Estimator` instead.  Searches are
+deterministic, so mapping the beacons in parallel (``jobs > 1``: one process
+per beacon, or any ``executor``) gives the same results.
 """
 
 from __future__ import annotations
 
-import contextlib
-import math
-import multiprocessing
-import signal
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
-from multiprocessing.connection import Connection, wait
-from multiprocessing.process import BaseProcess
-from typing import Any, cast
+from concurrent.futures import BrokenExecutor, Executor, Future, as_completed
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
-from sosbox.core.settings import Settings
-from sosbox.engine.result import LEAF_KINDS, Cluster, SearchResult
-from sosbox.errors import ConfigError, PluginError, SosboxError
-from sosbox_range.bounds import check_distinct_positions, check_enough_measurements, default_box
+from sosbox.plugin_api import (
+    LEAF_KINDS,
+    Box,
+    Cluster,
+    ConfigError,
+    DataError,
+    PluginError,
+    SearchResult,
+    Settings,
+    SosboxError,
+    get_registry,
+    search,
+)
+from sosbox_range.bounds import check_distinct_positions, check_enough_measurements
 from sosbox_range.data import BeaconData, Measurements
-from sosbox_range.families import build_family, family_name, family_parameters
+from sosbox_range.estimators import ESTIMATORS, EstimateResult, Start, get_estimator
+from sosbox_range.models import Corners, RangeModel, model_for
+from sosbox_range.workers import ProcessPerTask, WorkerError, WorkerLostError
 
 __all__ = [
     "METHODS",
+    "BeaconOutcome",
     "BeaconResult",
     "MapOptions",
     "MappingResult",
     "check_names",
     "map_beacon",
     "map_beacons",
+    "search_beacon",
 ]
-
-Corners = tuple[tuple[float, ...], tuple[float, ...]]
-BeaconCallback = Callable[["BeaconResult"], None]
 
 #: Settings fields whose values are names looked up in the plugin registry.
 _NAMED = {"backend": "backends", "split": "splits", "fallback_split": "splits"}
 
 #: Mapping methods: the sosbox search and the point-estimate baselines of
-#: :mod:`sosbox_range.baselines` (run through :mod:`sosbox_range.methods`).
-METHODS = ("sosbox", "trilat", "lm", "occgrid", "robust-lm")
+#: :data:`sosbox_range.estimators.ESTIMATORS`.
+METHODS = ("sosbox", *ESTIMATORS)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class MapOptions:
     """Everything that determines a mapping result.
 
@@ -62,40 +71,62 @@ class MapOptions:
     ----------
     settings
         The search settings (backend, split, outlier fraction, min_size, guards).
-    error_bound
-        ``e >= 0``: with ``e > 0`` a beacon lies at a distance in ``[r - e, r + e]``
-        from the robot (bounded-error families); 0 is the reference paper's
-        exact-range model.
+    model
+        The range model searched: :class:`~sosbox_range.models.ExactRange` (the
+        reference paper's) or :class:`~sosbox_range.models.BoundedError`.  By
+        default the one ``error_bound`` selects: bounded error when ``e > 0``.
     box
-        Initial box ``(lo, hi)`` for every beacon, or None for the default box
-        derived from each beacon's measurements.
+        Initial position box ``(lo, hi)`` for every beacon, or None for the
+        model's default box derived from each beacon's measurements.
     method
         One of :data:`METHODS`: ``sosbox`` (the guaranteed box search) or a
         point-estimate baseline (``robust-lm`` starts from the sosbox box).
     method_options
-        Keyword arguments of the baseline function (e.g. ``{"cell": 0.25}``).
+        Options of the baseline (e.g. ``{"cell": 0.25}``); invalid ones raise
+        ConfigError.
     """
 
-    settings: Settings = field(default_factory=Settings)
-    error_bound: float = 0.0
-    box: Corners | None = None
-    method: str = "sosbox"
-    method_options: Mapping[str, Any] = field(default_factory=dict)
+    settings: Settings
+    model: RangeModel
+    box: Corners | None
+    method: str
+    method_options: Mapping[str, Any]
 
-    def __post_init__(self) -> None:
-        e = self.error_bound
-        if isinstance(e, bool) or not isinstance(e, int | float) or not math.isfinite(e) or e < 0:
+    def __init__(
+        self,
+        settings: Settings | None = None,
+        error_bound: float = 0.0,
+        box: Corners | None = None,
+        method: str = "sosbox",
+        method_options: Mapping[str, Any] | None = None,
+        *,
+        model: RangeModel | None = None,
+    ) -> None:
+        e = error_bound
+        if isinstance(e, bool) or not isinstance(e, int | float) or not np.isfinite(e) or e < 0:
             raise ConfigError(f"error_bound must be a finite number >= 0, got {e!r}")
-        object.__setattr__(self, "error_bound", float(e))
-        if self.method not in METHODS:
-            raise ConfigError(f"unknown method {self.method!r}; choose from {', '.join(METHODS)}")
-        object.__setattr__(self, "method_options", dict(self.method_options))
-        if self.box is not None:
-            from sosbox.core.box import Box
+        if model is not None and e and float(e) != model.error_bound:
+            raise ConfigError(
+                f"error_bound {e!r} contradicts the model's error bound {model.error_bound!r}"
+            )
+        if method not in METHODS:
+            raise ConfigError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
+        options = dict(method_options or {})
+        if method != "sosbox":
+            get_estimator(method).check(options)
+        if box is not None:
+            checked = Box.from_bounds(*box)
+            box = (checked.lo, checked.hi)
+        object.__setattr__(self, "settings", settings if settings is not None else Settings())
+        object.__setattr__(self, "model", model if model is not None else model_for(float(e)))
+        object.__setattr__(self, "box", box)
+        object.__setattr__(self, "method", method)
+        object.__setattr__(self, "method_options", options)
 
-            lo, hi = self.box
-            box = Box.from_bounds(lo, hi)
-            object.__setattr__(self, "box", (box.lo, box.hi))
+    @property
+    def error_bound(self) -> float:
+        """The model's error bound ``e`` (0: the exact-range model)."""
+        return self.model.error_bound
 
     @classmethod
     def create(
@@ -105,17 +136,19 @@ class MapOptions:
         box: Sequence[Sequence[float]] | None = None,
         method: str = "sosbox",
         method_options: Mapping[str, Any] | None = None,
+        *,
+        model: RangeModel | None = None,
         **overrides: Any,
     ) -> MapOptions:
         """Options from base settings plus :class:`~sosbox.core.settings.Settings` overrides."""
         resolved = (settings or Settings()).updated(overrides, source="map options")
         corners = None if box is None else (tuple(box[0]), tuple(box[1]))
-        return cls(resolved, error_bound, corners, method, method_options or {})
+        return cls(resolved, error_bound, corners, method, method_options, model=model)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready form: the search settings plus ``error_bound`` and ``box``."""
+        """JSON-ready form: the search settings plus the model's, ``box`` and the method."""
         out = self.settings.to_dict()
-        out["error_bound"] = self.error_bound
+        out.update(self.model.to_dict())
         out["box"] = None if self.box is None else {"lo": self.box[0], "hi": self.box[1]}
         out["method"] = self.method
         out["method_options"] = dict(self.method_options)
@@ -124,17 +157,14 @@ class MapOptions:
 
 @dataclass(frozen=True)
 class BeaconResult:
-    """The mapping result of one beacon.
+    """The sosbox search result of one beacon.
 
-    ``box`` is the hull of the best cluster of the paving (None when no box is
-    consistent with all but ``outliers_tolerated`` measurements); ``estimate``
-    is its centre.  With a truth position, ``contains_truth`` says whether the
-    box contains it and ``error`` is ``|estimate - truth|`` in metres.
-
-    For a baseline ``method``, ``point`` is its estimate (``estimate`` returns
-    it), ``box`` its region if it has one (OccGrid: the winning cell, not a
-    guarantee; otherwise None, and then ``contains_truth`` is None), and
-    ``details`` its diagnostics; ``initial_box`` is None.
+    ``box`` is the position hull of the best cluster of the paving (None when
+    no box is consistent with all but ``outliers_tolerated`` measurements);
+    ``estimate`` is its centre; ``extras`` the intervals of the model's extra
+    unknowns over that cluster (none for today's models).  With a truth
+    position, ``contains_truth`` says whether the box contains it and
+    ``error`` is ``|estimate - truth|`` in metres.
     """
 
     id: str
@@ -155,9 +185,12 @@ class BeaconResult:
     elapsed: float
     truth: tuple[float, ...] | None = None
     search: SearchResult | None = field(default=None, repr=False, compare=False)
-    method: str = "sosbox"
-    point: tuple[float, ...] | None = None
-    details: dict[str, Any] = field(default_factory=dict)
+    extras: dict[str, tuple[float, float]] = field(default_factory=dict)
+
+    @property
+    def method(self) -> str:
+        """``sosbox``."""
+        return "sosbox"
 
     @property
     def size(self) -> float | None:
@@ -166,9 +199,7 @@ class BeaconResult:
 
     @property
     def estimate(self) -> tuple[float, ...] | None:
-        """The point estimate: a baseline's ``point``, else the centre of ``box``."""
-        if self.point is not None:
-            return self.point
+        """The centre of ``box``."""
         if self.box is None:
             return None
         return tuple((a + b) / 2 for a, b in zip(*self.box, strict=True))
@@ -176,7 +207,7 @@ class BeaconResult:
     @property
     def contains_truth(self) -> bool | None:
         """Whether ``box`` contains the truth (None without a truth position)."""
-        if self.truth is None or (self.box is None and self.method != "sosbox"):
+        if self.truth is None:
             return None
         return self.box is not None and _inside(self.truth, self.box)
 
@@ -185,7 +216,7 @@ class BeaconResult:
         """Index of the first cluster whose hull contains the truth, if any."""
         if self.truth is not None:
             for k, c in enumerate(self.clusters):
-                if _inside(self.truth, (c.lo, c.hi)):
+                if _inside(self.truth, (c.lo[: self.dim], c.hi[: self.dim])):
                     return k
         return None
 
@@ -196,6 +227,11 @@ class BeaconResult:
         if self.truth is None or est is None:
             return None
         return float(np.linalg.norm(np.subtract(est, self.truth)))
+
+
+#: The result of one beacon: a sosbox search or a baseline estimate.
+BeaconOutcome = BeaconResult | EstimateResult
+BeaconCallback = Callable[[BeaconOutcome], None]
 
 
 def _inside(point: Sequence[float], corners: Corners) -> bool:
@@ -209,34 +245,27 @@ class MappingResult:
 
     ``total`` is the search time summed over beacons; ``wall`` the elapsed
     wall-clock time of :func:`map_beacons` (smaller than ``total`` with jobs).
+    The JSON form is :func:`sosbox_range.output.to_dict`.
     """
 
     source: str
     dim: int
     options: MapOptions
-    beacons: tuple[BeaconResult, ...]
+    beacons: tuple[BeaconOutcome, ...]
     total: float
     wall: float
     jobs: int = 1
 
-    def beacon(self, beacon_id: str) -> BeaconResult:
+    def beacon(self, beacon_id: str) -> BeaconOutcome:
         """The result of ``beacon_id``."""
         for b in self.beacons:
             if b.id == str(beacon_id):
                 return b
         raise KeyError(beacon_id)
 
-    def to_dict(self, **kwargs: Any) -> dict[str, Any]:
-        """The JSON result (see :func:`sosbox_range.output.to_dict`)."""
-        from sosbox_range.output import to_dict
-
-        return to_dict(self, **kwargs)
-
 
 def check_names(settings: Settings, labels: Mapping[str, str] | None = None) -> None:
     """Raise ConfigError naming the option when a backend or split name is unknown."""
-    from sosbox.plugins.manager import get_registry
-
     registry = get_registry()
     for key, table in _NAMED.items():
         value = getattr(settings, key)
@@ -312,12 +341,27 @@ def _shift_outward(
     return np.nextafter(lo - origin, -np.inf), np.nextafter(hi - origin, np.inf)
 
 
-def map_beacon(
+def _initial_box(
+    beacon: BeaconData, options: MapOptions, budget: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The searched box: the given position box or the model's default, with its unknowns."""
+    model, dim = options.model, beacon.dim
+    if options.box is None:
+        return model.default_box(beacon.positions, beacon.ranges, budget)
+    if len(options.box[0]) != dim:
+        raise ConfigError(
+            f"box has {len(options.box[0])} axes but the measurements are {dim}D "
+            f"({2 * dim} numbers needed)"
+        )
+    return model.with_unknowns(*options.box)
+
+
+def search_beacon(
     beacon: BeaconData,
     options: MapOptions | None = None,
     truth: Sequence[float] | None = None,
 ) -> BeaconResult:
-    """Search one beacon's box (or estimate it with a baseline ``options.method``).
+    """Search one beacon's box with ``options.model`` (whatever ``options.method``).
 
     Raises
     ------
@@ -326,45 +370,34 @@ def map_beacon(
     ConfigError
         If the initial box does not have ``dim`` axes, or a setting is invalid.
     """
-    import sosbox
-
     opts = options or MapOptions()
-    if opts.method != "sosbox":
-        from sosbox_range.methods import map_beacon_baseline
-
-        return map_beacon_baseline(beacon, opts, truth)
-    settings = opts.settings
+    settings, model = opts.settings, opts.model
     n, dim = len(beacon), beacon.dim
     budget = settings.budget(n)
     check_enough_measurements(beacon.id, n, budget, dim)
     check_distinct_positions(beacon.id, beacon.positions, dim)
-    if opts.box is not None:
-        if len(opts.box[0]) != dim:
-            raise ConfigError(
-                f"box has {len(opts.box[0])} axes but the measurements are {dim}D "
-                f"({2 * dim} numbers needed)"
-            )
-        lo, hi = np.asarray(opts.box[0]), np.asarray(opts.box[1])
-    else:
-        lo, hi = default_box(beacon.positions, beacon.ranges, budget, opts.error_bound)
-    name = family_name(dim, opts.error_bound)
-    origin = local_origin(beacon.positions, lo, hi)
-    theta = family_parameters(beacon.positions - origin, beacon.ranges, opts.error_bound)
-    local_lo, local_hi = _shift_outward(lo, hi, origin)
-    result = sosbox.search(build_family(name), theta, (local_lo, local_hi), settings=settings)
+    lo, hi = _initial_box(beacon, opts, budget)
+    name = model.family(dim)
+    origin = local_origin(beacon.positions, lo[:dim], hi[:dim])
+    theta = model.parameters(beacon.positions - origin, beacon.ranges)
+    local_lo, local_hi = _shift_outward(lo[:dim], hi[:dim], origin)
+    local_lo, local_hi = model.with_unknowns(local_lo, local_hi)
+    result = search(model.template(dim), theta, (local_lo, local_hi), settings=settings)
     if np.any(origin):
-        result = result.translated(origin)
+        result = result.translated(np.concatenate([origin, np.zeros(len(lo) - dim)]))
     best = result.best
     status, message = _status(result, result.outliers_tolerated, n)
     kinds = {k: int(np.sum(result.leaf_kinds == i)) for i, k in enumerate(LEAF_KINDS)}
+    initial, _ = model.split((tuple(map(float, lo)), tuple(map(float, hi))))
+    box, extras = (None, {}) if best is None else model.split((best.lo, best.hi))
     return BeaconResult(
         id=beacon.id,
         dim=dim,
         family=name,
         n_measurements=n,
         outliers_tolerated=result.outliers_tolerated,
-        initial_box=(tuple(map(float, lo)), tuple(map(float, hi))),
-        box=None if best is None else (best.lo, best.hi),
+        initial_box=initial,
+        box=box,
         outliers=None if best is None else best.outliers,
         clusters=tuple(result.clusters),
         leaves=result.n_leaves,
@@ -376,14 +409,54 @@ def map_beacon(
         elapsed=result.elapsed,
         truth=None if truth is None else tuple(float(v) for v in truth),
         search=result,
+        extras=extras,
     )
+
+
+def _search_start(beacon: BeaconData, options: MapOptions, truth: Sequence[float] | None) -> Start:
+    """The start of a refining estimator: the centre of the sosbox box, else Trilat."""
+    first = search_beacon(beacon, replace(options, method="sosbox", method_options={}), truth)
+    if first.estimate is not None:
+        point, origin = first.estimate, "sosbox box centre"
+    else:
+        trilat = get_estimator("trilat").estimate(beacon)
+        point, origin = trilat.point or (), "trilat"
+    details = {
+        "start": origin,
+        "start_box": None if first.box is None else {"lo": first.box[0], "hi": first.box[1]},
+        "start_status": first.status,
+    }
+    return Start(tuple(point), details, first.outliers_tolerated, first.elapsed)
+
+
+def map_beacon(
+    beacon: BeaconData,
+    options: MapOptions | None = None,
+    truth: Sequence[float] | None = None,
+) -> BeaconOutcome:
+    """Map one beacon: :func:`search_beacon`, or the estimator of ``options.method``.
+
+    A refining estimator (``robust-lm``) without ``method_options["x0"]`` starts
+    from the centre of the sosbox box (Trilat's estimate when there is none).
+
+    Raises
+    ------
+    DataError, ConfigError
+        As :func:`search_beacon`; ConfigError for an invalid method option.
+    """
+    opts = options or MapOptions()
+    if opts.method == "sosbox":
+        return search_beacon(beacon, opts, truth)
+    estimator = get_estimator(opts.method)
+    start = None
+    if estimator.refines and "x0" not in opts.method_options:
+        start = _search_start(beacon, opts, truth)
+    return estimator.estimate(beacon, opts.method_options, truth, start)
 
 
 def _truth_for(
     data: Measurements, truth: Mapping[str, Sequence[float]] | None, selected: bool
 ) -> dict[str, tuple[float, ...] | None]:
-    from sosbox.errors import DataError
-
     if truth is None:
         return {b.id: None for b in data.beacons}
     if not selected:
@@ -411,6 +484,7 @@ def map_beacons(
     truth: Mapping[str, Sequence[float]] | None = None,
     beacons: Sequence[str] | None = None,
     jobs: int = 1,
+    executor: Executor | None = None,
     on_result: BeaconCallback | None = None,
     **overrides: Any,
 ) -> MappingResult:
@@ -421,17 +495,23 @@ def map_beacons(
     data
         Measurements from :func:`~sosbox_range.data.load_measurements`.
     options
-        Mapping options; ``overrides`` (``error_bound``, ``box``, ``method``,
-        ``method_options`` or any Settings field such as ``outlier_fraction``)
-        are applied on top.
+        Mapping options; ``overrides`` (``error_bound``, ``model``, ``box``,
+        ``method``, ``method_options`` or any Settings field such as
+        ``outlier_fraction``) are applied on top.
     truth
         Beacon id -> true position, to evaluate the boxes.
     beacons
         Ids to map, in this order (default: all, in file order).
     jobs
-        Beacons searched in parallel processes (same results as ``jobs=1``),
-        one process per beacon.  A beacon whose process dies (the
-        out-of-memory killer) gets ``status="failed"``; the others are kept.
+        Beacons mapped in parallel processes (same results as ``jobs=1``),
+        one process per beacon (:class:`~sosbox_range.workers.ProcessPerTask`).
+        A beacon whose process dies (the out-of-memory killer) gets
+        ``status="failed"``; the others are kept.
+    executor
+        Any :class:`concurrent.futures.Executor` (a process or thread pool,
+        dask's ``Client.get_executor()``) to map the beacons with instead, one
+        task per beacon; it is not shut down.  A beacon whose task is lost with
+        a broken executor gets ``status="failed"``.
     on_result
         Called with each beacon's result as it completes (for progress bars).
     """
@@ -439,12 +519,18 @@ def map_beacons(
         raise ConfigError(f"jobs must be a positive integer, got {jobs!r}")
     opts = options or MapOptions()
     if overrides:
-        error_bound = overrides.pop("error_bound", opts.error_bound)
-        box = overrides.pop("box", opts.box)
-        method = overrides.pop("method", opts.method)
-        method_options = overrides.pop("method_options", opts.method_options)
+        model = overrides.pop("model", None)
+        error_bound = overrides.pop("error_bound", None)
+        if model is None and error_bound is None:
+            model = opts.model
         opts = MapOptions.create(
-            opts.settings, error_bound, box, method, method_options, **overrides
+            opts.settings,
+            error_bound or 0.0,
+            overrides.pop("box", opts.box),
+            overrides.pop("method", opts.method),
+            overrides.pop("method_options", opts.method_options),
+            model=model,
+            **overrides,
         )
     check_names(opts.settings)
     chosen = data.select(beacons)
@@ -453,14 +539,23 @@ def map_beacons(
         check_enough_measurements(b.id, len(b), opts.settings.budget(len(b)), b.dim)
         check_distinct_positions(b.id, b.positions, b.dim)
     started = time.perf_counter()
-    if jobs == 1 or len(chosen.beacons) == 1:
+    done: list[BeaconOutcome]
+    if executor is not None:
+        done = _run(executor, chosen.beacons, opts, truths, on_result)
+    elif jobs == 1 or len(chosen.beacons) == 1:
         done = []
         for b in chosen.beacons:
             done.append(map_beacon(b, opts, truths[b.id]))
             if on_result is not None:
                 on_result(done[-1])
     else:
-        done = _map_parallel(chosen.beacons, opts, truths, jobs, on_result)
+        pool = ProcessPerTask(jobs)
+        try:
+            done = _run(pool, chosen.beacons, opts, truths, on_result)
+        except BaseException:
+            pool.stop()
+            raise
+        pool.shutdown()
     return MappingResult(
         source=data.source,
         dim=data.dim,
@@ -472,112 +567,72 @@ def map_beacons(
     )
 
 
-def _map_parallel(
+def _run(
+    executor: Executor,
     beacons: Sequence[BeaconData],
     options: MapOptions,
     truths: Mapping[str, tuple[float, ...] | None],
-    jobs: int,
     on_result: BeaconCallback | None,
-) -> list[BeaconResult]:
-    """Map each beacon in a process of its own, at most ``jobs`` at a time, in order.
+) -> list[BeaconOutcome]:
+    """Map each beacon as a task of ``executor``; results in beacon order.
 
-    A process of its own per beacon: a killed one costs only its beacon, and
-    is named.  On any exception (an interrupt included) the running processes
-    are stopped before it propagates.
+    ``on_result`` sees them as they complete.  On any exception (an interrupt
+    included) the tasks not started yet are cancelled before it propagates.
     """
-    ctx = multiprocessing.get_context()
-    todo = list(enumerate(beacons))[::-1]
-    running: dict[Connection, tuple[int, BaseProcess]] = {}
-    results: list[BeaconResult | None] = [None] * len(beacons)
+    tasks: dict[Future[BeaconOutcome], int] = {}
     try:
-        while todo or running:
-            while todo and len(running) < jobs:
-                k, b = todo.pop()
-                receiver, sender = ctx.Pipe(duplex=False)
-                child = ctx.Process(
-                    target=_worker, args=(sender, b, options, truths[b.id]), daemon=True
-                )
-                try:
-                    child.start()
-                except OSError as exc:
-                    receiver.close()
-                    raise SosboxError(f"cannot start a worker process ({exc})") from None
-                finally:
-                    sender.close()
-                running[receiver] = (k, child)
-            for ready in wait(list(running)):
-                conn = cast(Connection, ready)
-                k, proc = running.pop(conn)
-                res = _collect(conn, proc, beacons[k], options)
-                results[k] = res
-                if on_result is not None:
-                    on_result(res)
+        for k, b in enumerate(beacons):
+            tasks[executor.submit(map_beacon, b, options, truths[b.id])] = k
+        results: list[BeaconOutcome | None] = [None] * len(beacons)
+        for future in as_completed(tasks):
+            k = tasks[future]
+            results[k] = res = _outcome(future, beacons[k], options)
+            if on_result is not None:
+                on_result(res)
     except BaseException:
-        _stop(running)
+        for future in tasks:
+            future.cancel()
         raise
     return [r for r in results if r is not None]
 
 
-def _worker(
-    conn: Connection, beacon: BeaconData, options: MapOptions, truth: tuple[float, ...] | None
-) -> None:
-    """In the child process: map ``beacon``, send ``(True, result)`` or ``(False, error)``."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    payload: tuple[bool, Any]
+def _outcome(
+    future: Future[BeaconOutcome], beacon: BeaconData, options: MapOptions
+) -> BeaconOutcome:
+    """The result of a finished task; a ``failed`` result if its worker was lost."""
     try:
-        payload = (True, map_beacon(beacon, options, truth))
-    except Exception as exc:
-        payload = (False, exc)
-    try:
-        conn.send(payload)
-    except Exception as exc:  # an unpicklable result or exception (nothing was sent)
-        error = SosboxError(f"beacon {beacon.id!r}: cannot send the result back ({exc})")
-        with contextlib.suppress(Exception):
-            conn.send((False, error))
-    finally:
-        conn.close()
+        return future.result()
+    except WorkerLostError as exc:
+        return _failed(beacon, options, f"the worker process mapping this beacon {exc.how}")
+    except BrokenExecutor as exc:
+        return _failed(beacon, options, f"the executor mapping this beacon broke ({exc})")
+    except WorkerError as exc:
+        raise SosboxError(f"beacon {beacon.id!r}: {exc}") from None
 
 
-def _collect(
-    conn: Connection, proc: BaseProcess, beacon: BeaconData, options: MapOptions
-) -> BeaconResult:
-    """The result a finished child sent; a ``failed`` result if it died first."""
-    try:
-        ok, value = conn.recv()
-    except (EOFError, OSError):
-        ok, value = None, None
-    finally:
-        conn.close()
-    proc.join()
-    if ok is None:
-        return _failed(beacon, options, _death(proc.exitcode))
-    if not ok:
-        raise value
-    return cast(BeaconResult, value)
-
-
-def _death(exitcode: int | None) -> str:
-    """How a child process ended, in words."""
-    if exitcode is None or exitcode >= 0:
-        return f"exited with status {exitcode} before sending a result"
-    try:
-        name = signal.Signals(-exitcode).name
-    except ValueError:
-        name = f"signal {-exitcode}"
-    hint = " (e.g. by the out-of-memory killer)" if -exitcode == signal.SIGKILL else ""
-    return f"was killed by {name}{hint}"
-
-
-def _failed(beacon: BeaconData, options: MapOptions, how: str) -> BeaconResult:
-    """The result of a beacon whose worker process died: no box, ``status="failed"``."""
-    method = options.method
+def _failed(beacon: BeaconData, options: MapOptions, how: str) -> BeaconOutcome:
+    """The result of a beacon whose task was lost: no box, ``status="failed"``."""
+    message = f"{how}; no result"
+    budget = options.settings.budget(len(beacon))
+    if options.method != "sosbox":
+        return EstimateResult(
+            id=beacon.id,
+            dim=beacon.dim,
+            method=options.method,
+            n_measurements=len(beacon),
+            point=None,
+            box=None,
+            status="failed",
+            message=message,
+            elapsed=0.0,
+            outliers_tolerated=budget,
+        )
     return BeaconResult(
         id=beacon.id,
         dim=beacon.dim,
-        family=method if method != "sosbox" else family_name(beacon.dim, options.error_bound),
+        family=options.model.family(beacon.dim),
         n_measurements=len(beacon),
-        outliers_tolerated=options.settings.budget(len(beacon)),
+        outliers_tolerated=budget,
         initial_box=None,
         box=None,
         outliers=None,
@@ -585,18 +640,8 @@ def _failed(beacon: BeaconData, options: MapOptions, how: str) -> BeaconResult:
         leaves=0,
         leaf_kinds={},
         status="failed",
-        message=f"the worker process mapping this beacon {how}; no result",
+        message=message,
         stop_reason="none",
         stats={},
         elapsed=0.0,
-        method=method,
     )
-
-
-def _stop(running: Mapping[Connection, tuple[int, BaseProcess]]) -> None:
-    """Terminate and reap the running children."""
-    for _, proc in running.values():
-        proc.terminate()
-    for conn, (_, proc) in running.items():
-        proc.join()
-        conn.close()

@@ -1,8 +1,10 @@
 """The JSON result of ``sosbox map``, its summary table, and atomic writes.
 
 The JSON format is described in docs/range-mapping.md.  Files are written
-with the command line's atomic writer (:mod:`sosbox.cli.files`): ``prepare``
-each file of a group, then ``commit`` them (or :func:`write_together`).
+with sosbox's atomic writer (:mod:`sosbox.plugin_api`): ``prepare`` each file
+of a group, then ``commit`` them (or :func:`write_together`).  A baseline's
+result (:class:`~sosbox_range.estimators.EstimateResult`) has no search: its
+entry holds the same keys, with no clusters, leaves or statistics.
 """
 
 from __future__ import annotations
@@ -11,9 +13,10 @@ import json
 from collections.abc import Sequence
 from typing import Any
 
-from sosbox.cli.files import commit, discard, prepare, write_together
-from sosbox.cli.files import write_atomically as atomic_write
-from sosbox_range.mapping import BeaconResult, MappingResult
+from sosbox.plugin_api import commit, discard, prepare, write_together
+from sosbox.plugin_api import write_atomically as atomic_write
+from sosbox_range.estimators import EstimateResult
+from sosbox_range.mapping import BeaconOutcome, BeaconResult, MappingResult
 
 __all__ = [
     "atomic_write",
@@ -30,16 +33,36 @@ __all__ = [
 FORMAT_VERSION = 1
 
 
-def beacon_to_dict(b: BeaconResult) -> dict[str, Any]:
+def beacon_to_dict(b: BeaconOutcome) -> dict[str, Any]:
     """One entry of the ``beacons`` list."""
     out: dict[str, Any] = {
         "id": b.id,
         "method": b.method,
-        "box": None if b.box is None else {"lo": list(b.box[0]), "hi": list(b.box[1])},
+        "box": _corners(b.box),
         "size": b.size,
         "estimate": None if b.estimate is None else list(b.estimate),
         "n_measurements": b.n_measurements,
         "outliers_tolerated": b.outliers_tolerated,
+    }
+    out.update(_search_entries(b) if isinstance(b, BeaconResult) else _estimate_entries(b))
+    if isinstance(b, EstimateResult) and b.details:
+        out["details"] = b.details
+    if isinstance(b, BeaconResult) and b.extras:
+        out["extras"] = {k: list(v) for k, v in b.extras.items()}
+    if b.truth is not None:
+        out["truth"] = list(b.truth)
+        out["contains_truth"] = b.contains_truth
+        out["error"] = b.error
+        out["truth_cluster"] = b.truth_cluster if isinstance(b, BeaconResult) else None
+    return out
+
+
+def _corners(corners: Sequence[Sequence[float]] | None) -> dict[str, list[float]] | None:
+    return None if corners is None else {"lo": list(corners[0]), "hi": list(corners[1])}
+
+
+def _search_entries(b: BeaconResult) -> dict[str, Any]:
+    return {
         "outliers": b.outliers,
         "leaves": b.leaves,
         "clusters": [
@@ -56,21 +79,28 @@ def beacon_to_dict(b: BeaconResult) -> dict[str, Any]:
         "message": b.message,
         "stop_reason": b.stop_reason,
         "family": b.family,
-        "initial_box": None
-        if b.initial_box is None
-        else {"lo": list(b.initial_box[0]), "hi": list(b.initial_box[1])},
+        "initial_box": _corners(b.initial_box),
         "leaf_kinds": dict(b.leaf_kinds),
         "stats": dict(b.stats),
         "elapsed": b.elapsed,
     }
-    if b.details:
-        out["details"] = b.details
-    if b.truth is not None:
-        out["truth"] = list(b.truth)
-        out["contains_truth"] = b.contains_truth
-        out["error"] = b.error
-        out["truth_cluster"] = b.truth_cluster
-    return out
+
+
+def _estimate_entries(b: EstimateResult) -> dict[str, Any]:
+    """The search's keys, empty: an estimate has no paving."""
+    return {
+        "outliers": None,
+        "leaves": 0,
+        "clusters": [],
+        "status": b.status,
+        "message": b.message,
+        "stop_reason": "none",
+        "family": b.method,
+        "initial_box": None,
+        "leaf_kinds": {},
+        "stats": {},
+        "elapsed": b.elapsed,
+    }
 
 
 def to_dict(result: MappingResult, inputs: dict[str, Any] | None = None) -> dict[str, Any]:

@@ -15,7 +15,8 @@ from typing import IO, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from sosbox_range.mapping import BeaconResult, MappingResult
+from sosbox_range.estimators import EstimateResult
+from sosbox_range.mapping import BeaconOutcome, BeaconResult, MappingResult
 
 __all__ = ["render", "save_figure"]
 
@@ -35,9 +36,14 @@ def _rects(lo: NDArray[np.float64], hi: NDArray[np.float64], axes: tuple[int, in
     )
 
 
-def _label(b: BeaconResult) -> str:
+def _point(b: BeaconOutcome) -> tuple[float, ...] | None:
+    """A baseline's point estimate (drawn as a cross); None for a sosbox box."""
+    return b.point if isinstance(b, EstimateResult) else None
+
+
+def _label(b: BeaconOutcome) -> str:
     unit = "m²" if b.dim == 2 else "m³"
-    if b.method != "sosbox":
+    if isinstance(b, EstimateResult):
         if b.point is None:
             return f"B{b.id}: {b.method}: no estimate"
         err = "" if b.error is None else f", error = {b.error:.2f} m"
@@ -84,7 +90,7 @@ def _draw_view(
                 ),
                 autolim=False,
             )
-        for c in b.clusters[1:]:
+        for c in b.clusters[1:] if isinstance(b, BeaconResult) else ():
             ax.add_patch(
                 Rectangle(
                     (c.lo[i], c.lo[j]),
@@ -120,8 +126,9 @@ def _draw_view(
                     lw=1.8,
                 )
             )
-        if b.point is not None:
-            ax.plot(b.point[i], b.point[j], "x", color=colour, ms=9, mew=2.2, zorder=6)
+        point = _point(b)
+        if point is not None:
+            ax.plot(point[i], point[j], "x", color=colour, ms=9, mew=2.2, zorder=6)
         anchor = b.estimate or (b.truth if b.truth is not None else None)
         if anchor is not None:
             top = b.box[1][j] if b.box is not None else anchor[j]
@@ -151,10 +158,11 @@ def _draw_view(
 
 
 def _explored(
-    b: BeaconResult, axes: tuple[int, int], min_width: float
+    b: BeaconOutcome, axes: tuple[int, int], min_width: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The explored boxes of ``b`` wide enough to be seen (smaller ones are sub-pixel)."""
-    levels = b.search.explored if b.search is not None else []
+    search = b.search if isinstance(b, BeaconResult) else None
+    levels = search.explored if search is not None else []
     if not levels:
         return np.zeros((0, b.dim)), np.zeros((0, b.dim))
     lo = np.concatenate([level[0] for level in levels])
@@ -174,8 +182,9 @@ def _limits(
             pts.append(np.asarray([b.truth])[:, list(axes)])
         if b.box is not None:
             pts.append(np.asarray(b.box)[:, list(axes)])
-        if b.point is not None:
-            pts.append(np.asarray([b.point])[:, list(axes)])
+        point = _point(b)
+        if point is not None:
+            pts.append(np.asarray([point])[:, list(axes)])
     if not pts:
         return -1.0, 1.0, -1.0, 1.0
     allp = np.concatenate(pts)

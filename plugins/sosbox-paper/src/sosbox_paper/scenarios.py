@@ -11,7 +11,7 @@ scenario3    6         6 654     synthetic indoor floor plan, ``none`` or ``nois
                                  (sigma 0.1 m); the paper's ROS/Gazebo log is not
                                  available, so this is a comparable stand-in
 scenario4    4         3 529     the real CMU Plaza1 data (Djugash et al. 2009), bundled
-                                 with this package, in three configurations
+                                 with sosbox-range, in three configurations
 ============ ========= ========= =========================================================
 
 Scenario 4 configurations: ``none`` (the ground-truth distances ``true_range``
@@ -31,7 +31,7 @@ geometries below no clipping happens.
 :func:`inject_outliers` replaces a fraction of the ranges of chosen beacons by
 gross errors (the Figure 10 sweep).
 
-A :class:`Scenario` holds the measurement columns of the plugin's CSV format
+A :class:`Scenario` holds the measurement columns of sosbox-range's CSV format
 (``beacon_id``, ``robot_x``, ``robot_y``, optional ``robot_z``, ``range``, plus
 ``true_range``), the beacon truth, and the robot trajectory for figures.
 """
@@ -42,14 +42,14 @@ import csv
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from sosbox_range.data import BeaconData, Measurements
+from sosbox.plugin_api import read_records
+from sosbox_range.data import BeaconData, Dataset, Measurements, plaza1
 
 __all__ = [
     "NOISE_LEVELS",
@@ -78,7 +78,7 @@ NOISE_LEVELS: dict[str, tuple[str, ...]] = {
 
 @dataclass(frozen=True)
 class Scenario:
-    """One data set: measurements in the plugin's CSV columns, beacon truth, trajectory.
+    """One data set: measurements in sosbox-range's CSV columns, beacon truth, trajectory.
 
     Attributes
     ----------
@@ -183,7 +183,7 @@ class Scenario:
         return replace(self, range=r, noise=noise, outlier=mask)
 
     def to_measurements(self) -> Measurements:
-        """The ranges as the plugin's :class:`~sosbox_range.data.Measurements`."""
+        """The ranges as sosbox-range's :class:`~sosbox_range.data.Measurements`."""
         beacons = tuple(BeaconData(b, *self.beacon(b)) for b in self.ids)
         return Measurements(self.label, self.dim, beacons)
 
@@ -389,20 +389,11 @@ def scenario3(noise: str = "none", *, sigma: float = 0.1, seed: int = 3) -> Scen
 # --------------------------------------------------------------------------- scenario 4
 
 
-def _plaza1_dir() -> Path:
-    """The bundled Plaza1 directory (``sosbox_range/data/plaza1``)."""
-    here = Path(__file__).resolve().parent / "data" / "plaza1"
-    if (here / "ranges.csv").is_file():
-        return here
-    return Path(str(resources.files("sosbox_range") / "data" / "plaza1"))
-
-
 def _read_csv(path: Path) -> dict[str, list[str]]:
-    """Column name -> values of a CSV file with a header row."""
-    with path.open(newline="", encoding="utf-8-sig") as fh:
-        rows = list(csv.reader(fh))
-    header = [h.strip() for h in rows[0]]
-    body = [r for r in rows[1:] if r]
+    """Column name -> values of a CSV file with a header row (empty rows skipped)."""
+    records = read_records(path)
+    header = [h.strip() for h in records[0][1]]
+    body = [row for _, row in records[1:] if row]
     return {h: [r[j].strip() for r in body] for j, h in enumerate(header)}
 
 
@@ -422,7 +413,8 @@ def scenario4(
 ) -> Scenario:
     """Scenario 4: the real Plaza1 data (4 beacons, 3 529 ranges), three configurations.
 
-    Read from the copy bundled with this package (``data/plaza1``): robot
+    Read from the copy bundled with sosbox-range
+    (:func:`sosbox_range.data.plaza1`): robot
     positions are the ground-truth path interpolated at the range times,
     ``true_range`` the distance to the surveyed beacon.  Search box the
     90 m x 90 m square ``[-60, 30] x [-20, 70]`` around path and beacons.
@@ -442,10 +434,15 @@ def scenario4(
         and ``trajectory.csv`` (default: the bundled copy).
     """
     _check_noise("scenario4", noise)
-    root = Path(data_dir) if data_dir is not None else _plaza1_dir()
-    r = _read_csv(root / "ranges.csv")
-    b = _read_csv(root / "beacons.csv")
-    tr = _read_csv(root / "trajectory.csv")
+    files = plaza1()
+    if data_dir is not None:
+        root = Path(data_dir)
+        files = Dataset(
+            "plaza1", root / "ranges.csv", root / "beacons.csv", root / "trajectory.csv"
+        )
+    r = _read_csv(files.ranges)
+    b = _read_csv(files.beacons)
+    tr = _read_csv(files.trajectory)
     bid = np.asarray(r["beacon_id"]).astype(np.str_)
     robot = np.column_stack([np.asarray(r["robot_x"], float), np.asarray(r["robot_y"], float)])
     measured = np.asarray(r["range"], dtype=np.float64)

@@ -8,8 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sosbox_range.data import load_measurements, load_truth
-from sosbox_range.scenarios import (
+from sosbox_paper.scenarios import (
     NOISE_LEVELS,
     Scenario,
     inject_outliers,
@@ -18,6 +17,7 @@ from sosbox_range.scenarios import (
     scenario3,
     scenario4,
 )
+from sosbox_range.data import load_measurements, load_truth
 
 SIZES = {
     "scenario1": (3, 15),

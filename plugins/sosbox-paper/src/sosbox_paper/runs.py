@@ -1,15 +1,12 @@
-"""``sosbox reproduce``: rerun the reference paper's experiments and report them.
+"""The reference paper's experiments, rerun: Tables 1-4 and the outlier sweep.
 
-Runs, with the paper's settings (the exact-range model ``r^2 - |x - p|^2 = 0``,
-tolerated outliers 0 / 5 / 10 / 20 %, minimal box area 0.01 m², quad split
-with the offset second pass), every scenario of :mod:`sosbox_range.scenarios`
-behind the paper's Tables 1-4, then the outlier sweep of its Figures 10-11
-(position error of beacon 1 of Scenario 4 for 0-40 % injected gross outliers,
-all methods), and writes a markdown report with our numbers beside the
-paper's and the figures (:mod:`sosbox_range.report`)::
-
-    sosbox reproduce --out docs/reproduction          # full, about 15 s on 2 cores
-    sosbox reproduce --quick --out /tmp/repro         # reduced, for CI
+Runs, with the paper's settings (:mod:`sosbox_paper.paper`: the exact-range
+model ``r^2 - |x - p|^2 = 0``, tolerated outliers 0 / 5 / 10 / 20 %, minimal
+box area 0.01 m², quad split with the offset second pass), every scenario of
+:mod:`sosbox_paper.scenarios` behind the paper's Tables 1-4
+(:func:`run_tables`), then the outlier sweep of its Figures 10-11
+(:func:`run_sweep`: position error of beacon 1 of Scenario 4 for 0-40 %
+injected gross outliers, all methods).
 
 Every search starts from the scenario's documented search box (the paper
 starts "with a large initial box") and is guarded by ``time_budget`` and
@@ -18,114 +15,46 @@ starts "with a large initial box") and is guarded by ``time_budget`` and
 
 from __future__ import annotations
 
-import argparse
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-if TYPE_CHECKING:
-    from sosbox.plugins.records import CliCommand
-    from sosbox_range.mapping import BeaconResult, MappingResult
-    from sosbox_range.scenarios import Scenario
+from sosbox_paper.paper import (
+    BASELINE_METHODS,
+    BOX_FIGURES,
+    FRACTIONS,
+    MIN_AREA,
+    PAPER_TABLES,
+    PaperRow,
+)
+from sosbox_paper.scenarios import NOISE_LEVELS, Scenario, inject_outliers, make_scenario, scenario4
+from sosbox_range.families import build_family
+from sosbox_range.mapping import BeaconOutcome, BeaconResult, MappingResult, map_beacons
 
 __all__ = [
-    "BASELINE_METHODS",
-    "PAPER_TABLES",
-    "PaperRow",
     "Reproduction",
     "ReproductionConfig",
     "SweepPanel",
+    "SweepPoint",
     "TableRun",
     "ambiguous",
-    "command",
     "dilution_of_precision",
-    "reproduce",
     "run_sweep",
     "run_tables",
+    "searched",
 ]
 
-HELP = "rerun the reference paper's Tables 1-4 and Figures 2-11 and write a report"
 Progress = Callable[[str], None]
 
-#: Minimal box area of the paper's simulations (m²).
-MIN_AREA = 0.01
-#: The paper's tolerated outlier fractions.
-FRACTIONS = (0.0, 0.05, 0.10, 0.20)
-#: Baselines compared in the sweep (section 4.4), plus the robust refinement.
-BASELINE_METHODS = ("trilat", "lm", "occgrid", "robust-lm")
 
-
-@dataclass(frozen=True)
-class PaperRow:
-    """One row of the paper's Tables 1-4: box area per beacon and Matlab cputime."""
-
-    areas: tuple[float, ...]
-    cputime: float
-
-
-#: Table number -> (scenario, {(noise, tolerated fraction): row}), as printed.
-PAPER_TABLES: dict[int, tuple[str, dict[tuple[str, float], PaperRow]]] = {
-    1: (
-        "scenario1",
-        {
-            ("none", 0.0): PaperRow((0.171, 0.012, 0.049), 8.4),
-            ("none", 0.05): PaperRow((0.171, 0.012, 0.049), 20.5),
-        },
-    ),
-    2: (
-        "scenario2",
-        {
-            ("none", 0.0): PaperRow((0.014, 0.014, 0.027, 0.027), 23.8),
-            ("none", 0.05): PaperRow((0.014, 0.014, 0.027, 0.027), 44.5),
-        },
-    ),
-    3: (
-        "scenario3",
-        {
-            ("none", 0.0): PaperRow((0.018, 0.018, 0.018, 0.018, 0.037, 0.018), 816.4),
-            ("noise1", 0.0): PaperRow((2.34, 0.58, 4.69, 1.56, 2.08, 9.37), 433.8),
-            ("noise1", 0.05): PaperRow((0.29, 0.19, 0.15, 0.29, 4.69, 0.15), 649.9),
-            ("noise1", 0.10): PaperRow((0.15, 0.29, 0.15, 0.29, 2.34, 0.15), 743.2),
-            ("noise1", 0.20): PaperRow((0.15, 0.58, 0.15, 0.44, 0.58, 0.15), 990.9),
-        },
-    ),
-    4: (
-        "scenario4",
-        {
-            ("none", 0.0): PaperRow((0.015, 0.015, 0.015, 0.046), 896.5),
-            ("noise1", 0.0): PaperRow((31.64, 126.56, 126.56, 42.19), 338.7),
-            ("noise1", 0.05): PaperRow((31.64, 31.64, 63.28, 42.19), 371.6),
-            ("noise1", 0.10): PaperRow((15.82, 31.64, 63.28, 126.56), 448.9),
-            ("noise2", 0.0): PaperRow((42.19, 63.28, 253.12, 506.25), 224.8),
-            ("noise2", 0.05): PaperRow((253.12, 15.82, 42.19, 31.64), 321.2),
-            ("noise2", 0.10): PaperRow((15.82, 15.82, 10.55, 47.46), 390.0),
-        },
-    ),
-}
-
-#: (scenario, noise, tolerated fraction) -> (file stem, caption) of the box figures.
-BOX_FIGURES: dict[tuple[str, str, float], tuple[str, str]] = {
-    ("scenario1", "none", 0.0): ("fig02_scenario1", "Figures 1-2: Scenario 1, no noise"),
-    ("scenario2", "none", 0.0): ("fig03_scenario2", "Figure 3: Scenario 2, no noise"),
-    ("scenario3", "noise1", 0.0): (
-        "fig04-05_scenario3_noise1_0",
-        "Figures 4-5: Scenario 3, Noise 1, 0 % outliers tolerated",
-    ),
-    ("scenario3", "noise1", 0.10): (
-        "fig06_scenario3_noise1_10",
-        "Figure 6: Scenario 3, Noise 1, 10 % outliers tolerated",
-    ),
-    ("scenario4", "noise1", 0.10): (
-        "fig07-08_scenario4_noise1_10",
-        "Figures 7-8: Scenario 4, Noise 1, 10 % outliers tolerated",
-    ),
-    ("scenario4", "noise2", 0.10): (
-        "fig09_scenario4_noise2_10",
-        "Figure 9: Scenario 4, Noise 2, 10 % outliers tolerated",
-    ),
-}
+def searched(result: MappingResult) -> tuple[BeaconResult, ...]:
+    """The beacons of a sosbox mapping run (TypeError for a baseline's)."""
+    out = tuple(b for b in result.beacons if isinstance(b, BeaconResult))
+    if len(out) != len(result.beacons):
+        raise TypeError(f"{result.source}: not a sosbox mapping result")
+    return out
 
 
 @dataclass(frozen=True)
@@ -187,7 +116,7 @@ class TableRun:
     @property
     def beacons(self) -> tuple[BeaconResult, ...]:
         """Per-beacon results, in the scenario's beacon order (B1, B2, ...)."""
-        return self.result.beacons
+        return searched(self.result)
 
     def dop(self, k: int) -> float:
         """:func:`dilution_of_precision` of beacon ``k`` (0-based) at its true position."""
@@ -246,7 +175,7 @@ class SweepPoint:
     """All methods on one injected outlier fraction (beacon 1 unless told)."""
 
     fraction: float
-    results: dict[str, BeaconResult]
+    results: dict[str, BeaconOutcome]
 
 
 @dataclass(frozen=True)
@@ -314,8 +243,6 @@ def _map(
     method_options: dict[str, Any] | None = None,
 ) -> MappingResult:
     """Map ``scn`` (or some of its beacons) with the paper's settings."""
-    from sosbox_range.mapping import map_beacons
-
     return map_beacons(
         scn.to_measurements(),
         truth=scn.truth,
@@ -342,9 +269,6 @@ def run_tables(cfg: ReproductionConfig, progress: Progress | None = None) -> lis
     derivation of the family's Gram template and a warm-up run (imports,
     plugin registry) are done before, untimed.
     """
-    from sosbox_range.families import build_family
-    from sosbox_range.scenarios import NOISE_LEVELS, make_scenario
-
     build_family("range2d")  # derive the Gram template once, outside the timed runs
     _map(make_scenario("scenario1"), cfg, fraction=0.0)  # warm-up: imports, plugin registry
     runs: list[TableRun] = []
@@ -372,8 +296,6 @@ def run_tables(cfg: ReproductionConfig, progress: Progress | None = None) -> lis
 
 
 def _panels(cfg: ReproductionConfig) -> list[SweepPanel]:
-    from sosbox_range.scenarios import scenario4
-
     panels = {
         "a": lambda: SweepPanel(
             "a",
@@ -422,9 +344,7 @@ def _all_methods(
             continue
         out[method] = _map(scn, cfg, fraction=0.0, method=method, beacons=beacons)
     # robust LM started from the adaptive sosbox box centre, beacon by beacon
-    from sosbox_range.mapping import MappingResult
-
-    robust: list[BeaconResult] = []
+    robust: list[BeaconOutcome] = []
     for b in out["sosbox"].beacons:
         start = b.estimate if b.estimate is not None else out["trilat"].beacon(b.id).estimate
         res = _map(
@@ -450,8 +370,6 @@ def _all_methods(
 
 def run_sweep(cfg: ReproductionConfig, progress: Progress | None = None) -> list[SweepPanel]:
     """The outlier sweep (Figure 10) and the 20 % snapshot (Figure 11)."""
-    from sosbox_range.scenarios import inject_outliers
-
     panels = _panels(cfg)
     for panel in panels:
         for frac in cfg.sweep_fractions:
@@ -468,62 +386,3 @@ def run_sweep(cfg: ReproductionConfig, progress: Progress | None = None) -> list
         scn = inject_outliers(panel.base, 0.20)
         panel.snapshot.update(_all_methods(scn, cfg, panel, 0.20, None))
     return panels
-
-
-def reproduce(
-    out: str | Path, quick: bool = False, progress: Progress | None = None
-) -> Reproduction:
-    """Run everything and write the report, figures and ``results.json`` into ``out``."""
-    from sosbox_range.report import write_report
-
-    cfg = ReproductionConfig.create(quick)
-    started = time.perf_counter()
-    tables = run_tables(cfg, progress)
-    t_tables = time.perf_counter() - started
-    sweep = run_sweep(cfg, progress)
-    t_sweep = time.perf_counter() - started - t_tables
-    repro = Reproduction(cfg, tables, sweep, {"tables": t_tables, "sweep": t_sweep})
-    t_report = time.perf_counter()
-    repro.elapsed["report"] = 0.0
-    repro.elapsed["total"] = time.perf_counter() - started
-    repro.files = write_report(Path(out), repro)
-    repro.elapsed["report"] = time.perf_counter() - t_report
-    repro.elapsed["total"] = time.perf_counter() - started
-    return repro
-
-
-# --------------------------------------------------------------------------- CLI
-
-
-def configure(p: argparse.ArgumentParser) -> None:
-    """Add the arguments of ``sosbox reproduce``."""
-    p.add_argument(
-        "--quick", action="store_true", help="reduced run for CI (under a minute): 0 and 10 %%"
-    )
-    p.add_argument(
-        "--out",
-        metavar="DIR",
-        default="reproduction",
-        help="directory for report.md, the figures and results.json (default: ./reproduction)",
-    )
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
-
-
-def run(args: argparse.Namespace) -> int:
-    """Execute ``sosbox reproduce``."""
-    out = Path(args.out)
-    repro = reproduce(out, quick=args.quick, progress=None if args.quiet else print)
-    report = out / "report.md"
-    e = repro.elapsed
-    print(
-        f"wrote {report} and {len(repro.files) - 1} other files; total time {e['total']:.1f} s "
-        f"(tables {e['tables']:.1f} s, sweep {e['sweep']:.1f} s, report {e['report']:.1f} s)"
-    )
-    return 0
-
-
-def command() -> CliCommand:
-    """The record registered through the ``sosbox_cli_commands`` hook."""
-    from sosbox.plugins.records import CliCommand
-
-    return CliCommand("reproduce", HELP, configure, run)

@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-from cli_support import Run
+from paper_support import Run
 
-from sosbox_range.reproduce import MIN_AREA, Reproduction, reproduce
+from sosbox_paper.paper import MIN_AREA
+from sosbox_paper.reproduce import reproduce
+from sosbox_paper.runs import Reproduction
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -120,3 +124,26 @@ def test_reproduce_command_is_registered(sosbox_cli: Callable[..., Run]) -> None
     run = sosbox_cli("reproduce", "--help")
     assert run.returncode == 0, run.stderr
     assert "--quick" in run.stdout and "--out" in run.stdout
+
+
+def test_hooks_import_nothing_heavy() -> None:
+    code = (
+        "import sys; import sosbox_paper.hooks as h; h.sosbox_cli_commands(); "
+        "print(sorted(m for m in ('sympy', 'matplotlib', 'sosbox_paper.runs') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_report_prose_comes_from_the_packaged_template(
+    quick: tuple[Reproduction, Path],
+) -> None:
+    from sosbox_paper.report import template
+
+    _, out = quick
+    text = (out / "report.md").read_text()
+    prose = template("report").template
+    for line in prose.splitlines():
+        if line and "$" not in line:  # every fixed line of the template is in the report
+            assert line in text, line
+    assert "$" not in text  # every placeholder was filled

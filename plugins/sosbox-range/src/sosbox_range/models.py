@@ -1,0 +1,274 @@
+"""Range models: how a measured range constrains a beacon.
+
+A :class:`RangeModel` owns everything the search needs to know about one
+measurement model: the sympy families it registers (one per dimension), the
+parameter rows of a beacon's measurements, the unknowns besides the beacon
+position with their default intervals, the default initial box, and how a
+searched box is reported (position box and the intervals of the extra
+unknowns).  Two models exist:
+
+* :class:`ExactRange` (the reference paper's): ``r^2 - |x - p|^2 = 0``;
+* :class:`BoundedError`: the beacon lies at a distance in ``[r - e, r + e]``.
+
+A new model is one subclass listed in :data:`MODELS`; its families are then
+registered with sosbox and :func:`~sosbox_range.mapping.map_beacon` searches
+with it when :class:`~sosbox_range.mapping.MapOptions` carries it.  Building
+a family imports sympy; nothing else here does.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from functools import cache
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from sosbox.plugin_api import ConfigError
+from sosbox_range.bounds import default_box
+
+if TYPE_CHECKING:
+    from sosbox.plugin_api import ConstraintFamily, FamilyTemplate
+
+__all__ = [
+    "MODELS",
+    "BoundedError",
+    "ExactRange",
+    "RangeModel",
+    "Unknown",
+    "model_for",
+    "owner_of",
+    "subtract_rounded_down",
+]
+
+FloatArray = NDArray[np.float64]
+Corners = tuple[tuple[float, ...], tuple[float, ...]]
+_AXES = ("x", "y", "z")
+DIMS = (2, 3)
+
+
+@dataclass(frozen=True)
+class Unknown:
+    """An unknown besides the beacon position, searched over ``interval`` by default."""
+
+    name: str
+    interval: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class RangeModel(ABC):
+    """A measurement model: families, parameter rows, unknowns and default box.
+
+    The searched unknowns are the beacon position (``dim`` axes) followed by
+    :attr:`extra_unknowns`; a box has ``dim + len(extra_unknowns)`` axes.
+    """
+
+    #: Short name (``exact``, ``bounded``).
+    name: ClassVar[str]
+    #: Unknowns after the position axes, with their default intervals.
+    extra_unknowns: ClassVar[tuple[Unknown, ...]] = ()
+
+    @property
+    def error_bound(self) -> float:
+        """Half-width ``e`` of the error band (0: exact ranges)."""
+        return 0.0
+
+    @classmethod
+    @abstractmethod
+    def family_for(cls, dim: int) -> str:
+        """The registered family name of this model in ``dim`` dimensions."""
+
+    @classmethod
+    @abstractmethod
+    def describe(cls, dim: int) -> str:
+        """One line on the family of ``dim`` dimensions (shown by ``sosbox plugins``)."""
+
+    @classmethod
+    @abstractmethod
+    def declare(cls, dim: int) -> ConstraintFamily:
+        """The sympy declaration of the family of ``dim`` dimensions."""
+
+    @abstractmethod
+    def parameters(self, positions: FloatArray, ranges: FloatArray) -> FloatArray:
+        """The ``(N, p)`` parameter rows of the measurements, in the family's order."""
+
+    def family(self, dim: int) -> str:
+        """The family searched for a beacon measured in ``dim`` dimensions."""
+        return self.family_for(dim)
+
+    @classmethod
+    def template(cls, dim: int) -> FamilyTemplate:
+        """The numeric template of the family of ``dim`` dimensions (built once per process)."""
+        return _template(cls, dim)
+
+    @classmethod
+    def family_names(cls) -> tuple[str, ...]:
+        """Every family the model registers (2D, 3D)."""
+        return tuple(cls.family_for(d) for d in DIMS)
+
+    def reach(self, ranges: FloatArray) -> FloatArray:
+        """The largest distance from the robot each measurement allows."""
+        return np.asarray(ranges, dtype=np.float64) + self.error_bound
+
+    def default_box(
+        self, positions: FloatArray, ranges: FloatArray, budget: int
+    ) -> tuple[FloatArray, FloatArray]:
+        """A box holding every point consistent with all but ``budget`` measurements."""
+        lo, hi = default_box(positions, self.reach(ranges), budget)
+        return self.with_unknowns(lo, hi)
+
+    def with_unknowns(self, lo: ArrayLike, hi: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """A position box ``(lo, hi)`` extended by the extra unknowns' default intervals."""
+        extra_lo = [u.interval[0] for u in self.extra_unknowns]
+        extra_hi = [u.interval[1] for u in self.extra_unknowns]
+        return (
+            np.concatenate([np.asarray(lo, dtype=np.float64), extra_lo]),
+            np.concatenate([np.asarray(hi, dtype=np.float64), extra_hi]),
+        )
+
+    def split(self, corners: Corners) -> tuple[Corners, dict[str, tuple[float, float]]]:
+        """A searched box as the beacon's position box and the extra unknowns' intervals."""
+        n = len(corners[0]) - len(self.extra_unknowns)
+        lo, hi = corners
+        extras = {u.name: (lo[n + k], hi[n + k]) for k, u in enumerate(self.extra_unknowns)}
+        return (tuple(lo[:n]), tuple(hi[:n])), extras
+
+    def to_dict(self) -> dict[str, Any]:
+        """The model's entries of the JSON ``settings``."""
+        return {"error_bound": self.error_bound}
+
+
+@dataclass(frozen=True)
+class ExactRange(RangeModel):
+    """The reference paper's model: ``f(x; p, r) = r^2 - |x - p|^2 = 0``."""
+
+    name: ClassVar[str] = "exact"
+
+    @classmethod
+    def family_for(cls, dim: int) -> str:
+        return f"range{dim}d"
+
+    @classmethod
+    def describe(cls, dim: int) -> str:
+        params = ", ".join(f"p{a}" for a in _AXES[:dim])
+        return f"range-only {dim}D: r^2 - |x - p|^2 = 0 (parameters {params}, r)"
+
+    @classmethod
+    def declare(cls, dim: int) -> ConstraintFamily:
+        import sympy
+
+        from sosbox.plugin_api import ConstraintFamily
+
+        x, p, d2 = _symbols(dim)
+        r = sympy.Symbol("r")
+        return ConstraintFamily(
+            cls.family_for(dim), x, (*p, r), [(r**2 - d2, "eq")], description=cls.describe(dim)
+        )
+
+    def parameters(self, positions: FloatArray, ranges: FloatArray) -> FloatArray:
+        """``(p_1, ..., p_n, r)`` per measurement."""
+        pos = np.asarray(positions, dtype=np.float64)
+        return np.column_stack([pos, np.asarray(ranges, dtype=np.float64)])
+
+
+@dataclass(frozen=True)
+class BoundedError(RangeModel):
+    """Bounded error ``e``: the beacon lies at a distance in ``[r - e, r + e]``.
+
+    As constraints, ``(r + e)^2 - |x - p|^2 >= 0`` and ``|x - p|^2 - r_lo^2 >= 0`` with
+    ``r_lo = max(r - e, 0)``, a parameter of its own so that both constraints
+    stay polynomial in the parameters (exact verification works).
+    """
+
+    bound: float
+    name: ClassVar[str] = "bounded"
+
+    def __post_init__(self) -> None:
+        e = self.bound
+        if isinstance(e, bool) or not isinstance(e, int | float) or not math.isfinite(e) or e < 0:
+            raise ConfigError(f"error_bound must be a finite number >= 0, got {e!r}")
+        object.__setattr__(self, "bound", float(e))
+
+    @property
+    def error_bound(self) -> float:
+        return self.bound
+
+    @classmethod
+    def family_for(cls, dim: int) -> str:
+        return f"range{dim}d-bounded"
+
+    @classmethod
+    def describe(cls, dim: int) -> str:
+        params = " ".join(f"p{a}" for a in _AXES[:dim])
+        return f"range {dim}D, bounded error: r - e <= |x - p| <= r + e ({params} r e r_lo)"
+
+    @classmethod
+    def declare(cls, dim: int) -> ConstraintFamily:
+        import sympy
+
+        from sosbox.plugin_api import ConstraintFamily
+
+        x, p, d2 = _symbols(dim)
+        r, e, r_lo = sympy.symbols("r e r_lo")
+        return ConstraintFamily(
+            cls.family_for(dim),
+            x,
+            (*p, r, e, r_lo),
+            [((r + e) ** 2 - d2, "ge"), (d2 - r_lo**2, "ge")],
+            description=cls.describe(dim),
+        )
+
+    def parameters(self, positions: FloatArray, ranges: FloatArray) -> FloatArray:
+        """``(p_1, ..., p_n, r, e, r_lo)``, ``r - e`` rounded down so that the band
+        never excludes a distance the model allows."""
+        pos = np.asarray(positions, dtype=np.float64)
+        r = np.asarray(ranges, dtype=np.float64)
+        e = np.full_like(r, self.bound)
+        return np.column_stack([pos, r, e, np.maximum(subtract_rounded_down(r, e), 0.0)])
+
+
+@cache
+def _template(model: type[RangeModel], dim: int) -> FamilyTemplate:
+    return model.declare(dim).template
+
+
+def _symbols(dim: int) -> tuple[tuple[Any, ...], tuple[Any, ...], Any]:
+    """The position unknowns, the robot position parameters and ``|x - p|^2``."""
+    import sympy
+
+    x = sympy.symbols(_AXES[:dim])
+    p = sympy.symbols([f"p{a}" for a in _AXES[:dim]])
+    return tuple(x), tuple(p), sum((xi - pi) ** 2 for xi, pi in zip(x, p, strict=True))
+
+
+def subtract_rounded_down(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``a - b`` rounded toward minus infinity (the largest float ``<=`` the exact difference).
+
+    Knuth's TwoSum gives the rounding error ``err = (a - b) - fl(a - b)`` exactly;
+    where it is negative the rounded difference is one ulp too large.
+    """
+    diff = a - b
+    virtual = diff - a
+    err = (a - (diff - virtual)) - (b + virtual)
+    return np.where(err < 0.0, np.nextafter(diff, -np.inf), diff)
+
+
+#: Every model; their families are registered with sosbox in this order.
+MODELS: tuple[type[RangeModel], ...] = (ExactRange, BoundedError)
+
+
+def model_for(error_bound: float) -> RangeModel:
+    """The model an error bound selects: bounded error when ``error_bound > 0``."""
+    return BoundedError(float(error_bound)) if error_bound > 0 else ExactRange()
+
+
+def owner_of(family: str) -> tuple[type[RangeModel], int]:
+    """The model class that registers ``family`` and its dimension (KeyError if none)."""
+    for model in MODELS:
+        for dim in DIMS:
+            if model.family_for(dim) == family:
+                return model, dim
+    raise KeyError(family)

@@ -1,0 +1,116 @@
+"""The executor seam of ``map_beacons``: any Executor gives the serial results."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+import pytest
+import synthetic
+
+from sosbox_range import BeaconData, Measurements, map_beacons
+from sosbox_range.mapping import BeaconResult, MappingResult
+from sosbox_range.workers import ProcessPerTask, WorkerLostError
+
+BEACONS = np.array([[3.1, -2.2], [-6.4, 4.9], [14.3, 7.6], [0.4, 0.9]])
+
+
+def _data() -> Measurements:
+    pos = synthetic.lawnmower()
+    return Measurements(
+        "synthetic",
+        2,
+        tuple(BeaconData(str(k), pos, synthetic.ranges(pos, b)) for k, b in enumerate(BEACONS)),
+    )
+
+
+def _key(result: MappingResult) -> list[tuple[Any, ...]]:
+    out = []
+    for b in result.beacons:
+        assert isinstance(b, BeaconResult)
+        out.append((b.id, b.box, b.clusters, b.leaves, b.stats, b.status, b.leaf_kinds))
+    return out
+
+
+@pytest.fixture(scope="module")
+def serial() -> MappingResult:
+    return map_beacons(_data(), outlier_fraction=0.05, min_size=0.05)
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: ThreadPoolExecutor(max_workers=2),
+        lambda: ProcessPoolExecutor(max_workers=2),
+        lambda: ProcessPerTask(2),
+    ],
+    ids=["threads", "processes", "process-per-task"],
+)
+def test_any_executor_gives_the_serial_results_in_order(make: Any, serial: MappingResult) -> None:
+    seen: list[str] = []
+    executor: Executor = make()
+    with executor:
+        res = map_beacons(
+            _data(),
+            outlier_fraction=0.05,
+            min_size=0.05,
+            executor=executor,
+            on_result=lambda b: seen.append(b.id),
+        )
+        assert executor.submit(len, "abc").result() == 3  # still usable: not shut down
+    assert _key(res) == _key(serial)
+    assert [b.id for b in res.beacons] == [str(k) for k in range(len(BEACONS))]
+    assert sorted(seen) == sorted(b.id for b in res.beacons)
+
+
+def test_baselines_run_through_an_executor(serial: MappingResult) -> None:
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        res = map_beacons(_data(), method="robust-lm", executor=pool)
+    direct = map_beacons(_data(), method="robust-lm")
+    assert [b.estimate for b in res.beacons] == [b.estimate for b in direct.beacons]
+
+
+def _die(code: int) -> None:
+    os.kill(os.getpid(), code)
+
+
+def test_process_per_task_is_an_executor() -> None:
+    with ProcessPerTask(2) as pool:
+        futures = [pool.submit(pow, k, 2) for k in range(5)]
+        lost = pool.submit(_die, signal.SIGKILL)
+        assert [f.result() for f in futures] == [0, 1, 4, 9, 16]
+        with pytest.raises(WorkerLostError, match="killed by SIGKILL"):
+            lost.result()
+        with pytest.raises(ZeroDivisionError):
+            pool.submit(divmod, 1, 0).result()
+    assert multiprocessing.active_children() == []
+    with pytest.raises(RuntimeError, match="shut-down"):
+        pool.submit(pow, 2, 2)
+
+
+def test_a_broken_pool_fails_the_beacons_it_lost() -> None:
+    data = _data()
+
+    class Killing(ThreadPoolExecutor):
+        """Its first task is lost as a process pool loses a killed worker's."""
+
+        def submit(self, fn: Any, /, *args: Any, **kwargs: Any) -> Any:
+            from concurrent.futures import Future
+            from concurrent.futures.process import BrokenProcessPool
+
+            if args[0].id == "1":
+                future: Future[Any] = Future()
+                future.set_exception(BrokenProcessPool("a worker was terminated abruptly"))
+                return future
+            return super().submit(fn, *args, **kwargs)
+
+    with Killing(max_workers=2) as pool:
+        res = map_beacons(data, min_size=0.05, executor=pool)
+    b = res.beacon("1")
+    assert b.status == "failed" and b.box is None
+    assert "the executor mapping this beacon broke" in b.message
+    assert all(r.status == "ok" for r in res.beacons if r.id != "1")

@@ -1,0 +1,115 @@
+"""Clusters of the leaves and their ranking, assembled into a :class:`SearchResult`.
+
+Leaves are sorted by lower corner and grouped into connected components
+(:func:`~sosbox.engine.clusters.connected_components`, touching within
+:func:`cluster_tol`), dead ends apart from the other leaves.  Clusters are
+ranked by: has a resolved leaf (first); size of its smallest leaf (clusters
+without a resolved leaf only); fewest certified outliers; most leaves;
+smallest hull; lowest corner.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sosbox.core.box import Box, FloatArray, box_sizes
+from sosbox.engine.clusters import connected_components
+from sosbox.engine.context import SearchContext
+from sosbox.engine.leaves import LeafKind, LeafSet
+from sosbox.engine.result import Cluster, SearchResult
+
+__all__ = ["build_result", "cluster_labels", "cluster_tol", "rank_clusters"]
+
+
+def cluster_tol(box: Box) -> float:
+    """Leaves touch when within ``1e-9 * max initial width`` of each other on every axis."""
+    return 1e-9 * float(np.max(np.subtract(box.hi, box.lo)))
+
+
+def cluster_labels(leaves: LeafSet, tol: float) -> NDArray[np.int64]:
+    """Connected components, computed apart for dead ends and for the other leaves.
+
+    A dead end holds no point with at most ``b`` violated measurements (all
+    its children were pruned), so it must not widen the hull of a cluster of
+    leaves that may hold such points.
+    """
+    labels = np.zeros(len(leaves), dtype=np.int64)
+    offset = 0
+    dead = leaves.kind == LeafKind.DEAD_END
+    for group in (~dead, dead):
+        members = np.flatnonzero(group)
+        if members.size:
+            labels[members] = (
+                connected_components(leaves.lo[members], leaves.hi[members], tol) + offset
+            )
+            offset = int(labels[members].max()) + 1
+    return labels
+
+
+def rank_clusters(leaves: LeafSet, labels: NDArray[np.int64]) -> list[Cluster]:
+    """The clusters of ``leaves`` (one per label), best first.
+
+    Outlier counts are compared between boxes of one resolution only: a large
+    dead end always has fewer certified outliers than a small box.  So
+    clusters with a resolved leaf come first, the others by their smallest
+    leaf, and only then fewest outliers, most leaves, smallest hull, lowest
+    corner.
+    """
+    sizes = box_sizes(leaves.lo, leaves.hi)
+    ranked: list[tuple[tuple[Any, ...], Cluster]] = []
+    for label in range(int(labels.max()) + 1 if len(labels) else 0):
+        members = np.flatnonzero(labels == label)
+        cluster = Cluster(
+            lo=tuple(float(v) for v in leaves.lo[members].min(axis=0)),
+            hi=tuple(float(v) for v in leaves.hi[members].max(axis=0)),
+            support=int(members.size),
+            outliers=int(leaves.outliers[members].min()),
+            leaves=tuple(int(i) for i in members),
+        )
+        resolved = bool(np.any(leaves.kind[members] == LeafKind.RESOLVED))
+        resolution = 0.0 if resolved else float(sizes[members].min())
+        key = (
+            not resolved,
+            resolution,
+            cluster.outliers,
+            -cluster.support,
+            cluster.size,
+            cluster.lo,
+        )
+        ranked.append((key, cluster))
+    ranked.sort(key=lambda item: item[0])
+    return [cluster for _, cluster in ranked]
+
+
+def build_result(
+    ctx: SearchContext,
+    box: Box,
+    leaves: LeafSet,
+    explored: list[tuple[FloatArray, FloatArray]],
+    stop_reason: str,
+) -> SearchResult:
+    """The :class:`SearchResult`: leaves sorted by lower corner, ranked clusters, counters.
+
+    ``elapsed`` and ``backend_info`` are left for the caller to fill in.
+    """
+    leaves = leaves.sorted_by_corner()
+    clusters = rank_clusters(leaves, cluster_labels(leaves, cluster_tol(box)))
+    return SearchResult(
+        family=ctx.family.name,
+        initial_box=box,
+        n_measurements=ctx.N,
+        outliers_tolerated=ctx.budget,
+        leaves_lo=leaves.lo,
+        leaves_hi=leaves.hi,
+        leaf_outliers=leaves.outliers,
+        leaf_kinds=leaves.kind,
+        clusters=clusters,
+        stop_reason=stop_reason,
+        stats=ctx.stats,
+        settings=ctx.settings.to_dict(),
+        elapsed=0.0,
+        explored=explored,
+    )

@@ -1,0 +1,190 @@
+"""The plugin API: a plugin imports only sosbox.plugin_api (and sosbox itself).
+
+This is the public surface for plugin authors; sosbox's internal modules
+(``sosbox.cli.files``, ``sosbox.engine.result``, ...) may move.  Everything a
+plugin needs is re-exported here, from where it lives::
+
+    from sosbox.plugin_api import CliCommand, add_search_flags, hookimpl, settings_overrides
+
+* hooks and records: :data:`hookimpl`, :class:`CliCommand`,
+  :class:`ConstraintFamilySpec`, :class:`BackendSpec`, :class:`SplitStrategy`;
+* families: :class:`QuadraticConstraint`, :class:`ConstraintFamily`,
+  :class:`FamilyTemplate`, :class:`GramTemplate`;
+* searching: :func:`search`, :func:`get_registry`, :class:`Settings`,
+  :func:`load_toml`, :class:`SearchResult`, :class:`Cluster`,
+  :data:`LEAF_KINDS`, :class:`Box`, :func:`points_in_boxes`;
+* re-centring far from the origin: :func:`recentre` (giving a
+  :class:`Recentred`), :func:`exact_origin`, :func:`shift_parameters`,
+  :func:`shift_outward`;
+* command lines: :func:`add_search_flags`, :func:`settings_overrides`,
+  :func:`apply_overrides`, :data:`SEARCH_FLAGS`, :data:`FLAG_FOR`;
+* files: :func:`read_records`, :func:`check_writable`, :func:`check_distinct`,
+  :data:`Writer`, :func:`write_together`, :func:`write_atomically`,
+  :func:`prepare`, :func:`commit`, :func:`discard`;
+* JSON: :func:`to_jsonable`, :func:`dumps`, :func:`json_bytes`;
+* errors: :class:`SosboxError`, :class:`ConfigError`, :class:`DataError`,
+  :class:`PluginError`, :class:`BackendError`, :class:`SymbolicError`.
+
+Importing this module is light: the names are loaded on first use (PEP 562),
+so ``import sosbox.plugin_api`` loads neither sympy, nor scipy, nor a solver,
+nor matplotlib.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+from sosbox.errors import (
+    BackendError,
+    ConfigError,
+    DataError,
+    PluginError,
+    SosboxError,
+    SymbolicError,
+)
+
+if TYPE_CHECKING:
+    from sosbox.api import search
+    from sosbox.backends.base import BackendSpec
+    from sosbox.cli.files import (
+        Writer,
+        check_distinct,
+        check_writable,
+        commit,
+        discard,
+        prepare,
+        read_records,
+        write_atomically,
+        write_together,
+    )
+    from sosbox.cli.search_flags import (
+        FLAG_FOR,
+        SEARCH_FLAGS,
+        add_search_flags,
+        apply_overrides,
+        settings_overrides,
+    )
+    from sosbox.core.box import Box, points_in_boxes
+    from sosbox.core.recentre import (
+        Recentred,
+        exact_origin,
+        recentre,
+        shift_outward,
+        shift_parameters,
+    )
+    from sosbox.core.settings import Settings, load_toml
+    from sosbox.core.template import FamilyTemplate, GramTemplate
+    from sosbox.engine.result import LEAF_KINDS, Cluster, SearchResult
+    from sosbox.jsonio import dumps, json_bytes, to_jsonable
+    from sosbox.plugins.hookspecs import hookimpl
+    from sosbox.plugins.manager import get_registry
+    from sosbox.plugins.records import CliCommand, ConstraintFamilySpec
+    from sosbox.splitting.strategies import SplitStrategy
+    from sosbox.symbolic.quadratic import ConstraintFamily, QuadraticConstraint
+
+#: Public name -> the module it lives in (imported on first access).
+_LAZY = {
+    "hookimpl": "sosbox.plugins.hookspecs",
+    "CliCommand": "sosbox.plugins.records",
+    "ConstraintFamilySpec": "sosbox.plugins.records",
+    "BackendSpec": "sosbox.backends.base",
+    "SplitStrategy": "sosbox.splitting.strategies",
+    "QuadraticConstraint": "sosbox.symbolic.quadratic",
+    "ConstraintFamily": "sosbox.symbolic.quadratic",
+    "FamilyTemplate": "sosbox.core.template",
+    "GramTemplate": "sosbox.core.template",
+    "Settings": "sosbox.core.settings",
+    "load_toml": "sosbox.core.settings",
+    "SearchResult": "sosbox.engine.result",
+    "Cluster": "sosbox.engine.result",
+    "LEAF_KINDS": "sosbox.engine.result",
+    "search": "sosbox.api",
+    "get_registry": "sosbox.plugins.manager",
+    "Box": "sosbox.core.box",
+    "points_in_boxes": "sosbox.core.box",
+    "exact_origin": "sosbox.core.recentre",
+    "shift_parameters": "sosbox.core.recentre",
+    "shift_outward": "sosbox.core.recentre",
+    "recentre": "sosbox.core.recentre",
+    "Recentred": "sosbox.core.recentre",
+    "SEARCH_FLAGS": "sosbox.cli.search_flags",
+    "add_search_flags": "sosbox.cli.search_flags",
+    "settings_overrides": "sosbox.cli.search_flags",
+    "apply_overrides": "sosbox.cli.search_flags",
+    "FLAG_FOR": "sosbox.cli.search_flags",
+    "read_records": "sosbox.cli.files",
+    "check_writable": "sosbox.cli.files",
+    "check_distinct": "sosbox.cli.files",
+    "Writer": "sosbox.cli.files",
+    "write_together": "sosbox.cli.files",
+    "write_atomically": "sosbox.cli.files",
+    "prepare": "sosbox.cli.files",
+    "commit": "sosbox.cli.files",
+    "discard": "sosbox.cli.files",
+    "to_jsonable": "sosbox.jsonio",
+    "dumps": "sosbox.jsonio",
+    "json_bytes": "sosbox.jsonio",
+}
+
+__all__ = [
+    "FLAG_FOR",
+    "LEAF_KINDS",
+    "SEARCH_FLAGS",
+    "BackendError",
+    "BackendSpec",
+    "Box",
+    "CliCommand",
+    "Cluster",
+    "ConfigError",
+    "ConstraintFamily",
+    "ConstraintFamilySpec",
+    "DataError",
+    "FamilyTemplate",
+    "GramTemplate",
+    "PluginError",
+    "QuadraticConstraint",
+    "Recentred",
+    "SearchResult",
+    "Settings",
+    "SosboxError",
+    "SplitStrategy",
+    "SymbolicError",
+    "Writer",
+    "add_search_flags",
+    "apply_overrides",
+    "check_distinct",
+    "check_writable",
+    "commit",
+    "discard",
+    "dumps",
+    "exact_origin",
+    "get_registry",
+    "hookimpl",
+    "json_bytes",
+    "load_toml",
+    "points_in_boxes",
+    "prepare",
+    "read_records",
+    "recentre",
+    "search",
+    "settings_overrides",
+    "shift_outward",
+    "shift_parameters",
+    "to_jsonable",
+    "write_atomically",
+    "write_together",
+]
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'sosbox.plugin_api' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return list(__all__)
