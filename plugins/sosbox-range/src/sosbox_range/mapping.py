@@ -35,6 +35,8 @@ from sosbox.plugin_api import (
     Settings,
     SosboxError,
     get_registry,
+    points_in_boxes,
+    recentre,
     search,
 )
 from sosbox_range.bounds import check_distinct_positions, check_enough_measurements
@@ -235,8 +237,7 @@ BeaconCallback = Callable[[BeaconOutcome], None]
 
 
 def _inside(point: Sequence[float], corners: Corners) -> bool:
-    p = np.asarray(point, dtype=np.float64)
-    return bool(np.all(p >= np.asarray(corners[0])) and np.all(p <= np.asarray(corners[1])))
+    return bool(points_in_boxes(point, corners[0], corners[1]))
 
 
 @dataclass(frozen=True)
@@ -307,40 +308,6 @@ def _status(result: SearchResult, budget: int, n: int) -> tuple[str, str]:
     return "ok", ""
 
 
-def local_origin(positions: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """An origin near the box centre that moves every robot position exactly.
-
-    Certificates are verified with a rounding margin that grows with the
-    squared coordinates, so far from the origin (UTM, ECEF) almost every test
-    would be undecided.  Searching in ``x - origin`` keeps the numbers small;
-    ranges do not change under translation.  The origin is the centre rounded
-    to a multiple of the largest ulp of the positions, and it is used only if
-    ``p - origin`` is exact for every position (checked with the error-free
-    TwoSum), so the searched data are the given data, moved.  Otherwise
-    (data spanning many orders of magnitude) the origin is zero.
-    """
-    pos = np.asarray(positions, dtype=np.float64)
-    unit = float(np.max(np.spacing(np.abs(pos)))) if pos.size else 0.0
-    centre = (np.asarray(lo, dtype=np.float64) + np.asarray(hi, dtype=np.float64)) / 2
-    if not unit > 0.0 or not np.all(np.isfinite(centre)):
-        return np.zeros_like(centre)
-    origin = np.round(centre / unit) * unit
-    # TwoSum (Knuth): moved + error == pos + (-origin) exactly.
-    moved = pos - origin
-    part = moved - pos
-    error = (pos - (moved - part)) + (-origin - part)
-    return origin if not np.any(error) else np.zeros_like(origin)
-
-
-def _shift_outward(
-    lo: np.ndarray, hi: np.ndarray, origin: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """``[lo, hi] - origin``, rounded outward so that the moved box loses no point."""
-    if not np.any(origin):
-        return np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
-    return np.nextafter(lo - origin, -np.inf), np.nextafter(hi - origin, np.inf)
-
-
 def _initial_box(
     beacon: BeaconData, options: MapOptions, budget: int
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -378,13 +345,12 @@ def search_beacon(
     check_distinct_positions(beacon.id, beacon.positions, dim)
     lo, hi = _initial_box(beacon, opts, budget)
     name = model.family(dim)
-    origin = local_origin(beacon.positions, lo[:dim], hi[:dim])
-    theta = model.parameters(beacon.positions - origin, beacon.ranges)
-    local_lo, local_hi = _shift_outward(lo[:dim], hi[:dim], origin)
-    local_lo, local_hi = model.with_unknowns(local_lo, local_hi)
-    result = search(model.template(dim), theta, (local_lo, local_hi), settings=settings)
-    if np.any(origin):
-        result = result.translated(np.concatenate([origin, np.zeros(len(lo) - dim)]))
+    theta = model.parameters(beacon.positions, beacon.ranges)
+    local = recentre(theta, model.axes(dim, theta.shape[1]), lo[:dim], hi[:dim])
+    local_lo, local_hi = model.with_unknowns(local.lo, local.hi)
+    result = search(model.template(dim), local.parameters, (local_lo, local_hi), settings=settings)
+    if local.moved:
+        result = result.translated(np.concatenate([local.origin, np.zeros(len(lo) - dim)]))
     best = result.best
     status, message = _status(result, result.outliers_tolerated, n)
     kinds = {k: int(np.sum(result.leaf_kinds == i)) for i, k in enumerate(LEAF_KINDS)}

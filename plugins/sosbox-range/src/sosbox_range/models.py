@@ -95,6 +95,14 @@ class RangeModel(ABC):
     def parameters(self, positions: FloatArray, ranges: FloatArray) -> FloatArray:
         """The ``(N, p)`` parameter rows of the measurements, in the family's order."""
 
+    def axes(self, dim: int, n_parameters: int) -> tuple[int | None, ...]:
+        """Which axis each parameter column is a coordinate of (None: unmoved by a translation).
+
+        The robot position comes first in every range family; ranges, error
+        bounds and the like do not change when the origin moves.
+        """
+        return (*range(dim), *(None,) * (n_parameters - dim))
+
     def family(self, dim: int) -> str:
         """The family searched for a beacon measured in ``dim`` dimensions."""
         return self.family_for(dim)

@@ -9,11 +9,10 @@ entry holds the same keys, with no clusters, leaves or statistics.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from typing import Any
 
-from sosbox.plugin_api import commit, discard, prepare, write_together
+from sosbox.plugin_api import commit, discard, dumps, prepare, write_together
 from sosbox.plugin_api import write_atomically as atomic_write
 from sosbox_range.estimators import EstimateResult
 from sosbox_range.mapping import BeaconOutcome, BeaconResult, MappingResult
@@ -128,7 +127,7 @@ def to_dict(result: MappingResult, inputs: dict[str, Any] | None = None) -> dict
 
 def to_json(result: MappingResult, inputs: dict[str, Any] | None = None) -> str:
     """:func:`to_dict` as indented JSON (non-finite numbers are refused)."""
-    return json.dumps(to_dict(result, inputs), indent=2, allow_nan=False) + "\n"
+    return dumps(to_dict(result, inputs)) + "\n"
 
 
 def _fmt(values: Sequence[float] | None, digits: int = 2) -> str:
