@@ -1,7 +1,7 @@
 """Containment sweep: the true beacon is always inside the returned paving.
 
     .venv/bin/python benchmarks/bench_containment.py              # the full sweep, 2304 instances
-    .venv/bin/python benchmarks/bench_containment.py --seeds 1    # 192 instances, about 6 s
+    .venv/bin/python benchmarks/bench_containment.py --seeds 1    # 192 instances, about 7 s
     .venv/bin/python benchmarks/bench_containment.py --jobs 2     # two worker processes
     .venv/bin/python benchmarks/bench_containment.py --case collinear/decoy/2/exact/3
                                                                   # one instance, in detail
@@ -40,7 +40,8 @@ length unit of the instance); ``guarded``: instances stopped by a guard;
 (the case label for ``--case``, the settings and the data as hex floats).
 
 Time on a 2-core machine (shared with other jobs), one process: the default
-sweep takes about 1 min 20 s (about 35 ms per instance).
+sweep took 1 min 25 s wall (about 37 ms per instance; 7 s for the 192
+instances of ``--seeds 1``).
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ generator and checker of the fast test tier ``tests/test_near_ties.py``):
 boxes 1e-9..1e2 wide at offsets up to 1e6, ranges (or the bounded families'
 outer / inner radii ``r + e``, ``r - e``) with ``R^2 = d^2 (1 + delta)``,
 ``d = d_min`` or ``d_max``, ``delta`` log-uniform in +-[1e-12, 1e-3].  Each
-backend runs the engine's own per-pair pipeline (``_Search.test_pairs``:
+backend runs the engine's own per-pair pipeline (``SearchContext.test_pairs``:
 normalisation, sample-sign check, ``backend.decide``, certificate
 verification) on the first ``--pairs`` (separable, batched),
 ``--clarabel-pairs`` or ``--scs-pairs`` pairs of the family (defaults

@@ -67,7 +67,7 @@ class NormalisedPairs:
 
 
 def normalised_pairs(family: QuadraticConstraint, pairs: RangePairs) -> NormalisedPairs:
-    """Normalise and choose the sign from sample values, as ``engine/search.py`` does."""
+    """Normalise and choose the sign from sample values, as ``engine/pair_test.py`` does."""
     constraint = family.template.constraints[0]
     P_u = normalise(constraint.gram(pairs.theta), pairs.lo, pairs.hi)
     values = sample_values(P_u)

@@ -5,7 +5,7 @@ inconsistent with box ``B`` iff ``r < d_min(p, B)`` or ``r > d_max(p, B)``,
 computed in plain numpy (``core_helpers.distance_bounds``).  The pairs (fixed
 seed, see ``conftest.known_answer_pairs``) are 5 200 in 2D and 5 200 in 3D,
 each at least 1e-4 box diagonals away from a tie, normalised and signed the way
-``engine/search.py`` does before calling a backend.
+``engine/pair_test.py`` does before calling a backend.
 
 Every built-in backend answers all 10 400 pairs (scs and cvxpy take about
 20 s of the suite together) and every built-in backend must be in the suite.

@@ -6,7 +6,7 @@ sweep of 10^6 pairs per family).  Here each range family gets 20 000 pairs
 (separable, batched), of which the first 2 000 go to clarabel and the first
 500 to scs, all within 1e-12..1e-3 relative of ``d_min^2`` or ``d_max^2``, at
 offsets up to 1e6 with boxes down to 1e-9 wide.  Each backend runs through the
-engine's own per-pair pipeline (``_Search.test_pairs``, certificate
+engine's own per-pair pipeline (``SearchContext.test_pairs``, certificate
 verification included).
 
 Failures are wrong answers only: a *false prune* (a verified certificate for a
