@@ -57,3 +57,18 @@ def test_help_lists_the_core_command(capsys: pytest.CaptureFixture[str]) -> None
         main(["--help"])
     assert info.value.code == 0
     assert "plugins" in capsys.readouterr().out
+
+
+def test_plugins_verbose_lists_each_backends_options(capsys: pytest.CaptureFixture[str]) -> None:
+    from sosbox.backends.batched import OPTIONS
+
+    assert main(["plugins"]) == 0
+    plain = capsys.readouterr().out
+    assert main(["plugins", "-v"]) == 0
+    verbose = capsys.readouterr().out
+    assert "max_iter (int >= 0" not in plain
+    lines = verbose.splitlines()
+    start = next(k for k, line in enumerate(lines) if line.split()[:2] == ["backend", "batched"])
+    listed = [line.split()[0] for line in lines[start + 2 :] if line.startswith("      ")]
+    assert listed[: len(OPTIONS)] == [option.name for option in OPTIONS]
+    assert any("requires: clarabel" in line for line in lines)

@@ -66,10 +66,15 @@ def command_registry() -> Registry:
 
 
 def _run_plugins(args: argparse.Namespace) -> int:
-    rows = command_registry().describe()
+    registry = command_registry()
+    rows = registry.describe()
     widths = [max(len(r[i]) for r in rows) for i in range(3)]
     for kind, name, origin, text in rows:
         print(f"{kind:<{widths[0]}}  {name:<{widths[1]}}  {origin:<{widths[2]}}  {text}")
+        describe = getattr(registry.backends.records.get(name), "describe", None)
+        if args.verbose and kind == registry.backends.kind and callable(describe):
+            for line in str(describe()).splitlines()[1:]:  # line 0 is the description
+                print(f"  {line}")
     return 0
 
 
@@ -91,6 +96,12 @@ def build_parser() -> OneLineParser:
     sub.required = True
     p = sub.add_parser(
         "plugins", help="list registered families, backends, split strategies and commands"
+    )
+    p.add_argument(
+        "-v",
+        "--verbose",
+        action="store_true",
+        help="also list each backend's requirements and options (type, default, meaning)",
     )
     p.set_defaults(handler=_run_plugins)
     registry = command_registry()

@@ -9,7 +9,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from sosbox.core.box import Box, FloatArray, box_sizes
+from sosbox.core.box import Box, FloatArray, box_sizes, points_in_boxes
+from sosbox.core.recentre import shift_outward
 from sosbox.engine.leaves import LEAF_KINDS, LeafKind
 
 __all__ = ["LEAF_KINDS", "STOP_REASONS", "Cluster", "LeafKind", "SearchResult", "SearchStats"]
@@ -145,9 +146,7 @@ class SearchResult:
 
     def contains(self, point: Any, tol: float = 0.0) -> bool:
         """Whether some leaf contains ``point`` (enlarged by ``tol``)."""
-        p = np.asarray(point, float)
-        inside = np.all((self.leaves_lo - tol <= p) & (p <= self.leaves_hi + tol), axis=1)
-        return bool(inside.any())
+        return bool(np.any(points_in_boxes(point, self.leaves_lo, self.leaves_hi, tol)))
 
     def to_dict(self, include_leaves: bool = True) -> dict[str, Any]:
         """JSON-ready form (leaves optional, they can be many)."""
@@ -187,39 +186,29 @@ class SearchResult:
     def translated(self, offset: Any) -> SearchResult:
         """The same result with every box moved by ``offset``.
 
-        Corners are rounded outward (one ulp), so a moved box never loses a
-        point of the exact translate: a search run in local coordinates
+        Corners are rounded outward (one ulp; a zero offset changes nothing),
+        so a moved box never loses a point of the exact translate: a search
+        run in local coordinates
         (``x - offset``, better conditioned far from the origin) can be
         reported in the original ones without losing its guarantee.
         """
-        o = np.asarray(offset, dtype=np.float64)
 
-        def down(a: FloatArray) -> FloatArray:
-            return np.nextafter(a + o, -np.inf)
+        def moved(lo: Any, hi: Any) -> tuple[FloatArray, FloatArray]:
+            return shift_outward(lo, hi, offset)
 
-        def up(a: FloatArray) -> FloatArray:
-            return np.nextafter(a + o, np.inf)
-
-        clusters = [
-            Cluster(
-                lo=tuple(float(v) for v in down(np.asarray(c.lo))),
-                hi=tuple(float(v) for v in up(np.asarray(c.hi))),
-                support=c.support,
-                outliers=c.outliers,
-                leaves=c.leaves,
-            )
-            for c in self.clusters
-        ]
+        clusters = []
+        for c in self.clusters:
+            lo, hi = moved(c.lo, c.hi)
+            clusters.append(replace(c, lo=tuple(map(float, lo)), hi=tuple(map(float, hi))))
+        box_lo, box_hi = moved(self.initial_box.lo, self.initial_box.hi)
+        leaves_lo, leaves_hi = moved(self.leaves_lo, self.leaves_hi)
         return replace(
             self,
-            initial_box=Box.from_bounds(
-                down(np.asarray(self.initial_box.lo)).tolist(),
-                up(np.asarray(self.initial_box.hi)).tolist(),
-            ),
-            leaves_lo=down(self.leaves_lo),
-            leaves_hi=up(self.leaves_hi),
+            initial_box=Box.from_bounds(box_lo.tolist(), box_hi.tolist()),
+            leaves_lo=leaves_lo,
+            leaves_hi=leaves_hi,
             clusters=clusters,
-            explored=[(down(lo), up(hi)) for lo, hi in self.explored],
+            explored=[moved(lo, hi) for lo, hi in self.explored],
         )
 
     @property
