@@ -54,7 +54,18 @@ _SCALE_LIMIT = 256
 
 
 def _power_of_two_scale(problems: FloatArray) -> NDArray[np.int64] | None:
-    """Per-problem exponents ``e`` with ``2^-e P`` of order one, or None if none is needed."""
+    """Per-problem exponents ``e`` with ``2^-e P`` of order one, or None if none is needed.
+
+    The usual batch is decided by two cheap bounds: its largest entry, and the
+    constant terms ``P[n, n]``, each a lower bound on its problem's largest
+    entry.  Only otherwise is every problem's largest entry computed.
+    """
+    n = problems.shape[-1] - 1
+    constant = np.abs(problems[:, n, n])
+    if float(constant.min()) > 2.0**-_SCALE_LIMIT and float(np.abs(problems).max()) < (
+        2.0**_SCALE_LIMIT
+    ):
+        return None
     peak = np.abs(problems).max(axis=(1, 2))
     if np.all((peak == 0.0) | ((peak > 2.0**-_SCALE_LIMIT) & (peak < 2.0**_SCALE_LIMIT))):
         return None

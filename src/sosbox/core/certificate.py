@@ -30,6 +30,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from functools import lru_cache
 from typing import Literal
 
 import numpy as np
@@ -143,9 +144,15 @@ def _term_amplification(constraint: GramTemplate, parameters: FloatArray) -> flo
     """
     theta = float(np.abs(parameters).max())
     if constraint.exact_gram is not None and theta < 2.0**64:
-        unit = float(constraint.gram_abs(np.ones((1, parameters.shape[1]))).max())
+        unit = _unit_term_sum(constraint, parameters.shape[1])
         return max(1.0, theta) ** constraint.rounding_ops * unit
     return float(constraint.gram_abs(np.maximum(1.0, np.abs(parameters))).max())
+
+
+@lru_cache(maxsize=256)
+def _unit_term_sum(constraint: GramTemplate, n_parameters: int) -> float:
+    """``max gram_abs(1, ..., 1)``: the largest sum of absolute coefficients of an entry."""
+    return float(constraint.gram_abs(np.ones((1, n_parameters))).max())
 
 
 def _margin(

@@ -90,8 +90,9 @@ def checked_decisions(answer: object, count: int, n: int, who: str) -> Decisions
         or not of an integer dtype.
     """
     status = _array(answer, "status", (count,), "iu", who)
-    if not np.all(np.isin(status, _STATUS_VALUES)):
-        bad = int(status[~np.isin(status, _STATUS_VALUES)][0])
+    valid = (status >= _STATUS_VALUES.min()) & (status <= _STATUS_VALUES.max())
+    if not valid.all():
+        bad = int(status[~valid][0])
         raise BackendError(f"{who} returned the status {bad}; valid: -1, 0, 1")
     return Decisions(
         status=status.astype(np.int8),

@@ -127,8 +127,11 @@ def _groups(lo: FloatArray, hi: FloatArray, tol: float) -> IntArray:
     if not (side > 0 and np.all(extent / side < _MAX_FINE_INDEX)):
         return np.arange(L, dtype=np.int64)
     cells = np.floor((lo - np.min(lo, axis=0)) / side).astype(np.int64)
-    _, inverse = np.unique(cells, axis=0, return_inverse=True)
-    group = np.asarray(inverse, dtype=np.int64).reshape(L)
+    order = np.lexsort(cells.T[::-1])
+    ordered = cells[order]
+    starts = np.r_[True, np.any(ordered[1:] != ordered[:-1], axis=1)]
+    group = np.empty(L, dtype=np.int64)
+    group[order] = np.cumsum(starts) - 1
     loose = ~_touching(lo, hi, np.arange(L), _first_boxes(group)[group], tol)
     group[loose] = int(group.max()) + 1 + np.arange(int(loose.sum()))
     return group
@@ -150,6 +153,13 @@ def _unit(lo: FloatArray, hi: FloatArray, tol: float) -> FloatArray:
 
 def _candidate_pairs(lo: FloatArray, hi: FloatArray, tol: float) -> tuple[IntArray, IntArray]:
     """Every pair ``a < b`` of touching boxes, once, from the grid hierarchy."""
+    a, b = _touching_pairs(lo, hi, tol)
+    pairs = np.unique(a * np.int64(lo.shape[0]) + b)
+    return pairs // lo.shape[0], pairs % lo.shape[0]
+
+
+def _touching_pairs(lo: FloatArray, hi: FloatArray, tol: float) -> tuple[IntArray, IntArray]:
+    """Pairs ``a < b`` of touching boxes from the grid hierarchy, each at least once."""
     unit = _unit(lo, hi, tol)
     origin = np.min(lo, axis=0) - tol
     ulo = (lo - tol - origin) / unit
@@ -174,8 +184,7 @@ def _candidate_pairs(lo: FloatArray, hi: FloatArray, tol: float) -> tuple[IntArr
     b = np.concatenate(seconds)
     a, b = np.minimum(a, b), np.maximum(a, b)
     keep = (a != b) & _touching(lo, hi, a, b, tol)
-    pairs = np.unique(a[keep] * np.int64(lo.shape[0]) + b[keep])
-    return pairs // lo.shape[0], pairs % lo.shape[0]
+    return a[keep], b[keep]
 
 
 def _merge(labels: IntArray, a: IntArray, b: IntArray) -> IntArray:
@@ -299,12 +308,19 @@ def connected_components(lo: FloatArray, hi: FloatArray, tol: float) -> IntArray
     if L == 0:
         return np.zeros(0, dtype=np.int64)
     group = _groups(lo, hi, tol)
+    if int(group.max()) + 1 == L:  # no two boxes share a group: the usual paving
+        raw = _merge(np.arange(L, dtype=np.int64), *_touching_pairs(lo, hi, tol))
+        return _first_seen_order(raw)
     order = np.argsort(group, kind="stable")
     bounds = np.flatnonzero(np.r_[True, group[order][1:] != group[order][:-1]])
     hull_lo = np.minimum.reduceat(lo[order], bounds, axis=0)
     hull_hi = np.maximum.reduceat(hi[order], bounds, axis=0)
     ga, gb = _candidate_pairs(hull_lo, hull_hi, tol)
-    raw = _link(lo, hi, tol, group, ga, gb)[group]
+    return _first_seen_order(_link(lo, hi, tol, group, ga, gb)[group])
+
+
+def _first_seen_order(raw: IntArray) -> IntArray:
+    """Component labels renumbered ``0, 1, ...`` in order of each component's first box."""
     _, first_index, inverse = np.unique(raw, return_index=True, return_inverse=True)
     rank = np.argsort(np.argsort(first_index))
-    return np.asarray(rank[inverse.reshape(L)], dtype=np.int64)
+    return np.asarray(rank[inverse.reshape(raw.size)], dtype=np.int64)
