@@ -11,18 +11,30 @@ from __future__ import annotations
 
 import os
 import re
-import shutil
 import signal
 import subprocess
 import sys
 import time
-import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import IO
 
 import numpy as np
 import pytest
+from bad_input_support import (
+    Argv,
+    Cases,
+    assert_refused_in_process,
+    assert_refused_in_subprocess,
+    config_cases,
+    csv_format_cases,
+    make_fifo,
+    read_only_directory,
+    search_flag_cases,
+    skip_unsupported,
+    unprivileged,
+    write_file,
+)
 
 from sosbox.cli.files import (
     STALE_AFTER,
@@ -38,9 +50,6 @@ from sosbox.errors import ConfigError
 FAMILY = "testplugin-bilinear"
 BOX = ["--box", "-5", "-5", "5", "5"]
 HEAD = "a,px,py\n"
-ERROR_LINE = re.compile(r"^sosbox( \w+)?: error: ")
-State = dict[str, tuple[str, object]]
-Argv = Callable[[Path], list[str]]
 
 
 def _good_rows() -> str:
@@ -62,15 +71,6 @@ def _workspace(root: Path) -> Path:
     return root
 
 
-def _write(root: Path, name: str, content: str | bytes) -> str:
-    path = root / name
-    if isinstance(content, bytes):
-        path.write_bytes(content)
-    else:
-        path.write_text(content, encoding="utf-8")
-    return str(path)
-
-
 def _argv(
     t: Path,
     *extra: str,
@@ -83,11 +83,11 @@ def _argv(
 
 
 def _csv(content: str | bytes) -> Argv:
-    return lambda t: _argv(t, params=_write(t, "bad.csv", content))
+    return lambda t: _argv(t, params=write_file(t, "bad.csv", content))
 
 
 def _toml(content: str | bytes) -> Argv:
-    return lambda t: _argv(t, "--config", _write(t, "bad.toml", content))
+    return lambda t: _argv(t, "--config", write_file(t, "bad.toml", content))
 
 
 def _flags(*extra: str) -> Argv:
@@ -108,11 +108,6 @@ def _hardlink(t: Path) -> str:
     return str(t / "hard.json")
 
 
-def _fifo(t: Path) -> str:
-    os.mkfifo(t / "pipe.json")
-    return str(t / "pipe.json")
-
-
 def _under_a_file(t: Path) -> str:
     return str(t / "params.csv" / "result.json")
 
@@ -121,17 +116,15 @@ def _in_proc(t: Path) -> str:
     return "/proc/sosbox-test-result.json"
 
 
-CASES: dict[str, tuple[Argv, str]] = {
+CASES: Cases = {
     # the parameters file
     "missing file": (lambda t: _argv(t, params="nope.csv"), "no such file"),
     "directory": (lambda t: _argv(t, params="."), "is a directory"),
-    "empty file": (_csv(""), "the file is empty"),
     "blank lines only": (_csv("\n \n\n"), "the file is empty"),
-    "binary file": (_csv(bytes(range(256)) * 4), "not a text (UTF-8) CSV file"),
     "NUL bytes": (_csv(HEAD + "1,2,\x003\n"), "contains NUL bytes"),
     "non-UTF-8 (latin-1)": (_csv(HEAD.encode() + "1,2,3 \xe9\n".encode("latin-1")), "UTF-8"),
     "UTF-16": (_csv(GOOD.encode("utf-16")), "not a text (UTF-8) CSV file"),
-    "header only": (_csv(HEAD), "no measurements (only a header row)"),
+    **csv_format_cases(_csv, HEAD),
     "missing column": (_csv("px,py\n1,2\n"), "missing column a"),
     "wrong columns": (_csv("x,y,z\n1,2,3\n"), "missing column px"),
     "repeated column": (_csv("a,px,px,py\n1,2,2,3\n"), "line 1: column px appears more than once"),
@@ -162,27 +155,21 @@ CASES: dict[str, tuple[Argv, str]] = {
     ),
     "box: missing": (lambda t: _argv(t, box=()), "the following arguments are required: --box"),
     # numeric and named flags
-    "min-size negative": (_flags("--min-size", "-1"), "--min-size: min_size must be > 0"),
+    **search_flag_cases(_flags),
     "min-size zero": (_flags("--min-size", "0"), "--min-size: min_size must be > 0"),
     "min-size NaN": (_flags("--min-size", "nan"), "--min-size: min_size must be a finite"),
-    "outliers 1": (_flags("--outliers", "1"), "--outliers: outlier_fraction must be in [0, 1)"),
     "outliers > 1": (_flags("--outliers", "1.5"), "--outliers"),
     "outliers negative": (_flags("--outliers", "-0.1"), "--outliers"),
-    "max-boxes 0": (_flags("--max-boxes", "0"), "--max-boxes: max_boxes must be a positive"),
     "max-boxes -1": (_flags("--max-boxes", "-1"), "--max-boxes"),
     "max-boxes not an int": (_flags("--max-boxes", "1.5"), "invalid int value: '1.5'"),
-    "time-budget -1": (_flags("--time-budget", "-1"), "--time-budget: time_budget must be > 0"),
     "time-budget 0": (_flags("--time-budget", "0"), "--time-budget"),
     "unknown backend": (_flags("--backend", "nosuch"), "unknown backend 'nosuch'"),
     "unknown split": (_flags("--split", "nosuch"), "unknown split strategy 'nosuch'"),
     "unknown fallback split": (_flags("--fallback-split", "nosuch"), "unknown split strategy"),
     "unknown verify mode": (_flags("--verify", "maybe"), "argument --verify: invalid choice"),
-    "unknown flag": (_flags("--frobnicate"), "unrecognized arguments: --frobnicate"),
     # --config
     "config: missing file": (lambda t: _argv(t, "--config", str(t / "no.toml")), "cannot read"),
-    "config: TOML syntax error": (_toml("min_size = \n"), "invalid TOML"),
-    "config: binary file": (_toml(b"\xff\xfe\x00\x01garbage"), "bad.toml: "),
-    "config: unknown key": (_toml("frobnicate = 1\n"), "unknown setting 'frobnicate'"),
+    **config_cases(_toml),
     "config: wrong type": (_toml('min_size = "small"\n'), "min_size must be a finite number"),
     "config: unknown table": (_toml("[map]\njobs = 2\n"), "unknown setting 'map'"),
     # outputs
@@ -206,7 +193,7 @@ CASES: dict[str, tuple[Argv, str]] = {
     ),
     "-o is a directory": (_output(lambda t: str(t)), "is a directory, not a file"),
     "-o under a regular file": (_output(_under_a_file), "is not a directory"),
-    "-o is a FIFO": (_output(_fifo), "is not a regular file"),
+    "-o is a FIFO": (_output(make_fifo), "is not a regular file"),
     "-o where os.access lies (/proc)": (_output(_in_proc), "cannot write /proc/"),
 }
 
@@ -215,76 +202,15 @@ def _fill(argv: list[str], t: Path) -> list[str]:
     return [a.replace("{t}", str(t)) for a in argv]
 
 
-def snapshot(root: Path) -> State:
-    """Every entry under ``root`` (hidden ones too): files by content, links by target."""
-    state: State = {}
-    for dirpath, dirnames, filenames in os.walk(root):
-        for name in sorted(dirnames + filenames):
-            p = Path(dirpath, name)
-            key = str(p.relative_to(root))
-            if p.is_symlink():
-                state[key] = ("link", os.readlink(p))
-            elif p.is_dir():
-                state[key] = ("dir", None)
-            elif p.is_file():
-                state[key] = ("file", p.read_bytes())
-            else:
-                state[key] = ("other", p.stat().st_mode)
-    return state
-
-
-def run_in_process(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, list[str]]:
-    """``sosbox search ARGV``: the status and the stderr lines (warnings counted as lines)."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            status = main(["search", *argv])
-        except SystemExit as exc:
-            status = exc.code if isinstance(exc.code, int) else 1
-    lines = capsys.readouterr().err.splitlines()
-    return status, lines + [f"{w.category.__name__}: {w.message}" for w in caught]
-
-
-def run_subprocess(argv: list[str], prefix: tuple[str, ...] = ()) -> tuple[int, list[str]]:
-    """``sosbox search ARGV`` as a real process (``prefix``: e.g. a privilege dropper)."""
-    script = Path(sys.executable).with_name("sosbox")
-    proc = subprocess.run(
-        [*prefix, str(script), "search", *argv],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
-    assert "Traceback" not in proc.stderr
-    return proc.returncode, proc.stderr.splitlines()
-
-
-def assert_refused(status: int, lines: list[str], expected: str) -> None:
-    assert status == 2, lines
-    assert len(lines) == 1, lines
-    assert ERROR_LINE.match(lines[0]), lines[0]
-    assert expected in lines[0], lines[0]
-
-
-def _needs(case: str) -> None:
-    if "FIFO" in case and not hasattr(os, "mkfifo"):
-        pytest.skip("no FIFOs here")
-    if "/proc" in case and not Path("/proc/self").is_dir():
-        pytest.skip("no /proc file system")
-
-
 @pytest.mark.parametrize("case", list(CASES))
 def test_bad_search_input_in_process(
     case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    _needs(case)
+    skip_unsupported(case)
     make, expected = CASES[case]
     t = _workspace(tmp_path)
     argv = _fill(make(t), t)
-    before = snapshot(t)
-    status, lines = run_in_process(argv, capsys)
-    assert_refused(status, lines, expected)
-    assert snapshot(t) == before
+    assert_refused_in_process("search", argv, t, expected, capsys)
 
 
 SUBPROCESS_CASES = [
@@ -302,37 +228,18 @@ def test_bad_search_input_in_a_subprocess(case: str, tmp_path: Path) -> None:
     make, expected = CASES[case]
     t = _workspace(tmp_path)
     argv = _fill(make(t), t)
-    before = snapshot(t)
-    assert_refused(*run_subprocess(argv), expected)
-    assert snapshot(t) == before
-
-
-def unprivileged() -> tuple[str, ...]:
-    """A command prefix under which permission bits bind (root keeps CAP_DAC_OVERRIDE)."""
-    if os.geteuid() != 0:
-        return ()
-    if shutil.which("setpriv") is None:
-        pytest.skip("running as root without setpriv: a read-only directory is writable")
-    caps = "-dac_override,-dac_read_search"
-    return ("setpriv", f"--inh-caps={caps}", f"--bounding-set={caps}", "--")
+    assert_refused_in_subprocess("search", argv, t, expected)
 
 
 def test_read_only_output_directory_is_refused_before_the_search(tmp_path: Path) -> None:
     prefix = unprivileged()
     t = _workspace(tmp_path)
-    locked = t / "locked"
-    locked.mkdir()
-    locked.chmod(0o555)
-    try:
-        before = snapshot(t)
-        status, lines = run_subprocess(
-            [*_argv(t, out=None), "-o", str(locked / "result.json")], prefix
+    with read_only_directory(t / "locked") as locked:
+        argv = [*_argv(t, out=None), "-o", str(locked / "result.json")]
+        expected = f"-o: cannot write {locked / 'result.json'}"
+        assert "Permission denied" in assert_refused_in_subprocess(
+            "search", argv, t, expected, prefix
         )
-        assert_refused(status, lines, f"-o: cannot write {locked / 'result.json'}")
-        assert "Permission denied" in lines[0]
-        assert snapshot(t) == before
-    finally:
-        locked.chmod(0o755)
 
 
 def test_the_writability_check_tries_instead_of_asking_os_access() -> None:

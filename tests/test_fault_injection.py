@@ -603,6 +603,12 @@ def _csv(tmp_path: Path) -> Path:
     return path
 
 
+def _search_cli(tmp_path: Path, backend: str, *extra: str) -> int:
+    """``sosbox search fi-range2d`` on :func:`_csv`'s parameters with ``backend``."""
+    box = ["--box", "-4", "-4", "4", "4"]
+    return main(["search", "fi-range2d", str(_csv(tmp_path)), *box, "--backend", backend, *extra])
+
+
 def _exploding(family: FamilyTemplate, options: Any) -> Raising:
     backend = Raising(RuntimeError("solver exploded"))
     backend.name = "exploding"
@@ -613,10 +619,7 @@ def test_cli_a_raising_backend_is_one_line_and_exit_2(
     cli_registry: Callable[..., None], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     cli_registry(exploding=_exploding)
-    status = main(
-        ["search", "fi-range2d", str(_csv(tmp_path)), "--box", "-4", "-4", "4", "4",
-         "--backend", "exploding"]
-    )  # fmt: skip
+    status = _search_cli(tmp_path, "exploding")
     err = capsys.readouterr().err
     assert status == 2
     assert err == "sosbox: error: backend 'exploding' failed: RuntimeError: solver exploded\n"
@@ -628,10 +631,7 @@ def test_cli_undecided_from_the_config_file_completes(
     cli_registry(exploding=_exploding)
     config = tmp_path / "sosbox.toml"
     config.write_text('on_backend_error = "undecided"\nmin_size = 0.5\n')
-    status = main(
-        ["search", "fi-range2d", str(_csv(tmp_path)), "--box", "-4", "-4", "4", "4",
-         "--backend", "exploding", "--config", str(config)]
-    )  # fmt: skip
+    status = _search_cli(tmp_path, "exploding", "--config", str(config))
     out = capsys.readouterr()
     assert status == 0, out.err
     assert "stop: exhausted" in out.out
@@ -641,10 +641,7 @@ def test_cli_a_broken_factory_is_one_line_and_exit_2(
     cli_registry: Callable[..., None], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     cli_registry(broken=_type_error_factory)
-    status = main(
-        ["search", "fi-range2d", str(_csv(tmp_path)), "--box", "-4", "-4", "4", "4",
-         "--backend", "broken"]
-    )  # fmt: skip
+    status = _search_cli(tmp_path, "broken")
     err = capsys.readouterr().err
     assert status == 2
     assert err.startswith("sosbox: error: backend 'broken': its factory raised TypeError")

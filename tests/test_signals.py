@@ -81,6 +81,22 @@ def test_sigterm_during_a_search_exits_143_without_a_traceback(tmp_path: Path) -
     assert sorted(p.name for p in work.iterdir()) == ["ranges.csv"]  # no result, no temporary
 
 
+def _use_command(monkeypatch: pytest.MonkeyPatch, plugin: str, command: CliCommand) -> None:
+    """Make the command line's registry one plugin ``plugin`` with the one ``command``."""
+    from sosbox.plugins.hookspecs import hookimpl
+
+    class Commands:
+        PLUGIN_NAME = plugin
+
+        @staticmethod
+        def sosbox_cli_commands() -> list[CliCommand]:
+            return [command]
+
+    Commands.sosbox_cli_commands = hookimpl(Commands.sosbox_cli_commands)  # type: ignore[method-assign]
+    registry = Registry(build_plugin_manager(load_entry_points=False, extra=[Commands]))
+    monkeypatch.setattr(cli_main, "command_registry", lambda: registry)
+
+
 def test_sigterm_unwinds_the_command_and_the_handler_is_restored(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -94,18 +110,9 @@ def test_sigterm_unwinds_the_command_and_the_handler_is_restored(
         finally:
             cleaned.append(True)
 
-    class Commands:
-        PLUGIN_NAME = "term-test"
-
-        @staticmethod
-        def sosbox_cli_commands() -> list[CliCommand]:
-            return [CliCommand("hang", "wait for a signal", lambda parser: None, run)]
-
-    from sosbox.plugins.hookspecs import hookimpl
-
-    Commands.sosbox_cli_commands = hookimpl(Commands.sosbox_cli_commands)  # type: ignore[method-assign]
-    registry = Registry(build_plugin_manager(load_entry_points=False, extra=[Commands]))
-    monkeypatch.setattr(cli_main, "command_registry", lambda: registry)
+    _use_command(
+        monkeypatch, "term-test", CliCommand("hang", "wait for a signal", lambda parser: None, run)
+    )
     before = signal.getsignal(signal.SIGTERM)
     started = time.monotonic()
     assert cli_main.main(["hang"]) == 143
@@ -132,18 +139,9 @@ def test_a_forked_child_ends_on_sigterm_at_once(
         child.kill()
         return 0
 
-    class Commands:
-        PLUGIN_NAME = "fork-test"
-
-        @staticmethod
-        def sosbox_cli_commands() -> list[CliCommand]:
-            return [CliCommand("spawn", "fork a child", lambda parser: None, run)]
-
-    from sosbox.plugins.hookspecs import hookimpl
-
-    Commands.sosbox_cli_commands = hookimpl(Commands.sosbox_cli_commands)  # type: ignore[method-assign]
-    registry = Registry(build_plugin_manager(load_entry_points=False, extra=[Commands]))
-    monkeypatch.setattr(cli_main, "command_registry", lambda: registry)
+    _use_command(
+        monkeypatch, "fork-test", CliCommand("spawn", "fork a child", lambda parser: None, run)
+    )
     for _ in range(5):
         assert cli_main.main(["spawn"]) == 0
     assert exitcodes == [-signal.SIGTERM] * 5

@@ -6,8 +6,7 @@ neither sympy nor any solver.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from sosbox.errors import (
     BackendError,
@@ -17,6 +16,7 @@ from sosbox.errors import (
     SosboxError,
     SymbolicError,
 )
+from sosbox.lazy import lazy_exports
 
 if TYPE_CHECKING:
     from sosbox.api import search
@@ -83,13 +83,4 @@ __all__ = [
     "verify_certificate",
 ]
 
-
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'sosbox' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, sorted(__all__))

@@ -18,10 +18,12 @@ plugin needs is re-exported here, from where it lives::
   :func:`shift_outward`;
 * command lines: :func:`add_search_flags`, :func:`settings_overrides`,
   :func:`apply_overrides`, :data:`SEARCH_FLAGS`, :data:`FLAG_FOR`;
-* files: :func:`read_records`, :func:`check_writable`, :func:`check_distinct`,
-  :data:`Writer`, :func:`write_together`, :func:`write_atomically`,
-  :func:`prepare`, :func:`commit`, :func:`discard`;
+* files: :func:`read_records`, :func:`read_table`, :func:`parse_number`,
+  :func:`check_writable`, :func:`check_distinct`, :data:`Writer`,
+  :func:`write_together`, :func:`write_atomically`, :func:`prepare`,
+  :func:`commit`, :func:`discard`;
 * JSON: :func:`to_jsonable`, :func:`dumps`, :func:`json_bytes`;
+* lazy re-exports of a plugin package: :func:`lazy_exports`;
 * errors: :class:`SosboxError`, :class:`ConfigError`, :class:`DataError`,
   :class:`PluginError`, :class:`BackendError`, :class:`SymbolicError`.
 
@@ -32,8 +34,7 @@ nor matplotlib.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from sosbox.errors import (
     BackendError,
@@ -43,6 +44,7 @@ from sosbox.errors import (
     SosboxError,
     SymbolicError,
 )
+from sosbox.lazy import lazy_exports
 
 if TYPE_CHECKING:
     from sosbox.api import search
@@ -53,8 +55,10 @@ if TYPE_CHECKING:
         check_writable,
         commit,
         discard,
+        parse_number,
         prepare,
         read_records,
+        read_table,
         write_atomically,
         write_together,
     )
@@ -114,6 +118,8 @@ _LAZY = {
     "apply_overrides": "sosbox.cli.search_flags",
     "FLAG_FOR": "sosbox.cli.search_flags",
     "read_records": "sosbox.cli.files",
+    "parse_number": "sosbox.cli.files",
+    "read_table": "sosbox.cli.files",
     "check_writable": "sosbox.cli.files",
     "check_distinct": "sosbox.cli.files",
     "Writer": "sosbox.cli.files",
@@ -162,10 +168,13 @@ __all__ = [
     "get_registry",
     "hookimpl",
     "json_bytes",
+    "lazy_exports",
     "load_toml",
+    "parse_number",
     "points_in_boxes",
     "prepare",
     "read_records",
+    "read_table",
     "recentre",
     "search",
     "settings_overrides",
@@ -176,15 +185,4 @@ __all__ = [
     "write_together",
 ]
 
-
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'sosbox.plugin_api' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return list(__all__)
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, __all__, cache=globals())

@@ -1,4 +1,4 @@
-"""The subprocess runner of the paper tests.
+"""The subprocess runner of the paper tests (the one in ``tests/cli_run_support.py``).
 
 A module of its own (not conftest) so that test modules import it by a name
 no other test suite uses.
@@ -6,26 +6,6 @@ no other test suite uses.
 
 from __future__ import annotations
 
-import subprocess
-import sys
-from dataclasses import dataclass
-from pathlib import Path
+from cli_run_support import Run, run_sosbox
 
-
-@dataclass
-class Run:
-    returncode: int
-    stdout: str
-    stderr: str
-
-
-def run_sosbox(*args: str | Path, cwd: Path | None = None, timeout: float = 120) -> Run:
-    """Run ``python -m sosbox.cli.main ARGS`` in a subprocess."""
-    proc = subprocess.run(
-        [sys.executable, "-m", "sosbox.cli.main", *map(str, args)],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=timeout,
-    )
-    return Run(proc.returncode, proc.stdout, proc.stderr)
+__all__ = ["Run", "run_sosbox"]

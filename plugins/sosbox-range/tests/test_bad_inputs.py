@@ -11,25 +11,32 @@ from __future__ import annotations
 
 import math
 import os
-import re
-import shutil
-import subprocess
-import sys
-import warnings
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from bad_input_support import (
+    Argv,
+    Cases,
+    assert_refused_in_process,
+    assert_refused_in_subprocess,
+    config_cases,
+    csv_format_cases,
+    make_fifo,
+    read_only_directory,
+    search_flag_cases,
+    skip_unsupported,
+    snapshot,
+    unprivileged,
+    write_file,
+)
 
 from sosbox.cli.main import main
 
-ERROR_LINE = re.compile(r"^sosbox( \w+)?: error: ")
 HEAD = "beacon_id,robot_x,robot_y,range\n"
 BEACON = (1.0, 1.0)
 ROBOTS = [(0.0, 0.0), (3.0, 1.0), (1.0, 4.0), (-2.0, 2.0), (4.0, 4.0), (2.0, -3.0)]
 ROWS = "".join(f"a,{x},{y},{math.dist((x, y), BEACON)!r}\n" for x, y in ROBOTS)
-State = dict[str, tuple[str, object]]
-Argv = Callable[[Path], list[str]]
 
 
 def _workspace(root: Path) -> Path:
@@ -41,15 +48,6 @@ def _workspace(root: Path) -> Path:
     )
     (root / "good.toml").write_text("min_size = 0.5\n[map]\njobs = 1\n")
     return root
-
-
-def _write(root: Path, name: str, content: str | bytes) -> str:
-    path = root / name
-    if isinstance(content, bytes):
-        path.write_bytes(content)
-    else:
-        path.write_text(content, encoding="utf-8")
-    return str(path)
 
 
 def _argv(
@@ -68,19 +66,19 @@ def _argv(
 
 
 def _csv(content: str | bytes) -> Argv:
-    return lambda t: _argv(t, ranges=_write(t, "bad.csv", content))
+    return lambda t: _argv(t, ranges=write_file(t, "bad.csv", content))
 
 
 def _truth(content: str | bytes) -> Argv:
-    return lambda t: _argv(t, "--truth", _write(t, "bad_truth.csv", content))
+    return lambda t: _argv(t, "--truth", write_file(t, "bad_truth.csv", content))
 
 
 def _trajectory(content: str | bytes) -> Argv:
-    return lambda t: _argv(t, "--trajectory", _write(t, "bad_traj.csv", content))
+    return lambda t: _argv(t, "--trajectory", write_file(t, "bad_traj.csv", content))
 
 
 def _toml(content: str | bytes) -> Argv:
-    return lambda t: _argv(t, "--config", _write(t, "bad.toml", content))
+    return lambda t: _argv(t, "--config", write_file(t, "bad.toml", content))
 
 
 def _flags(*extra: str) -> Argv:
@@ -127,25 +125,18 @@ def _directory(name: str) -> Callable[[Path], str]:
     return make
 
 
-def _fifo(t: Path) -> str:
-    os.mkfifo(t / "pipe.json")
-    return str(t / "pipe.json")
-
-
 GOOD = HEAD + ROWS
 BIG = HEAD + "".join(f"a,{x * 1e160!r},{y * 1e160!r},{r * 1e160!r}\n" for x, y, r in [
     (0.0, 0.0, 1.4), (3.0, 1.0, 2.0), (1.0, 4.0, 3.0), (-2.0, 2.0, 3.2)
 ])  # fmt: skip
 
-CASES: dict[str, tuple[Argv, str]] = {
+CASES: Cases = {
     # the measurement file
     "missing file": (lambda t: _argv(t, ranges="nope.csv"), "no such file"),
     "directory": (lambda t: _argv(t, ranges="."), "is a directory"),
-    "empty file": (_csv(""), "the file is empty"),
-    "binary file": (_csv(bytes(range(256)) * 4), "not a text (UTF-8) CSV file"),
     "NUL bytes": (_csv(GOOD + "a,1,\x002,3\n"), "contains NUL bytes"),
     "non-UTF-8 (latin-1)": (_csv(GOOD.encode() + "b\xe9,1,2,3\n".encode("latin-1")), "UTF-8"),
-    "header only": (_csv(HEAD), "no measurements (only a header row)"),
+    **csv_format_cases(_csv, HEAD),
     "wrong columns": (_csv("id,x,y,r\na,1,2,3\n"), "missing columns beacon_id, robot_x"),
     "missing column": (_csv("beacon_id,robot_x,range\na,1,2\n"), "missing column robot_y"),
     "repeated column": (_csv("beacon_id,robot_x,robot_y,range,robot_x\n"), "column robot_x"),
@@ -173,30 +164,24 @@ CASES: dict[str, tuple[Argv, str]] = {
     "box: lo > hi": (_flags("--box", "5", "0", "0", "5"), "--box: box is empty or inverted"),
     "box: NaN": (_flags("--box", "nan", "0", "5", "5"), "--box: box corners must be finite"),
     "box: text": (_flags("--box", "0", "0", "five", "5"), "invalid float value: 'five'"),
-    "min-size negative": (_flags("--min-size", "-1"), "--min-size: min_size must be > 0"),
+    **search_flag_cases(_flags),
     "min-size NaN": (_flags("--min-size", "nan"), "--min-size"),
-    "outliers 1": (_flags("--outliers", "1"), "--outliers: outlier_fraction must be in [0, 1)"),
     "outliers NaN": (_flags("--outliers", "nan"), "--outliers"),
     "error-bound negative": (_flags("--error-bound", "-1"), "--error-bound: error bound must be"),
     "error-bound NaN": (_flags("--error-bound", "nan"), "--error-bound"),
     "jobs 0": (_flags("--jobs", "0"), "--jobs: jobs must be a positive integer"),
     "jobs -1": (_flags("--jobs", "-1"), "--jobs: jobs must be a positive integer"),
     "jobs not an int": (_flags("--jobs", "two"), "argument --jobs: invalid int value"),
-    "max-boxes 0": (_flags("--max-boxes", "0"), "--max-boxes: max_boxes must be a positive"),
-    "time-budget -1": (_flags("--time-budget", "-1"), "--time-budget: time_budget must be > 0"),
     "unknown backend": (_flags("--backend", "nosuch"), "--backend: unknown backend 'nosuch'"),
     "unknown split": (_flags("--split", "nosuch"), "--split: unknown split strategy"),
     "unknown fallback split": (_flags("--fallback-split", "nosuch"), "--fallback-split: unknown"),
     "unknown method": (_flags("--method", "nosuch"), "--method: unknown method 'nosuch'"),
     "unknown beacon": (_flags("--beacon", "zz"), "beacon 'zz' has no measurements"),
-    "unknown flag": (_flags("--frobnicate"), "unrecognized arguments: --frobnicate"),
     "huge coordinates (1e160)": (_csv(BIG), "too large"),
     "error bound 1e308": (_flags("--error-bound", "1e308"), "too large"),
     # --config
     "config: missing file": (lambda t: _argv(t, "--config", str(t / "no.toml")), "cannot read"),
-    "config: TOML syntax error": (_toml("min_size = \n"), "invalid TOML"),
-    "config: binary file": (_toml(b"\xff\xfe\x00\x01garbage"), "bad.toml: "),
-    "config: unknown key": (_toml("frobnicate = 1\n"), "unknown setting 'frobnicate'"),
+    **config_cases(_toml),
     "config: unknown [map] key": (_toml("[map]\nfoo = 1\n"), "unknown [map] option 'foo'"),
     "config: wrong type": (_toml('[map]\njobs = "two"\n'), "jobs must be a positive integer"),
     "config: bad box": (_toml("[map]\nbox = [1, 2]\n"), "box must be [[lo...], [hi...]]"),
@@ -249,7 +234,7 @@ CASES: dict[str, tuple[Argv, str]] = {
         _output(lambda t: str(t / "ranges.csv" / "r.json")),
         "is not a directory",
     ),
-    "-o is a FIFO": (_output(_fifo), "is not a regular file"),
+    "-o is a FIFO": (_output(make_fifo), "is not a regular file"),
     "-o where os.access lies (/proc)": (_output(lambda t: "/proc/r.json"), "cannot write /proc"),
     "--plot not .png": (_output(lambda t: str(t / "fig.pdf"), "--plot"), "must end in .png"),
     "--plot is a directory": (
@@ -263,62 +248,8 @@ CASES: dict[str, tuple[Argv, str]] = {
 XFAIL: dict[str, str] = {}
 
 
-def snapshot(root: Path) -> State:
-    """Every entry under ``root`` (hidden ones too): files by content, links by target."""
-    state: State = {}
-    for dirpath, dirnames, filenames in os.walk(root):
-        for name in sorted(dirnames + filenames):
-            p = Path(dirpath, name)
-            key = str(p.relative_to(root))
-            if p.is_symlink():
-                state[key] = ("link", os.readlink(p))
-            elif p.is_dir():
-                state[key] = ("dir", None)
-            elif p.is_file():
-                state[key] = ("file", p.read_bytes())
-            else:
-                state[key] = ("other", p.stat().st_mode)
-    return state
-
-
-def run_in_process(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, list[str]]:
-    """``sosbox map ARGV``: the status and the stderr lines (warnings counted as lines)."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            status = main(["map", *argv])
-        except SystemExit as exc:
-            status = exc.code if isinstance(exc.code, int) else 1
-    lines = capsys.readouterr().err.splitlines()
-    return status, lines + [f"{w.category.__name__}: {w.message}" for w in caught]
-
-
-def run_subprocess(argv: list[str], prefix: tuple[str, ...] = ()) -> tuple[int, list[str]]:
-    """``sosbox map ARGV`` as a real process (``prefix``: e.g. a privilege dropper)."""
-    script = Path(sys.executable).with_name("sosbox")
-    proc = subprocess.run(
-        [*prefix, str(script), "map", *argv],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
-    assert "Traceback" not in proc.stderr
-    return proc.returncode, proc.stderr.splitlines()
-
-
-def assert_refused(status: int, lines: list[str], expected: str) -> None:
-    assert status == 2, lines
-    assert len(lines) == 1, lines
-    assert ERROR_LINE.match(lines[0]), lines[0]
-    assert expected in lines[0], lines[0]
-
-
 def _case(case: str) -> tuple[Argv, str]:
-    if "FIFO" in case and not hasattr(os, "mkfifo"):
-        pytest.skip("no FIFOs here")
-    if "/proc" in case and not Path("/proc/self").is_dir():
-        pytest.skip("no /proc file system")
+    skip_unsupported(case)
     return CASES[case]
 
 
@@ -335,10 +266,7 @@ def test_bad_map_input_in_process(
     make, expected = _case(case)
     t = _workspace(tmp_path)
     argv = make(t)
-    before = snapshot(t)
-    status, lines = run_in_process(argv, capsys)
-    assert_refused(status, lines, expected.replace("{t}", str(t)))
-    assert snapshot(t) == before
+    assert_refused_in_process("map", argv, t, expected.replace("{t}", str(t)), capsys)
 
 
 SUBPROCESS_CASES = [
@@ -356,37 +284,18 @@ def test_bad_map_input_in_a_subprocess(case: str, tmp_path: Path) -> None:
     make, expected = _case(case)
     t = _workspace(tmp_path)
     argv = make(t)
-    before = snapshot(t)
-    assert_refused(*run_subprocess(argv), expected.replace("{t}", str(t)))
-    assert snapshot(t) == before
-
-
-def unprivileged() -> tuple[str, ...]:
-    """A command prefix under which permission bits bind (root keeps CAP_DAC_OVERRIDE)."""
-    if os.geteuid() != 0:
-        return ()
-    if shutil.which("setpriv") is None:
-        pytest.skip("running as root without setpriv: a read-only directory is writable")
-    caps = "-dac_override,-dac_read_search"
-    return ("setpriv", f"--inh-caps={caps}", f"--bounding-set={caps}", "--")
+    assert_refused_in_subprocess("map", argv, t, expected.replace("{t}", str(t)))
 
 
 @pytest.mark.parametrize("flag", ["-o", "--plot"])
 def test_read_only_output_directory_is_refused_before_the_search(flag: str, tmp_path: Path) -> None:
     prefix = unprivileged()
     t = _workspace(tmp_path)
-    locked = t / "locked"
-    locked.mkdir()
-    locked.chmod(0o555)
-    target = locked / ("r.json" if flag == "-o" else "fig.png")
-    try:
-        before = snapshot(t)
-        status, lines = run_subprocess([*_argv(t, out=None, plot=None), flag, str(target)], prefix)
-        assert_refused(status, lines, f"{flag}: cannot write {target}")
-        assert "Permission denied" in lines[0]
-        assert snapshot(t) == before
-    finally:
-        locked.chmod(0o755)
+    with read_only_directory(t / "locked") as locked:
+        target = locked / ("r.json" if flag == "-o" else "fig.png")
+        argv = [*_argv(t, out=None, plot=None), flag, str(target)]
+        expected = f"{flag}: cannot write {target}"
+        assert "Permission denied" in assert_refused_in_subprocess("map", argv, t, expected, prefix)
 
 
 def test_the_good_workspace_maps(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

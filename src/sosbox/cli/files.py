@@ -23,7 +23,7 @@ import os
 import re
 import secrets
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import IO
 
@@ -41,9 +41,11 @@ __all__ = [
     "commit",
     "discard",
     "json_bytes",
+    "parse_number",
     "prepare",
     "read_parameters",
     "read_records",
+    "read_table",
     "remove_stale_temporaries",
     "write_atomically",
     "write_together",
@@ -103,11 +105,20 @@ def read_records(path: str | Path) -> list[tuple[int, list[str]]]:
     return records
 
 
-def read_parameters(path: str | Path, names: Sequence[str]) -> FloatArray:
-    """The ``(N, p)`` parameter rows of a CSV whose header names ``names`` (any order).
+def read_table(
+    path: str | Path, required: Sequence[str], note: str = "", first_missing_only: bool = False
+) -> tuple[list[str], Iterator[tuple[int, list[str]]]]:
+    """The stripped header of a CSV file with ``required`` columns, and its ``(line, fields)`` rows.
 
-    Other columns are ignored.  Every error names the file and the line (the
-    header is line 1).
+    Blank rows are skipped; a row whose field count differs from the header's
+    raises when it is reached.  A missing column is named (only the first
+    with ``first_missing_only``), ``note`` and the columns found in brackets.
+
+    Raises
+    ------
+    DataError
+        As :func:`read_records`, or a repeated or missing column, or a row of
+        the wrong length; every message names the file and, for a row, the line.
     """
     p = Path(path)
     records = read_records(p)
@@ -115,28 +126,49 @@ def read_parameters(path: str | Path, names: Sequence[str]) -> FloatArray:
     repeated = sorted({h for h in header if h and header.count(h) > 1})
     if repeated:
         raise DataError(f"{p}, line 1: column {repeated[0]} appears more than once")
-    missing = [n for n in names if n not in header]
+    missing = [c for c in required if c not in header]
     if missing:
+        shown = missing[:1] if first_missing_only else missing
         raise DataError(
-            f"{p}: missing column {missing[0]} (the family's parameters: {', '.join(names)}; "
-            f"found: {', '.join(header) or 'none'})"
+            f"{p}: missing column{'s' if len(shown) > 1 else ''} {', '.join(shown)} "
+            f"({note}found: {', '.join(header) or 'none'})"
         )
-    index = [header.index(n) for n in names]
-    values = []
-    for line, row in records[1:]:
+    return header, _table_rows(p, header, records[1:])
+
+
+def _table_rows(
+    path: Path, header: list[str], records: list[tuple[int, list[str]]]
+) -> Iterator[tuple[int, list[str]]]:
+    for line, row in records:
         if not any(cell.strip() for cell in row):
             continue
         if len(row) != len(header):
-            raise DataError(f"{p}, line {line}: {len(row)} fields, the header has {len(header)}")
+            raise DataError(f"{path}, line {line}: {len(row)} fields, the header has {len(header)}")
+        yield line, row
+
+
+def read_parameters(path: str | Path, names: Sequence[str]) -> FloatArray:
+    """The ``(N, p)`` parameter rows of a CSV whose header names ``names`` (any order).
+
+    Other columns are ignored.  Every error names the file and the line (the
+    header is line 1).
+    """
+    p = Path(path)
+    note = f"the family's parameters: {', '.join(names)}; "
+    header, rows = read_table(p, names, note=note, first_missing_only=True)
+    index = [header.index(n) for n in names]
+    values = []
+    for line, row in rows:
         values.append(
-            [_number(p, line, name, row[k]) for name, k in zip(names, index, strict=True)]
+            [parse_number(p, line, name, row[k]) for name, k in zip(names, index, strict=True)]
         )
     if not values:
         raise DataError(f"{p}: no measurements (only a header row)")
     return np.asarray(values, dtype=np.float64)
 
 
-def _number(path: Path, line: int, name: str, text: str) -> float:
+def parse_number(path: str | Path, line: int, name: str, text: str) -> float:
+    """The finite number in column ``name`` of a CSV row; a DataError names the file and line."""
     try:
         v = float(text)
     except ValueError:
@@ -274,6 +306,19 @@ def _cannot_write(target: Path, exc: OSError) -> ConfigError:
     return ConfigError(f"{target}: cannot write ({exc.strerror or exc})")
 
 
+@contextlib.contextmanager
+def _discarded_on_failure(tmp: Path, target: Path) -> Iterator[None]:
+    """Remove ``tmp`` if the block fails or is interrupted; an OSError names ``target``."""
+    try:
+        yield
+    except OSError as exc:
+        discard(tmp)
+        raise _cannot_write(target, exc) from None
+    except BaseException:
+        discard(tmp)
+        raise
+
+
 def prepare(path: str | Path, write: Writer) -> Path:
     """Write the content of ``path`` into a new temporary file beside it; return that file.
 
@@ -293,31 +338,18 @@ def prepare(path: str | Path, write: Writer) -> Path:
         fd = os.open(tmp, _CREATE, 0o666)
     except OSError as exc:
         raise _cannot_write(target, exc) from None
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-    except OSError as exc:
-        discard(tmp)
-        raise _cannot_write(target, exc) from None
-    except BaseException:
-        discard(tmp)
-        raise
+    with _discarded_on_failure(tmp, target), os.fdopen(fd, "wb") as fh:
+        write(fh)
+        fh.flush()
+        os.fsync(fh.fileno())
     return tmp
 
 
 def commit(tmp: Path, path: str | Path) -> Path:
     """Move a file from :func:`prepare` into place (atomic on one file system)."""
     target = Path(path)
-    try:
+    with _discarded_on_failure(tmp, target):
         os.replace(tmp, target)
-    except OSError as exc:
-        discard(tmp)
-        raise _cannot_write(target, exc) from None
-    except BaseException:
-        discard(tmp)
-        raise
     _sync_directory(target.parent)
     return target
 

@@ -16,8 +16,9 @@ Names are imported lazily, so importing the package is cheap.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from sosbox.plugin_api import lazy_exports
 
 if TYPE_CHECKING:
     from sosbox_range.bounds import default_box
@@ -106,13 +107,4 @@ __all__ = [
     "search_beacon",
 ]
 
-
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'sosbox_range' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
-
-
-def __dir__() -> list[str]:
-    return list(__all__)
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, __all__)

@@ -11,7 +11,6 @@ file and the line (the header is line 1).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from importlib import resources
@@ -20,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from sosbox.plugin_api import DataError, read_records
+from sosbox.plugin_api import DataError, parse_number, read_table
 
 __all__ = [
     "BeaconData",
@@ -111,29 +110,10 @@ def _rows(
 
     A row's line number is the line it starts on (a quoted field may span lines).
     """
-    records = read_records(path)
-    header = [h.strip() for h in records[0][1]]
-    repeated = sorted({h for h in header if h and header.count(h) > 1})
-    if repeated:
-        raise DataError(f"{path}, line 1: column {repeated[0]} appears more than once")
-    missing = [c for c in required if c not in header]
-    if missing:
-        raise DataError(
-            f"{path}: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
-            f"(found: {', '.join(header) or 'none'})"
-        )
-
-    def rows() -> Iterator[tuple[int, dict[str, str]]]:
-        for line, values in records[1:]:
-            if not values or all(not v.strip() for v in values):
-                continue
-            if len(values) != len(header):
-                raise DataError(
-                    f"{path}, line {line}: {len(values)} fields, the header has {len(header)}"
-                )
-            yield line, {h: v.strip() for h, v in zip(header, values, strict=True)}
-
-    return header, rows()
+    header, rows = read_table(path, required)
+    return header, (
+        (line, {h: v.strip() for h, v in zip(header, values, strict=True)}) for line, values in rows
+    )
 
 
 #: Largest coordinate, range or error bound accepted: squares and sums of
@@ -144,12 +124,7 @@ MAX_ABS_VALUE = 1e100
 def _number(path: Path, line: int, column: str, text: str) -> float:
     if text == "":
         raise DataError(f"{path}, line {line}: {column} is empty")
-    try:
-        value = float(text)
-    except ValueError:
-        raise DataError(f"{path}, line {line}: {column} {text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise DataError(f"{path}, line {line}: {column} is {text!r}, not a finite number")
+    value = parse_number(path, line, column, text)
     if abs(value) > MAX_ABS_VALUE:
         raise DataError(
             f"{path}, line {line}: {column} {text} is too large (the search squares distances "

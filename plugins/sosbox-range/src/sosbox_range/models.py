@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
 from typing import TYPE_CHECKING, Any, ClassVar
@@ -166,15 +167,7 @@ class ExactRange(RangeModel):
 
     @classmethod
     def declare(cls, dim: int) -> ConstraintFamily:
-        import sympy
-
-        from sosbox.plugin_api import ConstraintFamily
-
-        x, p, d2 = _symbols(dim)
-        r = sympy.Symbol("r")
-        return ConstraintFamily(
-            cls.family_for(dim), x, (*p, r), [(r**2 - d2, "eq")], description=cls.describe(dim)
-        )
+        return _declare(cls, dim, "r", lambda d2, r: [(r**2 - d2, "eq")])
 
     def parameters(self, positions: FloatArray, ranges: FloatArray) -> FloatArray:
         """``(p_1, ..., p_n, r)`` per measurement."""
@@ -215,18 +208,11 @@ class BoundedError(RangeModel):
 
     @classmethod
     def declare(cls, dim: int) -> ConstraintFamily:
-        import sympy
-
-        from sosbox.plugin_api import ConstraintFamily
-
-        x, p, d2 = _symbols(dim)
-        r, e, r_lo = sympy.symbols("r e r_lo")
-        return ConstraintFamily(
-            cls.family_for(dim),
-            x,
-            (*p, r, e, r_lo),
-            [((r + e) ** 2 - d2, "ge"), (d2 - r_lo**2, "ge")],
-            description=cls.describe(dim),
+        return _declare(
+            cls,
+            dim,
+            "r e r_lo",
+            lambda d2, r, e, r_lo: [((r + e) ** 2 - d2, "ge"), (d2 - r_lo**2, "ge")],
         )
 
     def parameters(self, positions: FloatArray, ranges: FloatArray) -> FloatArray:
@@ -243,13 +229,32 @@ def _template(model: type[RangeModel], dim: int) -> FamilyTemplate:
     return model.declare(dim).template
 
 
-def _symbols(dim: int) -> tuple[tuple[Any, ...], tuple[Any, ...], Any]:
-    """The position unknowns, the robot position parameters and ``|x - p|^2``."""
+def _declare(
+    model: type[RangeModel],
+    dim: int,
+    names: str,
+    constraints: Callable[..., list[tuple[Any, str]]],
+) -> ConstraintFamily:
+    """The family of ``model`` in ``dim`` dimensions, parameters the robot position and ``names``.
+
+    ``constraints(d2, *symbols of names)`` gives the ``(expression, kind)`` pairs,
+    ``d2`` being ``|x - p|^2``.
+    """
     import sympy
+
+    from sosbox.plugin_api import ConstraintFamily
 
     x = sympy.symbols(_AXES[:dim])
     p = sympy.symbols([f"p{a}" for a in _AXES[:dim]])
-    return tuple(x), tuple(p), sum((xi - pi) ** 2 for xi, pi in zip(x, p, strict=True))
+    d2 = sum((xi - pi) ** 2 for xi, pi in zip(x, p, strict=True))
+    extra = sympy.symbols(names, seq=True)
+    return ConstraintFamily(
+        model.family_for(dim),
+        tuple(x),
+        (*p, *extra),
+        constraints(d2, *extra),
+        description=model.describe(dim),
+    )
 
 
 def subtract_rounded_down(a: FloatArray, b: FloatArray) -> FloatArray:

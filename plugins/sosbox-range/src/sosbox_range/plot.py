@@ -56,6 +56,16 @@ def _label(b: BeaconOutcome) -> str:
     return f"B{b.id}: r = {r:.1f} %, {'a' if b.dim == 2 else 'v'} = {a} {unit}"
 
 
+def _rectangle(
+    lo: Sequence[float], hi: Sequence[float], axes: tuple[int, int], **style: Any
+) -> Any:
+    """The projection of box ``(lo, hi)`` on ``axes`` as a matplotlib ``Rectangle``."""
+    from matplotlib.patches import Rectangle
+
+    i, j = axes
+    return Rectangle((lo[i], lo[j]), hi[i] - lo[i], hi[j] - lo[j], **style)
+
+
 def _draw_view(
     ax: Any,
     result: MappingResult,
@@ -65,7 +75,6 @@ def _draw_view(
 ) -> None:
     """Draw one 2D view (axes ``(i, j)``) of the result into ``ax``."""
     from matplotlib.collections import PolyCollection
-    from matplotlib.patches import Rectangle
 
     i, j = axes
     names = "xyz"
@@ -91,41 +100,12 @@ def _draw_view(
                 autolim=False,
             )
         for c in b.clusters[1:] if isinstance(b, BeaconResult) else ():
-            ax.add_patch(
-                Rectangle(
-                    (c.lo[i], c.lo[j]),
-                    c.hi[i] - c.lo[i],
-                    c.hi[j] - c.lo[j],
-                    fill=False,
-                    ec=colour,
-                    lw=1.0,
-                    ls="--",
-                )
-            )
+            ax.add_patch(_rectangle(c.lo, c.hi, axes, fill=False, ec=colour, lw=1.0, ls="--"))
         if b.box is not None:
             lo_b, hi_b = b.box
-            ax.add_patch(
-                Rectangle(
-                    (lo_b[i], lo_b[j]),
-                    hi_b[i] - lo_b[i],
-                    hi_b[j] - lo_b[j],
-                    fill=True,
-                    fc=colour,
-                    alpha=0.35,
-                    ec=colour,
-                    lw=2.0,
-                )
-            )
-            ax.add_patch(
-                Rectangle(
-                    (lo_b[i], lo_b[j]),
-                    hi_b[i] - lo_b[i],
-                    hi_b[j] - lo_b[j],
-                    fill=False,
-                    ec=colour,
-                    lw=1.8,
-                )
-            )
+            style = {"fill": True, "fc": colour, "alpha": 0.35, "ec": colour, "lw": 2.0}
+            ax.add_patch(_rectangle(lo_b, hi_b, axes, **style))
+            ax.add_patch(_rectangle(lo_b, hi_b, axes, fill=False, ec=colour, lw=1.8))
         point = _point(b)
         if point is not None:
             ax.plot(point[i], point[j], "x", color=colour, ms=9, mew=2.2, zorder=6)
