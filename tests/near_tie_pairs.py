@@ -51,7 +51,11 @@ from numpy.typing import NDArray
 from sosbox.core.settings import Settings
 from sosbox.engine.context import SearchContext
 from sosbox.plugins.manager import get_registry
-from sosbox_range.families import FAMILY_NAMES, build_family
+from sosbox_range.families import build_family
+
+#: The families whose geometry this module knows: a position unknown and a range
+#: (or a band around it).  Families with further unknowns need a generator of their own.
+FAMILY_NAMES = ("range2d", "range3d", "range2d-bounded", "range3d-bounded")
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]

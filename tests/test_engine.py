@@ -283,6 +283,7 @@ def test_settings_round_trip_into_the_result(range2d: sosbox.QuadraticConstraint
         "fallback_split": "quad",
         "outlier_fraction": 0.1,
         "min_size": 0.05,
+        "min_width": [None, 0.5],
         "verify": "exact",
         "max_boxes": 123_456,
         "time_budget": 60.0,

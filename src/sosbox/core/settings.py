@@ -36,6 +36,13 @@ class Settings:
         measurements are certified inconsistent with it.
     min_size
         Boxes whose size (product of widths) is ``<= min_size`` are not split.
+        With ``min_width``, the size is the product over the *size axes* only:
+        the axes without a minimum width.
+    min_width
+        ``None`` (default), or one entry per unknown: a width ``w_k > 0`` below
+        which axis ``k`` is not split, or ``None`` (``"none"``) for a size axis.
+        A box is resolved when ``width_k <= w_k`` on every axis with a ``w_k``
+        and its size over the size axes is ``<= min_size`` (no size axes: true).
     verify
         ``"margin"`` or ``"exact"`` certificate verification.
     max_boxes
@@ -63,6 +70,7 @@ class Settings:
     fallback_split: str | None = "offset"
     outlier_fraction: float = 0.0
     min_size: float = 0.01
+    min_width: tuple[float | None, ...] | None = None
     verify: str = "margin"
     max_boxes: int = 2_000_000
     time_budget: float | None = None
@@ -91,6 +99,7 @@ class Settings:
         size = _number("min_size", self.min_size)
         if not size > 0.0:
             raise ConfigError(f"min_size must be > 0, got {size:g}")
+        object.__setattr__(self, "min_width", _min_widths(self.min_width))
         if self.verify not in _VERIFY_MODES:
             raise ConfigError(
                 f"verify must be one of {', '.join(_VERIFY_MODES)}, got {self.verify!r}"
@@ -150,6 +159,8 @@ class Settings:
         """JSON-ready dictionary of every setting."""
         d = asdict(self)
         d["backend_options"] = dict(self.backend_options)
+        if self.min_width is not None:
+            d["min_width"] = list(self.min_width)
         return d
 
 
@@ -157,6 +168,28 @@ def _number(name: str, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise ConfigError(f"{name} must be a finite number, got {value!r}")
     return float(value)
+
+
+def _min_widths(value: object) -> tuple[float | None, ...] | None:
+    """``min_width`` as a tuple of positive finite widths and ``None`` (``"none"`` too)."""
+    if value is None:
+        return None
+    if isinstance(value, str | bytes | Mapping) or not isinstance(value, Iterable):
+        raise ConfigError(
+            f"min_width must be a list with one width (or none) per unknown, got {value!r}"
+        )
+    widths: list[float | None] = []
+    for k, entry in enumerate(value):
+        if entry is None or entry == "none":
+            widths.append(None)
+            continue
+        width = _number(f"min_width[{k}]", entry)
+        if not width > 0.0:
+            raise ConfigError(f"min_width[{k}] must be > 0 (or none), got {width:g}")
+        widths.append(width)
+    if not widths:
+        raise ConfigError("min_width must have one entry per unknown, got an empty list")
+    return tuple(widths)
 
 
 def load_toml(

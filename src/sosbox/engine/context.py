@@ -35,6 +35,7 @@ from sosbox.engine.frontier import (
     measurement_chunks,
 )
 from sosbox.engine.pair_test import PairTest
+from sosbox.engine.resolution import Resolution
 from sosbox.engine.result import SearchStats
 
 __all__ = ["MAX_PAIRS", "SearchContext"]
@@ -55,12 +56,17 @@ class SearchContext:
     backend
         Decides positivity problems (through :class:`BackendCall`).
     settings
-        The search's settings; the ``time_budget`` deadline starts now.
+        The search's settings; the ``time_budget`` deadline starts now.  A
+        ``min_width`` of another length than the family's unknowns is a
+        :class:`~sosbox.errors.ConfigError`.
 
     Attributes
     ----------
     budget
         ``b``: a box survives while at most ``b`` measurements are ``OUT``.
+    resolution
+        When a box is resolved and which axes may be split
+        (:class:`~sosbox.engine.resolution.Resolution`).
     test_pairs
         The per-pair test (:class:`~sosbox.engine.pair_test.PairTest`).
     """
@@ -72,6 +78,7 @@ class SearchContext:
         backend: Backend,
         settings: Settings,
     ) -> None:
+        self.resolution = Resolution.of(settings, family.dim, family.name)
         self.family = family
         self.N = parameters.shape[0]
         self.settings = settings

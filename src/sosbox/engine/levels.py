@@ -1,9 +1,12 @@
-"""The level loop: evaluate, keep survivors, stop at ``min_size``, split, fall back.
+"""The level loop: evaluate, keep survivors, stop at the resolution, split, fall back.
 
-Per level, surviving boxes of size ``<= min_size`` become ``RESOLVED`` leaves
-and the others are split by the primary strategy (:func:`next_level`).  A box
-none of whose children survive is divided again by the fallback strategy; if
-none of those children survive either, it becomes a ``DEAD_END`` leaf.  Its
+Per level, surviving boxes with no axis above its resolution
+(:mod:`~sosbox.engine.resolution`: by default, size ``<= min_size``) become
+``RESOLVED`` leaves and the others are split by the primary strategy on their
+splittable axes (:func:`next_level`).  A box the strategy cannot divide (a
+child equal to it) is resolved too, so every strategy terminates.  A box none
+of whose children survive is divided again by the fallback strategy; if none
+of those children survive either, it becomes a ``DEAD_END`` leaf.  Its
 children cover it, so it holds no point with at most ``b`` violated
 measurements; it is kept as the smallest box along its branch that the test
 could not reject.  A guard (:class:`~sosbox.engine.backend_call.StopSearch`)
@@ -16,15 +19,23 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
-from sosbox.core.box import Box, FloatArray, box_sizes
+from sosbox.core.box import Box, FloatArray
 from sosbox.engine.backend_call import StopSearch
 from sosbox.engine.context import SearchContext
-from sosbox.engine.frontier import BoolArray, Frontier
+from sosbox.engine.frontier import BoolArray, Frontier, StateArray
 from sosbox.engine.leaves import LeafKind, LeafSet
 from sosbox.splitting.strategies import SplitStrategy
 
-__all__ = ["LevelOutcome", "ProgressCallback", "leaves_of", "next_level", "run_levels"]
+__all__ = [
+    "LevelOutcome",
+    "ProgressCallback",
+    "leaves_of",
+    "next_level",
+    "run_levels",
+    "split_boxes",
+]
 
 #: ``callback(level, frontier_size)``, called once per level.
 ProgressCallback = Callable[[int, int], None]
@@ -66,14 +77,15 @@ def run_levels(
                 progress(ctx.stats.levels, len(frontier))
             if settings.record_explored:
                 explored.append((frontier.lo.copy(), frontier.hi.copy()))
-            small = box_sizes(frontier.lo, frontier.hi) <= settings.min_size
+            axes = ctx.resolution.splittable(frontier.lo, frontier.hi)
+            small = np.asarray(~axes.any(axis=1), dtype=bool)
             if small.any():
                 leaves.append(leaves_of(frontier.take(small), LeafKind.RESOLVED))
-                frontier = frontier.take(~small)
+                frontier, axes = frontier.take(~small), axes[~small]
             if not len(frontier):
                 break
-            frontier, dead_ends = next_level(ctx, frontier, split, fallback)
-            leaves.append(dead_ends)
+            frontier, ended = next_level(ctx, frontier, split, fallback, axes)
+            leaves.append(ended)
     except StopSearch as stop:
         stop_reason = stop.reason
         leaves.append(leaves_of(frontier, LeafKind.UNFINISHED))
@@ -85,52 +97,138 @@ def next_level(
     frontier: Frontier,
     split: SplitStrategy,
     fallback: SplitStrategy | None,
+    axes: BoolArray,
 ) -> tuple[Frontier, LeafSet]:
-    """Split every box of ``frontier``; return the surviving children and the dead ends."""
-    c_lo, c_hi, c_state, C = frontier.split(split)
+    """Split every box of ``frontier`` on its ``axes``; return the surviving children and leaves.
+
+    ``axes`` (``(M, n)`` bool, a true entry per row) are the axes each box may
+    be cut on.  The leaves are the dead ends and, ``RESOLVED``, the boxes the
+    strategy could not divide.
+    """
+    scale = ctx.resolution.scale
+    c_lo, c_hi, parent = split_boxes(split, frontier.lo, frontier.hi, axes, scale)
+    stuck = _undivided(frontier.lo, frontier.hi, c_lo, c_hi, parent)
+    if stuck.any():
+        kept = ~stuck[parent]
+        c_lo, c_hi, parent = c_lo[kept], c_hi[kept], parent[kept]
     ctx.reserve(c_lo.shape[0])
-    children = ctx.evaluate(c_lo, c_hi, c_state)
+    children = ctx.evaluate(c_lo, c_hi, frontier.state[parent])
     alive = ctx.survives(children.counts)
-    dead = np.asarray(~alive.reshape(len(frontier), C).any(axis=1), dtype=bool)
+    dead = ~stuck
+    dead[parent[alive]] = False
     survivors = [children.take(alive)]
     if fallback is not None and dead.any():
-        rescuers, rescued = _fallback(ctx, frontier, children, C, dead, fallback)
+        rescuers, rescued = _fallback(ctx, frontier, children, parent, dead, fallback, axes)
         survivors.append(rescuers)
         dead[np.flatnonzero(dead)[rescued]] = False
-    return Frontier.concatenate(survivors), leaves_of(frontier.take(dead), LeafKind.DEAD_END)
+    ended = [leaves_of(frontier.take(dead), LeafKind.DEAD_END)]
+    if stuck.any():
+        ended.append(leaves_of(frontier.take(stuck), LeafKind.RESOLVED))
+    return Frontier.concatenate(survivors), LeafSet.concatenate(ended, frontier.lo.shape[1])
+
+
+def split_boxes(
+    strategy: SplitStrategy,
+    lo: FloatArray,
+    hi: FloatArray,
+    axes: BoolArray,
+    scale: FloatArray,
+) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
+    """Children of the boxes ``[lo, hi]``, cut on their ``axes`` where the strategy can.
+
+    Returns ``(c_lo, c_hi, parent)``: children as rows, grouped by parent in
+    order, ``parent[i]`` the row of child ``i``'s box.  A strategy with
+    ``split_axes`` is called once per distinct row of ``axes``; one without
+    it is called as ``split(lo, hi)``.
+    """
+    M, n = lo.shape
+    if strategy.split_axes is None:
+        c_lo, c_hi = strategy.split(lo, hi)
+        C = c_lo.shape[1]
+        return c_lo.reshape(M * C, n), c_hi.reshape(M * C, n), np.repeat(np.arange(M), C)
+    patterns, group = np.unique(axes, axis=0, return_inverse=True)
+    group = group.reshape(-1)
+    parts_lo, parts_hi, parents = [], [], []
+    for g, pattern in enumerate(patterns):
+        rows = np.flatnonzero(group == g)
+        g_lo, g_hi = strategy.split_axes(lo[rows], hi[rows], pattern, scale)
+        C = g_lo.shape[1]
+        parts_lo.append(g_lo.reshape(-1, n))
+        parts_hi.append(g_hi.reshape(-1, n))
+        parents.append(np.repeat(rows, C))
+    parent = np.concatenate(parents)
+    order = np.argsort(parent, kind="stable")
+    return np.concatenate(parts_lo)[order], np.concatenate(parts_hi)[order], parent[order]
+
+
+def _undivided(
+    lo: FloatArray, hi: FloatArray, c_lo: FloatArray, c_hi: FloatArray, parent: NDArray[np.int64]
+) -> BoolArray:
+    """``(M,)``: the boxes a child of which equals the box (the split made no progress)."""
+    same = np.all((c_lo == lo[parent]) & (c_hi == hi[parent]), axis=1)
+    stuck = np.zeros(lo.shape[0], dtype=bool)
+    stuck[parent[same]] = True
+    return stuck
 
 
 def _fallback(
     ctx: SearchContext,
     frontier: Frontier,
     children: Frontier,
-    C: int,
+    parent: NDArray[np.int64],
     dead: BoolArray,
     fallback: SplitStrategy,
+    axes: BoolArray,
 ) -> tuple[Frontier, BoolArray]:
     """Divide the dead-end boxes again; return surviving children and which parents they rescue.
 
     A fallback child starts with its parent's states, and takes all the
     states of a primary child ``c`` that contains it (a superset of the
-    parent's: ``c`` inherited those and settled more).
+    parent's: ``c`` inherited those and settled more).  A dead end the
+    fallback cannot divide is not rescued (its primary children cover it).
     """
-    parents = frontier.take(dead)
-    Md, N, n = len(parents), ctx.N, parents.lo.shape[1]
-    f_lo, f_hi = fallback.split(parents.lo, parents.hi)
-    C2 = f_lo.shape[1]
-    ctx.reserve(Md * C2)
-    ctx.stats.fallback_splits += Md
-    state = np.repeat(parents.state[:, None, :], C2, axis=1)
     idx = np.flatnonzero(dead)
-    p_lo = children.lo.reshape(-1, C, n)[idx]
-    p_hi = children.hi.reshape(-1, C, n)[idx]
-    p_state = children.state.reshape(-1, C, N)[idx]
-    for c in range(C):
-        within = np.all((p_lo[:, None, c] <= f_lo) & (f_hi <= p_hi[:, None, c]), axis=2)
-        state = np.where(within[:, :, None], p_state[:, None, c, :], state)
-    result = ctx.evaluate(
-        f_lo.reshape(Md * C2, n), f_hi.reshape(Md * C2, n), state.reshape(Md * C2, N)
+    parents = frontier.take(idx)
+    f_lo, f_hi, f_parent = split_boxes(
+        fallback, parents.lo, parents.hi, axes[idx], ctx.resolution.scale
     )
+    stuck = _undivided(parents.lo, parents.hi, f_lo, f_hi, f_parent)
+    if stuck.any():
+        kept = ~stuck[f_parent]
+        f_lo, f_hi, f_parent = f_lo[kept], f_hi[kept], f_parent[kept]
+    ctx.reserve(f_lo.shape[0])
+    ctx.stats.fallback_splits += int(np.count_nonzero(~stuck))
+    state = _inherited_states(children, parent, idx, f_lo, f_hi, f_parent, parents.state)
+    result = ctx.evaluate(f_lo, f_hi, state)
     alive = ctx.survives(result.counts)
-    rescued = np.asarray(alive.reshape(Md, C2).any(axis=1), dtype=bool)
+    rescued = np.zeros(idx.size, dtype=bool)
+    rescued[f_parent[alive]] = True
     return result.take(alive), rescued
+
+
+def _inherited_states(
+    children: Frontier,
+    parent: NDArray[np.int64],
+    idx: NDArray[np.int64],
+    f_lo: FloatArray,
+    f_hi: FloatArray,
+    f_parent: NDArray[np.int64],
+    parent_state: StateArray,
+) -> StateArray:
+    """States of fallback children: the parent's, or all of a primary child containing them.
+
+    ``children`` (grouped by ``parent``) are the primary children of the
+    frontier, ``idx`` the frontier rows of the fallback's parents and
+    ``f_parent`` each fallback child's index into ``idx``.  Later primary
+    children win where several contain a fallback child.
+    """
+    count = np.bincount(parent, minlength=int(idx.max()) + 1)
+    start = np.cumsum(count) - count
+    first, many = start[idx][f_parent], count[idx][f_parent]
+    state = parent_state[f_parent].copy()
+    for c in range(int(many.max()) if many.size else 0):
+        has = c < many
+        row = np.where(has, first + c, 0)
+        within = has & np.all((children.lo[row] <= f_lo) & (f_hi <= children.hi[row]), axis=1)
+        state[within] = children.state[row[within]]
+    return state

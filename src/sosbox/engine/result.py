@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field, replace
+import operator
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -13,7 +15,15 @@ from sosbox.core.box import Box, FloatArray, box_sizes, points_in_boxes
 from sosbox.core.recentre import shift_outward
 from sosbox.engine.leaves import LEAF_KINDS, LeafKind
 
-__all__ = ["LEAF_KINDS", "STOP_REASONS", "Cluster", "LeafKind", "SearchResult", "SearchStats"]
+__all__ = [
+    "LEAF_KINDS",
+    "STOP_REASONS",
+    "Cluster",
+    "LeafKind",
+    "ProjectedResult",
+    "SearchResult",
+    "SearchStats",
+]
 
 STOP_REASONS = ("exhausted", "max_boxes", "time_budget")
 
@@ -75,6 +85,10 @@ class Cluster:
     def box(self) -> Box:
         """The hull as a :class:`~sosbox.core.box.Box`."""
         return Box(self.lo, self.hi)
+
+    def project(self, axes: Sequence[int]) -> Cluster:
+        """The cluster with its hull restricted to ``axes`` (in that order)."""
+        return replace(self, lo=tuple(self.lo[k] for k in axes), hi=tuple(self.hi[k] for k in axes))
 
     @property
     def size(self) -> float:
@@ -215,3 +229,95 @@ class SearchResult:
     def leaf_sizes(self) -> FloatArray:
         """Sizes of the leaves."""
         return box_sizes(self.leaves_lo, self.leaves_hi)
+
+    @property
+    def dim(self) -> int:
+        """Number of axes of the boxes."""
+        return self.initial_box.dim
+
+    def surviving_interval(self, axis: int) -> tuple[float, float] | None:
+        """``[min lo_k, max hi_k]`` over the resolved and unfinished leaves, ``k = axis``.
+
+        Dead ends hold no point with at most ``outliers_tolerated`` violated
+        measurements, so every such point has its coordinate ``k`` in this
+        interval (None: no such leaf, hence no such point in a complete search).
+        """
+        k = _axis_index(axis, self.dim)
+        alive = self.leaf_kinds != LeafKind.DEAD_END
+        if not alive.any():
+            return None
+        return float(self.leaves_lo[alive, k].min()), float(self.leaves_hi[alive, k].max())
+
+    def project(self, axes: Sequence[int]) -> ProjectedResult:
+        """The result on the axes ``axes`` (in that order): every box restricted to them.
+
+        Leaves, cluster hulls, the initial box and the explored boxes keep
+        their coordinates on ``axes``; clusters keep their members and their
+        ranking (``best`` is the projection of this result's best cluster).
+        A point lies in a projected leaf iff some point of the leaf projects
+        onto it, so :meth:`contains` on the projection holds every projected
+        point with at most ``outliers_tolerated`` violated measurements.
+        Projected leaves may overlap.
+        """
+        picked = _axes(axes, self.dim)
+        cols = list(picked)
+
+        def cut(lo: FloatArray, hi: FloatArray) -> tuple[FloatArray, FloatArray]:
+            return lo[..., cols], hi[..., cols]
+
+        values = {f.name: getattr(self, f.name) for f in fields(SearchResult)}
+        values.update(
+            initial_box=Box(
+                tuple(self.initial_box.lo[k] for k in cols),
+                tuple(self.initial_box.hi[k] for k in cols),
+            ),
+            leaves_lo=self.leaves_lo[:, cols],
+            leaves_hi=self.leaves_hi[:, cols],
+            clusters=[c.project(cols) for c in self.clusters],
+            explored=[cut(lo, hi) for lo, hi in self.explored],
+        )
+        return ProjectedResult(**values, axes=tuple(self._source_axes()[k] for k in cols))
+
+    def _source_axes(self) -> tuple[int, ...]:
+        """The axes of the searched family that this result's axes are."""
+        return tuple(range(self.dim))
+
+
+@dataclass
+class ProjectedResult(SearchResult):
+    """A :class:`SearchResult` restricted to some axes (:meth:`SearchResult.project`).
+
+    ``axes`` are the searched family's axes kept, in order (axis ``j`` of the
+    projection is axis ``axes[j]`` of the search).  :meth:`to_dict` records them.
+    """
+
+    axes: tuple[int, ...] = ()
+
+    def to_dict(self, include_leaves: bool = True) -> dict[str, Any]:
+        """JSON-ready form: :meth:`SearchResult.to_dict` with ``axes`` after ``family``."""
+        out = super().to_dict(include_leaves)
+        return {"family": out.pop("family"), "axes": list(self.axes), **out}
+
+    def _source_axes(self) -> tuple[int, ...]:
+        return self.axes
+
+
+def _axis_index(axis: object, dim: int) -> int:
+    """``axis`` as an index in ``range(dim)`` (``ValueError`` otherwise)."""
+    try:
+        k = operator.index(axis)  # type: ignore[arg-type]
+    except TypeError:
+        raise ValueError(f"an axis must be an integer, got {axis!r}") from None
+    if not 0 <= k < dim:
+        raise ValueError(f"axis {k} is out of range for {dim} axes")
+    return k
+
+
+def _axes(axes: Sequence[int], dim: int) -> tuple[int, ...]:
+    """``axes`` as distinct indices in ``range(dim)``, at least one (``ValueError`` otherwise)."""
+    if isinstance(axes, str | bytes):
+        raise ValueError(f"axes must be a sequence of integers, got {axes!r}")
+    picked = tuple(_axis_index(a, dim) for a in axes)
+    if not picked or len(set(picked)) != len(picked):
+        raise ValueError(f"axes must be distinct and at least one, got {list(picked)}")
+    return picked

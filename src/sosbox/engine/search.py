@@ -1,10 +1,10 @@
 """Breadth-first branch and prune over boxes: the engine's entry point.
 
 A box survives while at most ``b = floor(outlier_fraction * N)`` measurements
-are *certified* inconsistent with it.  Survivors larger than ``min_size`` are
-split; a survivor none of whose children survive (after the fallback split
-too) is kept as a ``dead_end`` leaf, the smallest consistent box along its
-branch.  The parts:
+are *certified* inconsistent with it.  Survivors above their resolution
+(``min_size``, and ``min_width`` per axis) are split; a survivor none of whose
+children survive (after the fallback split too) is kept as a ``dead_end``
+leaf, the smallest consistent box along its branch.  The parts:
 
 * :mod:`~sosbox.engine.frontier`: boxes with per-(box, measurement) states,
   inherited by children;
@@ -14,6 +14,8 @@ branch.  The parts:
   a failure policy and the deadline;
 * :mod:`~sosbox.engine.context`: one search's shared state and box
   evaluation in chunks with early exit;
+* :mod:`~sosbox.engine.resolution`: when a box is resolved, which axes
+  may still be split;
 * :mod:`~sosbox.engine.levels`: the level loop, split and fallback;
 * :mod:`~sosbox.engine.tighten`: more levels for small loose clusters;
 * :mod:`~sosbox.engine.ranking`: clusters and their ranking into the
@@ -66,7 +68,8 @@ def branch_and_prune(
     split, fallback
         Primary split strategy and the optional fallback for dead ends.
     settings
-        Budget, ``min_size``, verification mode and guards.
+        Budget, resolution (``min_size``, ``min_width``), verification mode
+        and guards.
     progress
         Optional ``callback(level, frontier_size)`` called once per level.
     """

@@ -1,12 +1,15 @@
 """Tightening: more levels for small clusters of resolved leaves with a loose hull.
 
-A point on a corner shared by up to ``2^n`` min-size leaves keeps them all
+A point on a corner shared by up to ``2^n`` resolved leaves keeps them all
 (and maybe a few neighbours the test cannot refute), so their hull can reach
 several times a leaf.  After a search that ran to the end, each cluster of at
-most ``4^n`` resolved leaves whose hull exceeds ``2 * min_size`` goes through
-one more level of the search (:func:`~sosbox.engine.levels.next_level`, with
-the fallback split), its surviving children replacing it and leaves none of
-whose children survive becoming dead ends; up to :data:`ROUNDS` rounds, until
+most ``4^n`` resolved leaves whose hull is *loose* (its size over the size
+axes exceeds ``2 * min_size``, or its width on an axis with a ``min_width``
+exceeds twice that width: :meth:`~sosbox.engine.resolution.Resolution.loose`)
+goes through one more level of the search
+(:func:`~sosbox.engine.levels.next_level`, with the fallback split), cut on
+its loose axes only; its surviving children replace it and leaves none of
+whose children survive become dead ends; up to :data:`ROUNDS` rounds, until
 no such cluster is left.  Children cover their parents, so the paving keeps
 its guarantee.  Larger clusters (a ring, a noisy region) are left alone.
 """
@@ -21,14 +24,17 @@ from sosbox.engine.clusters import connected_components
 from sosbox.engine.context import SearchContext
 from sosbox.engine.leaves import LeafKind, LeafSet
 from sosbox.engine.levels import leaves_of, next_level
+from sosbox.engine.resolution import Resolution
 from sosbox.splitting.strategies import SplitStrategy
 
-__all__ = ["LEAVES_PER_AXIS", "ROUNDS", "tighten"]
+__all__ = ["LEAVES_PER_AXIS", "LOOSE_FACTOR", "ROUNDS", "tighten"]
 
 #: Most tightening rounds.
 ROUNDS = 6
 #: Clusters of at most this many leaves per axis (``4^n`` leaves) are tightened.
 LEAVES_PER_AXIS = 4
+#: A hull is loose when it exceeds this many times the resolution.
+LOOSE_FACTOR = 2.0
 
 
 def tighten(
@@ -48,7 +54,7 @@ def tighten(
     n = leaves.lo.shape[1]
     try:
         for _ in range(ROUNDS):
-            parents = _loose_leaves(leaves, ctx.settings.min_size, tol)
+            parents, axes = _loose_leaves(leaves, ctx.resolution, tol)
             if parents.size == 0:
                 break
             # The evaluated parents, their children and fallback children, at most.
@@ -63,28 +69,40 @@ def tighten(
             # Leaves keep no measurement states: the parents are evaluated afresh.
             state = np.zeros((parents.size, ctx.N), dtype=np.int8)
             frontier = ctx.evaluate(leaves.lo[parents], leaves.hi[parents], state)
-            children, dead_ends = next_level(ctx, frontier, split, fallback)
+            children, ended = next_level(ctx, frontier, split, fallback, axes)
             keep = np.ones(len(leaves), dtype=bool)
             keep[parents] = False
             leaves = LeafSet.concatenate(
-                [leaves.select(keep), leaves_of(children, LeafKind.RESOLVED), dead_ends], n
+                [leaves.select(keep), leaves_of(children, LeafKind.RESOLVED), ended], n
             )
     except StopSearch:
         pass
     return leaves.by_kind()
 
 
-def _loose_leaves(leaves: LeafSet, min_size: float, tol: float) -> NDArray[np.int64]:
-    """Resolved leaves in clusters of at most ``4^n`` leaves with a hull over ``2 * min_size``."""
+def _loose_leaves(
+    leaves: LeafSet, resolution: Resolution, tol: float
+) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """Resolved leaves in clusters of at most ``4^n`` leaves with a loose hull, and their axes.
+
+    Returns the leaf indices and, per leaf, the ``(n,)`` loose axes of its
+    cluster's hull (the axes it is cut on).
+    """
     n = leaves.lo.shape[1]
     resolved = np.flatnonzero(leaves.kind == LeafKind.RESOLVED)
-    if resolved.size == 0:
-        return resolved
-    labels = connected_components(leaves.lo[resolved], leaves.hi[resolved], tol)
     targets = [np.zeros(0, dtype=np.int64)]
+    axes = [np.zeros((0, n), dtype=bool)]
+    if resolved.size == 0:
+        return targets[0], axes[0]
+    labels = connected_components(leaves.lo[resolved], leaves.hi[resolved], tol)
     for label in range(int(labels.max()) + 1):
         members = resolved[labels == label]
-        hull = np.prod(leaves.hi[members].max(axis=0) - leaves.lo[members].min(axis=0))
-        if members.size <= LEAVES_PER_AXIS**n and hull > 2 * min_size:
+        if members.size > LEAVES_PER_AXIS**n:
+            continue
+        loose = resolution.loose(
+            leaves.lo[members].min(axis=0), leaves.hi[members].max(axis=0), LOOSE_FACTOR
+        )
+        if loose.any():
             targets.append(members)
-    return np.concatenate(targets)
+            axes.append(np.repeat(loose[None, :], members.size, axis=0))
+    return np.concatenate(targets), np.concatenate(axes)
