@@ -13,6 +13,12 @@ declares one family per dimension:
       (r + e)^2 - |x - p|^2 >= 0   and   |x - p|^2 - r_lo^2 >= 0,
       r_lo = max(r - e, 0)
 
+* ``range2d-scale`` / ``range3d-scale`` (:class:`~sosbox_range.models.ScaledRange`,
+  unknowns ``(x, s)``, the scale ``s`` in ``[s_min, s_max]``, ``s_min > 0``)::
+
+      (s r + e)^2 - |x - p|^2 >= 0   and   |x - p|^2 - (a s - b)^2 >= 0,
+      (a, b) = (r, e) if r s_min >= e, else (0, 0)
+
 Every family is separable (no cross terms ``x_i x_j``), so the default ``auto``
 backend decides it exactly in closed form.  Templates are built on first use
 (sympy) and cached per process.

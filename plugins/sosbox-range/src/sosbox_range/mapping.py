@@ -75,7 +75,8 @@ class MapOptions:
         The search settings (backend, split, outlier fraction, min_size, guards).
     model
         The range model searched: :class:`~sosbox_range.models.ExactRange` (the
-        reference paper's) or :class:`~sosbox_range.models.BoundedError`.  By
+        reference paper's), :class:`~sosbox_range.models.BoundedError` or
+        :class:`~sosbox_range.models.ScaledRange` (an unknown scale ``s``).  By
         default the one ``error_bound`` selects: bounded error when ``e > 0``.
     box
         Initial position box ``(lo, hi)`` for every beacon, or None for the
@@ -164,7 +165,7 @@ class BeaconResult:
     ``box`` is the position hull of the best cluster of the paving (None when
     no box is consistent with all but ``outliers_tolerated`` measurements);
     ``estimate`` is its centre; ``extras`` the intervals of the model's extra
-    unknowns over that cluster (none for today's models).  With a truth
+    unknowns over that cluster (``s`` for the scale model).  With a truth
     position, ``contains_truth`` says whether the box contains it and
     ``error`` is ``|estimate - truth|`` in metres.
     """
@@ -280,9 +281,40 @@ def check_names(settings: Settings, labels: Mapping[str, str] | None = None) -> 
 
 #: A best cluster whose leaves fill less of its hull than this is an arc or a ring.
 _RING_FILL = 0.25
+#: Cells per axis of the grid on which :func:`_fill` projects leaves onto the position.
+_FILL_GRID = 64
 
 
-def _status(result: SearchResult, budget: int, n: int) -> tuple[str, str]:
+def _fill(result: SearchResult, cluster: Cluster, dim: int) -> float:
+    """The fraction of the cluster's position hull that its leaves cover.
+
+    Without extra unknowns it is the leaves' total size over the hull's.  With
+    them (a scale ``s``) the consistent set is a thin ridge along which position
+    and ``s`` trade off, filling little of its hull although its position
+    projection is solid; so the leaves are projected onto the position axes
+    and the covered share of a grid (leaf resolution, at most
+    :data:`_FILL_GRID` cells per axis; a cell counts when its centre is
+    covered) is measured instead.
+    """
+    leaves = list(cluster.leaves)
+    if result.leaves_lo.shape[1] == dim:
+        size = cluster.size
+        return float(np.sum(result.leaf_sizes[leaves])) / size if size else 1.0
+    lo, hi = result.leaves_lo[leaves, :dim], result.leaves_hi[leaves, :dim]
+    origin, width = lo.min(axis=0), hi.max(axis=0) - lo.min(axis=0)
+    if np.any(width <= 0.0):
+        return 1.0
+    cells = np.clip(np.ceil(width / (hi - lo).min(axis=0)), 1, _FILL_GRID).astype(int)
+    step = width / cells
+    first = np.ceil((lo - origin) / step - 0.5).astype(int)
+    last = np.floor((hi - origin) / step - 0.5).astype(int) + 1
+    grid = np.zeros(tuple(cells), dtype=bool)
+    for a, b in zip(first, last, strict=True):
+        grid[tuple(slice(i, j) for i, j in zip(a, b, strict=True))] = True
+    return float(grid.mean())
+
+
+def _status(result: SearchResult, budget: int, n: int, dim: int) -> tuple[str, str]:
     best = result.best
     if result.stop_reason != "exhausted":
         return "unfinished", f"stopped by the {result.stop_reason} guard before min_size"
@@ -299,7 +331,7 @@ def _status(result: SearchResult, budget: int, n: int) -> tuple[str, str]:
         return "dead_end", "no sub-box of the best box survived: the box is above min_size"
     if n_resolved > 1:
         return "ambiguous", f"{n_resolved} separate clusters reached min_size (e.g. a mirror image)"
-    filled = float(np.sum(result.leaf_sizes[list(best.leaves)])) / best.size if best.size else 1.0
+    filled = _fill(result, best, dim)
     if filled < _RING_FILL:
         return "ambiguous", (
             f"the best box is mostly empty (its leaves fill {filled:.0%} of it): the consistent "
@@ -352,7 +384,7 @@ def search_beacon(
     if local.moved:
         result = result.translated(np.concatenate([local.origin, np.zeros(len(lo) - dim)]))
     best = result.best
-    status, message = _status(result, result.outliers_tolerated, n)
+    status, message = _status(result, result.outliers_tolerated, n, dim)
     kinds = {k: int(np.sum(result.leaf_kinds == i)) for i, k in enumerate(LEAF_KINDS)}
     initial, _ = model.split((tuple(map(float, lo)), tuple(map(float, hi))))
     box, extras = (None, {}) if best is None else model.split((best.lo, best.hi))

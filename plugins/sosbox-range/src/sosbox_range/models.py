@@ -39,6 +39,7 @@ __all__ = [
     "BoundedError",
     "ExactRange",
     "RangeModel",
+    "ScaledRange",
     "Unknown",
     "model_for",
     "owner_of",
@@ -67,10 +68,13 @@ class RangeModel(ABC):
     :attr:`extra_unknowns`; a box has ``dim + len(extra_unknowns)`` axes.
     """
 
-    #: Short name (``exact``, ``bounded``).
+    #: Short name (``exact``, ``bounded``, ``scaled``).
     name: ClassVar[str]
-    #: Unknowns after the position axes, with their default intervals.
-    extra_unknowns: ClassVar[tuple[Unknown, ...]] = ()
+
+    @property
+    def extra_unknowns(self) -> tuple[Unknown, ...]:
+        """Unknowns after the position axes, with their default intervals (none here)."""
+        return ()
 
     @property
     def error_bound(self) -> float:
@@ -188,10 +192,7 @@ class BoundedError(RangeModel):
     name: ClassVar[str] = "bounded"
 
     def __post_init__(self) -> None:
-        e = self.bound
-        if isinstance(e, bool) or not isinstance(e, int | float) or not math.isfinite(e) or e < 0:
-            raise ConfigError(f"error_bound must be a finite number >= 0, got {e!r}")
-        object.__setattr__(self, "bound", float(e))
+        object.__setattr__(self, "bound", _check_bound(self.bound))
 
     @property
     def error_bound(self) -> float:
@@ -224,6 +225,111 @@ class BoundedError(RangeModel):
         return np.column_stack([pos, r, e, np.maximum(subtract_rounded_down(r, e), 0.0)])
 
 
+@dataclass(frozen=True)
+class ScaledRange(RangeModel):
+    """Ranges read with an unknown scale ``s``: ``|s r - |x - p|| <= e``, unknowns ``(x, s)``.
+
+    Per measurement, with parameters ``(p, r, e, a, b)``::
+
+        upper:  (s r + e)^2 - |x - p|^2 >= 0
+        lower:  |x - p|^2 - (a s - b)^2 >= 0,   (a, b) = (r, e) or (0, 0)
+
+    The upper constraint follows from ``|x - p| <= s r + e`` for every ``s``
+    (both sides are then ``>= 0``).  The lower one squares ``|x - p| >= s r -
+    e``, which holds only where ``s r - e >= 0``: close to the beacon (``|x -
+    p| < e``) the band allows ``s r - e < 0`` and ``(s r - e)^2`` may exceed
+    ``|x - p|^2``.  So ``(a, b) = (r, e)`` only for measurements with ``r
+    s_min >= e`` (checked with the product rounded down), which makes ``s r - e
+    >= 0`` on every box of the scale interval ``[s_min, s_max]``; the others
+    get ``(0, 0)``, the trivially true ``|x - p|^2 >= 0``.  No parameter is
+    computed, so no rounding enters the constraints.  With ``e = 0`` it is the
+    exact scaled model ``s r = |x - p|``.
+
+    The parameters are sound only for boxes with ``s >= s_min``; the search
+    never leaves the initial interval.
+    """
+
+    bound: float
+    scale_interval: tuple[float, float] = (0.8, 1.2)
+    name: ClassVar[str] = "scaled"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "bound", _check_bound(self.bound))
+        object.__setattr__(self, "scale_interval", _check_scale(self.scale_interval))
+
+    @property
+    def error_bound(self) -> float:
+        return self.bound
+
+    @property
+    def extra_unknowns(self) -> tuple[Unknown, ...]:
+        """The scale ``s`` over :attr:`scale_interval`."""
+        return (Unknown("s", self.scale_interval),)
+
+    @classmethod
+    def family_for(cls, dim: int) -> str:
+        return f"range{dim}d-scale"
+
+    @classmethod
+    def describe(cls, dim: int) -> str:
+        params = " ".join(f"p{a}" for a in _AXES[:dim])
+        return (
+            f"range {dim}D, unknown scale s: s r - e <= |x - p| <= s r + e "
+            f"(unknowns {', '.join(_AXES[:dim])}, s; {params} r e a b)"
+        )
+
+    @classmethod
+    def declare(cls, dim: int) -> ConstraintFamily:
+        import sympy
+
+        s = sympy.Symbol("s")
+        return _declare(
+            cls,
+            dim,
+            "r e a b",
+            lambda d2, r, e, a, b: [((s * r + e) ** 2 - d2, "ge"), (d2 - (a * s - b) ** 2, "ge")],
+            extra_unknowns=(s,),
+        )
+
+    def parameters(self, positions: FloatArray, ranges: FloatArray) -> FloatArray:
+        """``(p_1, ..., p_n, r, e, a, b)``: ``(a, b) = (r, e)`` where ``r s_min >= e``, else 0."""
+        pos = np.asarray(positions, dtype=np.float64)
+        r = np.asarray(ranges, dtype=np.float64)
+        e = np.full_like(r, self.bound)
+        valid = self.lower_valid(r)
+        return np.column_stack([pos, r, e, np.where(valid, r, 0.0), np.where(valid, e, 0.0)])
+
+    def lower_valid(self, ranges: FloatArray) -> NDArray[np.bool_]:
+        """Where ``r s_min - e >= 0`` holds exactly (``fl(r s_min)`` one ulp down is ``<=`` it)."""
+        product = np.asarray(ranges, dtype=np.float64) * self.scale_interval[0]
+        return np.asarray(np.nextafter(product, -np.inf) >= self.bound)
+
+    def reach(self, ranges: FloatArray) -> FloatArray:
+        """``s_max r + e``, rounded up: ``|x - p| <= s r + e <= s_max r + e``."""
+        r = np.asarray(ranges, dtype=np.float64)
+        product = np.nextafter(r * self.scale_interval[1], np.inf)
+        return np.asarray(np.nextafter(product + self.bound, np.inf))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"error_bound": self.bound, "model": self.name, "scale": list(self.scale_interval)}
+
+
+def _check_bound(e: Any) -> float:
+    if isinstance(e, bool) or not isinstance(e, int | float) or not math.isfinite(e) or e < 0:
+        raise ConfigError(f"error_bound must be a finite number >= 0, got {e!r}")
+    return float(e)
+
+
+def _check_scale(interval: Any) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in interval)
+    except (TypeError, ValueError):
+        raise ConfigError(f"scale_interval must be a pair (lo, hi), got {interval!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
+        raise ConfigError(f"scale_interval must satisfy 0 < lo < hi (finite), got {interval!r}")
+    return lo, hi
+
+
 @cache
 def _template(model: type[RangeModel], dim: int) -> FamilyTemplate:
     return model.declare(dim).template
@@ -234,11 +340,12 @@ def _declare(
     dim: int,
     names: str,
     constraints: Callable[..., list[tuple[Any, str]]],
+    extra_unknowns: tuple[Any, ...] = (),
 ) -> ConstraintFamily:
     """The family of ``model`` in ``dim`` dimensions, parameters the robot position and ``names``.
 
     ``constraints(d2, *symbols of names)`` gives the ``(expression, kind)`` pairs,
-    ``d2`` being ``|x - p|^2``.
+    ``d2`` being ``|x - p|^2``; the unknowns are the position and ``extra_unknowns``.
     """
     import sympy
 
@@ -250,7 +357,7 @@ def _declare(
     extra = sympy.symbols(names, seq=True)
     return ConstraintFamily(
         model.family_for(dim),
-        tuple(x),
+        (*x, *extra_unknowns),
         (*p, *extra),
         constraints(d2, *extra),
         description=model.describe(dim),
@@ -270,7 +377,7 @@ def subtract_rounded_down(a: FloatArray, b: FloatArray) -> FloatArray:
 
 
 #: Every model; their families are registered with sosbox in this order.
-MODELS: tuple[type[RangeModel], ...] = (ExactRange, BoundedError)
+MODELS: tuple[type[RangeModel], ...] = (ExactRange, BoundedError, ScaledRange)
 
 
 def model_for(error_bound: float) -> RangeModel:
