@@ -26,7 +26,8 @@ def sosbox_constraint_families() -> list[ConstraintFamilySpec]:
 
 @hookimpl
 def sosbox_cli_commands() -> list[CliCommand]:
-    """The ``sosbox map`` subcommand."""
+    """The ``sosbox map`` and ``sosbox calibrate`` subcommands."""
+    from sosbox_range import calibrate_cli
     from sosbox_range.cli import command
 
-    return [command()]
+    return [command(), calibrate_cli.command()]
