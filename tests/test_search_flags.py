@@ -64,10 +64,19 @@ def test_every_setting_but_the_config_only_ones_has_a_flag() -> None:
     assert set(FLAG_FOR) == {f.name for f in fields(Settings)} - CONFIG_ONLY
 
 
+#: ``sosbox map --outliers`` also takes ``auto[:K]`` (a data-tuned budget), so it is
+#: its own flag there; it must still exist and mean ``outlier_fraction``.
+MAP_OWN = {"--outliers"}
+
+
 def test_search_and_map_expose_the_same_engine_flags() -> None:
     search, mapping = engine_options(subparser("search")), engine_options(subparser("map"))
-    assert set(search) == set(FLAG_FOR.values())
-    assert search == mapping
+    assert set(search) == set(FLAG_FOR.values()) == set(mapping)
+    assert {k: v for k, v in search.items() if k not in MAP_OWN} == {
+        k: v for k, v in mapping.items() if k not in MAP_OWN
+    }
+    args = subparser("map").parse_args(["m.csv", "--outliers", "0.25"])
+    assert args.outliers_spec == "0.25"
 
 
 @pytest.mark.parametrize("command", ["search", "map"])

@@ -126,6 +126,11 @@ def _directory(name: str) -> Callable[[Path], str]:
 
 
 GOOD = HEAD + ROWS
+CAL = (
+    '{"format": "sosbox-range-calibration", "format_version": 1, '
+    '"scale": {"lo": 0.9, "hi": 1.1}, "dim": 2}'
+)
+CAL3 = CAL.replace('"dim": 2', '"dim": 3')
 BIG = HEAD + "".join(f"a,{x * 1e160!r},{y * 1e160!r},{r * 1e160!r}\n" for x, y, r in [
     (0.0, 0.0, 1.4), (3.0, 1.0, 2.0), (1.0, 4.0, 3.0), (-2.0, 2.0, 3.2)
 ])  # fmt: skip
@@ -176,6 +181,95 @@ CASES: Cases = {
     "unknown split": (_flags("--split", "nosuch"), "--split: unknown split strategy"),
     "unknown fallback split": (_flags("--fallback-split", "nosuch"), "--fallback-split: unknown"),
     "unknown method": (_flags("--method", "nosuch"), "--method: unknown method 'nosuch'"),
+    # the scale model and the auto budget
+    "unknown model": (_flags("--model", "nosuch"), "argument --model: invalid choice"),
+    "scale-interval reversed": (
+        _flags("--model", "scale", "--scale-interval", "1.2", "0.8"),
+        "--scale-interval: the scale interval must have LO < HI",
+    ),
+    "scale-interval zero": (
+        _flags("--model", "scale", "--scale-interval", "0", "1.2"),
+        "--scale-interval: a scale bound must be > 0",
+    ),
+    "scale-interval negative": (
+        _flags("--model", "scale", "--scale-interval", "-0.5", "1.2"),
+        "--scale-interval: a scale bound must be > 0",
+    ),
+    "scale-interval NaN": (
+        _flags("--model", "scale", "--scale-interval", "nan", "1.2"),
+        "--scale-interval: a scale bound must be a finite number",
+    ),
+    "scale-interval one number": (
+        _flags("--model", "scale", "--scale-interval", "0.9"),
+        "--scale-interval: expected 2 arguments",
+    ),
+    "scale-interval without --model scale": (
+        _flags("--scale-interval", "0.9", "1.1"),
+        "--scale-interval: needs --model scale",
+    ),
+    "scale with scale-interval": (
+        _flags("--scale", "0.93", "--scale-interval", "0.9", "1.1"),
+        "--scale: a known scale cannot be combined with --scale-interval",
+    ),
+    "scale with --model scale": (
+        _flags("--scale", "0.93", "--model", "scale"),
+        "--scale: a known scale cannot be combined with --model scale",
+    ),
+    "scale zero": (_flags("--scale", "0"), "--scale: the scale must be > 0"),
+    "scale NaN": (_flags("--scale", "nan"), "--scale: the scale must be a finite number"),
+    "scale-resolution 0": (
+        _flags("--model", "scale", "--scale-resolution", "0"),
+        "--scale-resolution: the scale resolution must be > 0",
+    ),
+    "scale-resolution NaN": (
+        _flags("--model", "scale", "--scale-resolution", "nan"),
+        "--scale-resolution: the scale resolution must be a finite number",
+    ),
+    "outliers auto:-1": (
+        _flags("--outliers", "auto:-1"),
+        "--outliers: auto:K needs a number K >= 0",
+    ),
+    "outliers auto:x": (_flags("--outliers", "auto:x"), "--outliers: auto:K needs a number K >= 0"),
+    "outliers auto:nan": (_flags("--outliers", "auto:nan"), "--outliers: auto:K needs a number"),
+    "outliers text": (_flags("--outliers", "many"), "--outliers: expected a fraction in [0, 1)"),
+    "calibration: missing file": (
+        _flags("--model", "scale", "--calibration", "no-cal.json"),
+        "no-cal.json",
+    ),
+    "calibration with scale-interval": (
+        lambda t: _argv(
+            t,
+            *("--model", "scale", "--scale-interval", "0.9", "1.1"),
+            *("--calibration", write_file(t, "cal.json", CAL)),
+        ),
+        "--calibration: cannot be combined with --scale-interval",
+    ),
+    "calibration of 3D data": (
+        lambda t: _argv(t, "--model", "scale", "--calibration", write_file(t, "cal.json", CAL3)),
+        "the calibration was made from 3-D data",
+    ),
+    "-o is the calibration file": (
+        lambda t: [
+            *_argv(
+                t, "--model", "scale", "--calibration", write_file(t, "cal.json", CAL), out=None
+            ),
+            *("-o", str(t / "cal.json")),
+        ],
+        "(--calibration)",
+    ),
+    "config: unknown model": (_toml('[map]\nmodel = "nosuch"\n'), "unknown model 'nosuch'"),
+    "config: bad scale_interval": (
+        _toml('[map]\nmodel = "scale"\nscale_interval = [1.1, 0.9]\n'),
+        "scale_interval: the scale interval must have LO < HI",
+    ),
+    "config: scale with model scale": (
+        _toml('[map]\nmodel = "scale"\nscale = 0.93\n'),
+        "a known scale cannot be combined with",
+    ),
+    "config: scale_resolution text": (
+        _toml('[map]\nmodel = "scale"\nscale_resolution = "fine"\n'),
+        "scale_resolution: the scale resolution must be a finite number",
+    ),
     "unknown beacon": (_flags("--beacon", "zz"), "beacon 'zz' has no measurements"),
     "huge coordinates (1e160)": (_csv(BIG), "too large"),
     "error bound 1e308": (_flags("--error-bound", "1e308"), "too large"),

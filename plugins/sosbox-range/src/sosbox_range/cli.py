@@ -22,12 +22,59 @@ HELP = "map range-only beacons: a guaranteed box per beacon from range measureme
 #: Help of the shared search flags where ``sosbox map`` says more.
 _SEARCH_HELP = {
     "outlier_fraction": "tolerated outlier share",
-    "min_size": "stop splitting at this size",
+    "min_size": "stop splitting at this size (--model scale: position area / volume)",
     "backend": "LMI backend (see `sosbox plugins`)",
     "fallback_split": "split for dead ends ('none': off)",
     "max_boxes": "guard: stop after N boxes",
     "time_budget": "guard: seconds per beacon",
 }
+
+
+#: The Settings fields of the shared search flags (``--outliers`` is map's own).
+_FIELDS = (
+    "backend",
+    "split",
+    "fallback_split",
+    "outlier_fraction",
+    "min_size",
+    "verify",
+    "max_boxes",
+    "time_budget",
+    "on_backend_error",
+)
+
+
+def _add_model_flags(g: argparse._ArgumentGroup) -> None:
+    g.add_argument(
+        "--model",
+        choices=("range", "scale"),
+        help="range (default: exact, or bounded with --error-bound) or scale: "
+        "an unknown range scale s searched with the position, |s r - d| <= E",
+    )
+    g.add_argument(
+        "--scale-interval",
+        type=float,
+        nargs=2,
+        metavar=("LO", "HI"),
+        help="--model scale: the interval searched for s (default: 0.8 1.2)",
+    )
+    g.add_argument(
+        "--scale",
+        type=float,
+        metavar="S",
+        help="a known scale: ranges multiplied by S, range model (guaranteed only if s = S)",
+    )
+    g.add_argument(
+        "--scale-resolution",
+        type=float,
+        metavar="W",
+        help="--model scale: s is not split below this width (default: 0.002)",
+    )
+    g.add_argument(
+        "--calibration",
+        metavar="CAL.json",
+        help="--model scale: confine s to the interval of a calibration file",
+    )
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -63,7 +110,15 @@ def configure(p: argparse.ArgumentParser) -> None:
         "default: derived from each beacon's ranges",
     )
     g.add_argument("--beacon", action="append", metavar="ID", help="map only this beacon")
-    add_search_flags(g, help=_SEARCH_HELP)
+    _add_model_flags(g)
+    g.add_argument(
+        "--outliers",
+        dest="outliers_spec",
+        metavar="FRACTION|auto[:K]",
+        help="tolerated outlier share, or auto[:K]: a budget tuned on each beacon's data, "
+        "c_min + ceil(K sqrt(c_min + 1)) (K default 4) (default: 0.0)",
+    )
+    add_search_flags(g, include=[f for f in _FIELDS if f != "outlier_fraction"], help=_SEARCH_HELP)
     r = p.add_argument_group("run")
     r.add_argument("--config", metavar="FILE.toml", help="settings file ([map] for map options)")
     r.add_argument("--jobs", type=int, metavar="N", help="beacons searched in parallel processes")
@@ -96,6 +151,7 @@ def check_outputs(args: argparse.Namespace) -> None:
             "--truth": args.truth,
             "--trajectory": args.trajectory,
             "--config": args.config,
+            "--calibration": args.calibration,
         },
     )
     for flag, target in (("-o", args.output), ("--plot", args.plot)):
@@ -115,25 +171,39 @@ def run(args: argparse.Namespace) -> int:
     """Execute ``sosbox map``; returns the exit status (errors raise SosboxError)."""
     from sosbox.plugin_api import ConfigError, json_bytes, settings_overrides
     from sosbox_range import output
-    from sosbox_range.config import resolve
+    from sosbox_range.config import ModelFlags, parse_outliers, resolve
     from sosbox_range.data import load_measurements, load_trajectory, load_truth
     from sosbox_range.mapping import check_names, map_beacons
 
     check_outputs(args)
+    fraction, auto_k = (
+        (None, None) if args.outliers_spec is None else parse_outliers(args.outliers_spec)
+    )
+    model_flags = ModelFlags(
+        args.model, args.scale_interval, args.scale, args.scale_resolution, args.calibration
+    )
+    settings_flags = {
+        **settings_overrides(args),
+        "outlier_fraction": fraction,
+        "record_explored": True if args.plot else None,
+    }
+    data = load_measurements(args.measurements)
     cfg = resolve(
-        {**settings_overrides(args), "record_explored": True if args.plot else None},
+        settings_flags,
         args.config,
         error_bound=args.error_bound,
         box=args.box,
         jobs=args.jobs,
         beacons=args.beacon,
         method=args.method,
+        model=model_flags,
+        auto_outliers=auto_k,
+        dim=data.dim,
     )
     check_names(
         cfg.options.settings,
         {"backend": "--backend", "split": "--split", "fallback_split": "--fallback-split"},
     )
-    data = load_measurements(args.measurements)
     if cfg.options.box is not None and len(cfg.options.box[0]) != data.dim:
         raise ConfigError(
             f"--box: {2 * len(cfg.options.box[0])} numbers given but "

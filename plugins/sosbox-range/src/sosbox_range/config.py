@@ -12,6 +12,10 @@ mapping options in a ``[map]`` table::
     method = "sosbox"                 # or trilat, lm, occgrid, robust-lm
     jobs = 2
     beacons = ["0", "5"]
+    model = "scale"                   # or "range" (exact / bounded error)
+    scale_interval = [0.8, 1.2]       # the scale model's s interval
+    scale_resolution = 0.002          # the width below which s is not split
+    # scale = 0.934                   # a known scale instead (range model only)
 """
 
 from __future__ import annotations
@@ -24,11 +28,52 @@ from typing import Any
 
 from sosbox.plugin_api import FLAG_FOR, ConfigError, Settings, apply_overrides, load_toml
 from sosbox_range.data import MAX_ABS_VALUE
-from sosbox_range.mapping import METHODS, MapOptions
+from sosbox_range.mapping import AUTO_K, METHODS, MapOptions
+from sosbox_range.models import BoundedError, ExactRange, RangeModel, ScaledRange
 
-__all__ = ["FLAG_FOR", "MAP_KEYS", "RunConfig", "resolve"]
+__all__ = [
+    "FLAG_FOR",
+    "MAP_KEYS",
+    "MODEL_NAMES",
+    "ModelFlags",
+    "RunConfig",
+    "parse_outliers",
+    "resolve",
+]
 
-MAP_KEYS = ("error_bound", "box", "jobs", "beacons", "method")
+MAP_KEYS = (
+    "error_bound",
+    "box",
+    "jobs",
+    "beacons",
+    "method",
+    "model",
+    "scale_interval",
+    "scale",
+    "scale_resolution",
+    "calibration",
+)
+#: ``--model`` choices: the range model (exact or bounded error), the scale model.
+MODEL_NAMES = ("range", "scale")
+#: The ``[map]`` key of each model option -> its flag.
+_MODEL_FLAG = {
+    "model": "--model",
+    "scale_interval": "--scale-interval",
+    "scale": "--scale",
+    "scale_resolution": "--scale-resolution",
+    "calibration": "--calibration",
+}
+
+
+@dataclass(frozen=True)
+class ModelFlags:
+    """The model flags of ``sosbox map`` (None: not given)."""
+
+    model: str | None = None
+    scale_interval: Sequence[float] | None = None
+    scale: float | None = None
+    scale_resolution: float | None = None
+    calibration: str | None = None
 
 
 @dataclass(frozen=True)
@@ -78,11 +123,115 @@ def _error_bound(value: Any, source: str) -> float:
     return float(value)
 
 
+def parse_outliers(text: str) -> tuple[float | None, float | None]:
+    """``--outliers``: a fraction, ``auto`` or ``auto:K`` -> ``(fraction, K)``, one of them None."""
+    if text == "auto" or text.startswith("auto:"):
+        k_text = text[5:] if text != "auto" else repr(AUTO_K)
+        try:
+            k = float(k_text)
+        except ValueError:
+            k = math.nan
+        if not math.isfinite(k) or k < 0:
+            raise ConfigError(f"--outliers: auto:K needs a number K >= 0, got {text!r}")
+        return None, k
+    try:
+        return float(text), None
+    except ValueError:
+        raise ConfigError(
+            f"--outliers: expected a fraction in [0, 1), auto or auto:K, got {text!r}"
+        ) from None
+
+
+def _merged(flags: ModelFlags, extra: Mapping[str, Any], src: str) -> dict[str, tuple[Any, str]]:
+    """Model option -> ``(value, source)``, a flag over the file's ``[map]`` key."""
+    out: dict[str, tuple[Any, str]] = {}
+    for key, flag in _MODEL_FLAG.items():
+        value = getattr(flags, key)
+        if value is not None:
+            out[key] = (value, flag)
+        elif key in extra:
+            out[key] = (extra[key], f"{src} {key}")
+    return out
+
+
+def _positive(value: Any, source: str, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(f"{source}: {what} must be a finite number > 0, got {value!r}")
+    if value <= 0:
+        raise ConfigError(f"{source}: {what} must be > 0, got {value!r}")
+    return float(value)
+
+
+def _scale_interval(value: Any, source: str) -> tuple[float, float]:
+    if isinstance(value, str) or not isinstance(value, Sequence) or len(value) != 2:
+        raise ConfigError(f"{source}: the scale interval must be two numbers LO HI, got {value!r}")
+    lo, hi = (_positive(v, source, "a scale bound") for v in value)
+    if not lo < hi:
+        raise ConfigError(f"{source}: the scale interval must have LO < HI, got {lo:g} {hi:g}")
+    return lo, hi
+
+
+def _calibrated_interval(path: Any, source: str, dim: int | None) -> tuple[float, float]:
+    """The scale interval of a calibration file (loaded lazily: a module of its own)."""
+    if not isinstance(path, str):
+        raise ConfigError(f"{source}: calibration must be a file path, got {path!r}")
+    from sosbox_range.calibration import load_calibration
+
+    lo, hi = load_calibration(path, dim or 2)
+    return _scale_interval([lo, hi], f"{source} {path}")
+
+
+def _model(
+    flags: ModelFlags, extra: Mapping[str, Any], src: str, e: float, dim: int | None
+) -> tuple[RangeModel, float | None]:
+    """The range model and the known scale (None) the options select."""
+    given = _merged(flags, extra, src)
+    name, name_src = given.get("model", ("range", "--model"))
+    if name not in MODEL_NAMES:
+        raise ConfigError(
+            f"{name_src}: unknown model {name!r}; choose from {', '.join(MODEL_NAMES)}"
+        )
+    if "scale" in given:
+        clash = [given[k][1] for k in ("scale_interval", "calibration") if k in given]
+        if name == "scale":
+            clash.insert(0, name_src.replace("--model", "--model scale"))
+        if clash:
+            raise ConfigError(
+                f"{given['scale'][1]}: a known scale cannot be combined with {clash[0]} "
+                "(the scale model searches s)"
+            )
+        scale = _positive(given["scale"][0], given["scale"][1], "the scale")
+        return (BoundedError(e) if e > 0 else ExactRange()), scale
+    if name != "scale":
+        for key in ("scale_interval", "scale_resolution", "calibration"):
+            if key in given:
+                raise ConfigError(f"{given[key][1]}: needs --model scale (model is {name!r})")
+        return (BoundedError(e) if e > 0 else ExactRange()), None
+    if "scale_interval" in given and "calibration" in given:
+        raise ConfigError(
+            f"{given['calibration'][1]}: cannot be combined with {given['scale_interval'][1]}"
+        )
+    interval = (0.8, 1.2)
+    if "scale_interval" in given:
+        interval = _scale_interval(*given["scale_interval"])
+    if "calibration" in given:
+        interval = _calibrated_interval(*given["calibration"], dim)
+    resolution = ScaledRange(e).scale_resolution
+    if "scale_resolution" in given:
+        resolution = _positive(*given["scale_resolution"], "the scale resolution")
+    return ScaledRange(e, interval, resolution), None
+
+
 def _make_options(
-    settings: Settings, error_bound: float, box: Any, source: str, method: str = "sosbox"
+    settings: Settings,
+    error_bound: float,
+    box: Any,
+    source: str,
+    method: str = "sosbox",
+    **model_options: Any,
 ) -> MapOptions:
     try:
-        return MapOptions(settings, error_bound, box, method)
+        return MapOptions(settings, error_bound, box, method, **model_options)
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}") from None
 
@@ -96,11 +245,16 @@ def resolve(
     jobs: int | None = None,
     beacons: Sequence[str] | None = None,
     method: str | None = None,
+    model: ModelFlags | None = None,
+    auto_outliers: float | None = None,
+    dim: int | None = None,
 ) -> RunConfig:
     """Merge defaults, the TOML file and the flags (None = flag not given).
 
     ``flags`` maps Settings fields to flag values; each is applied on its own
-    so that an invalid value is reported with the flag's name.
+    so that an invalid value is reported with the flag's name.  ``model``
+    holds the model flags, ``auto_outliers`` the ``K`` of ``--outliers
+    auto:K``; ``dim`` is the measurements' (for a calibration file).
     """
     settings = Settings()
     extra: dict[str, Any] = {}
@@ -144,6 +298,16 @@ def resolve(
         raise ConfigError(
             f"{method_source}: unknown method {chosen_method!r}; choose from {', '.join(METHODS)}"
         )
-    options = _make_options(settings, e, corners, box_source, chosen_method)
+    chosen_model, scale = _model(model or ModelFlags(), extra, src, e, dim)
+    options = _make_options(
+        settings,
+        e,
+        corners,
+        box_source,
+        chosen_method,
+        model=chosen_model,
+        range_scale=scale,
+        auto_outliers=auto_outliers,
+    )
     ids = None if chosen is None else tuple(str(b) for b in chosen)
     return RunConfig(options, n_jobs, ids)

@@ -16,6 +16,7 @@ per beacon, or any ``executor``) gives the same results.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import BrokenExecutor, Executor, Future, as_completed
@@ -39,7 +40,11 @@ from sosbox.plugin_api import (
     recentre,
     search,
 )
-from sosbox_range.bounds import check_distinct_positions, check_enough_measurements
+from sosbox_range.bounds import (
+    check_distinct_positions,
+    check_enough_measurements,
+    min_measurements,
+)
 from sosbox_range.data import BeaconData, Measurements
 from sosbox_range.estimators import ESTIMATORS, EstimateResult, Start, get_estimator
 from sosbox_range.models import Corners, RangeModel, model_for
@@ -87,6 +92,14 @@ class MapOptions:
     method_options
         Options of the baseline (e.g. ``{"cell": 0.25}``); invalid ones raise
         ConfigError.
+    range_scale
+        A known scale ``S``: every range is multiplied by ``S`` before the
+        (exact or bounded) model sees it.  The result is then guaranteed only
+        conditionally on ``s = S``; None (default) leaves the ranges as read.
+        Not with :class:`~sosbox_range.models.ScaledRange`, which searches ``s``.
+    auto_outliers
+        ``K`` of the data-tuned outlier budget (``--outliers auto:K``), or None
+        for ``settings.outlier_fraction``: see :func:`tuned_budget`.
     """
 
     settings: Settings
@@ -94,6 +107,8 @@ class MapOptions:
     box: Corners | None
     method: str
     method_options: Mapping[str, Any]
+    range_scale: float | None
+    auto_outliers: float | None
 
     def __init__(
         self,
@@ -104,6 +119,8 @@ class MapOptions:
         method_options: Mapping[str, Any] | None = None,
         *,
         model: RangeModel | None = None,
+        range_scale: float | None = None,
+        auto_outliers: float | None = None,
     ) -> None:
         e = error_bound
         if isinstance(e, bool) or not isinstance(e, int | float) or not np.isfinite(e) or e < 0:
@@ -125,6 +142,8 @@ class MapOptions:
         object.__setattr__(self, "box", box)
         object.__setattr__(self, "method", method)
         object.__setattr__(self, "method_options", options)
+        object.__setattr__(self, "range_scale", _check_range_scale(range_scale, self.model))
+        object.__setattr__(self, "auto_outliers", _check_auto(auto_outliers))
 
     @property
     def error_bound(self) -> float:
@@ -141,12 +160,23 @@ class MapOptions:
         method_options: Mapping[str, Any] | None = None,
         *,
         model: RangeModel | None = None,
+        range_scale: float | None = None,
+        auto_outliers: float | None = None,
         **overrides: Any,
     ) -> MapOptions:
         """Options from base settings plus :class:`~sosbox.core.settings.Settings` overrides."""
         resolved = (settings or Settings()).updated(overrides, source="map options")
         corners = None if box is None else (tuple(box[0]), tuple(box[1]))
-        return cls(resolved, error_bound, corners, method, method_options, model=model)
+        return cls(
+            resolved,
+            error_bound,
+            corners,
+            method,
+            method_options,
+            model=model,
+            range_scale=range_scale,
+            auto_outliers=auto_outliers,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form: the search settings plus the model's, ``box`` and the method."""
@@ -155,7 +185,36 @@ class MapOptions:
         out["box"] = None if self.box is None else {"lo": self.box[0], "hi": self.box[1]}
         out["method"] = self.method
         out["method_options"] = dict(self.method_options)
+        if self.range_scale is not None:
+            out["range_scale"] = self.range_scale
+        if self.auto_outliers is not None:
+            out["outliers"] = {"mode": "auto", "K": self.auto_outliers}
         return out
+
+
+def _check_range_scale(value: Any, model: RangeModel) -> float | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
+        raise ConfigError(f"range_scale must be a finite number > 0, got {value!r}")
+    if value <= 0:
+        raise ConfigError(f"range_scale must be > 0, got {value!r}")
+    if model.extra_unknowns:
+        raise ConfigError(
+            f"a known range_scale cannot be combined with the {model.name} model, "
+            "which searches the scale"
+        )
+    return float(value)
+
+
+def _check_auto(value: Any) -> float | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
+        raise ConfigError(f"auto_outliers K must be a finite number >= 0, got {value!r}")
+    if value < 0:
+        raise ConfigError(f"auto_outliers K must be >= 0, got {value!r}")
+    return float(value)
 
 
 @dataclass(frozen=True)
@@ -165,7 +224,12 @@ class BeaconResult:
     ``box`` is the position hull of the best cluster of the paving (None when
     no box is consistent with all but ``outliers_tolerated`` measurements);
     ``estimate`` is its centre; ``extras`` the intervals of the model's extra
-    unknowns over that cluster (``s`` for the scale model).  With a truth
+    unknowns over that cluster (``s`` for the scale model).  ``unknowns`` holds
+    each extra unknown's certified interval: its projection over every
+    surviving leaf (:meth:`~sosbox.engine.result.SearchResult.surviving_interval`),
+    which holds every value consistent with all but ``outliers_tolerated``
+    ranges.  ``budget`` records the data-tuned outlier budget
+    (``c_min``, ``K``, ``tolerated``; None for a fixed fraction).  With a truth
     position, ``contains_truth`` says whether the box contains it and
     ``error`` is ``|estimate - truth|`` in metres.
     """
@@ -189,6 +253,13 @@ class BeaconResult:
     truth: tuple[float, ...] | None = None
     search: SearchResult | None = field(default=None, repr=False, compare=False)
     extras: dict[str, tuple[float, float]] = field(default_factory=dict)
+    unknowns: dict[str, tuple[float, float]] = field(default_factory=dict)
+    budget: dict[str, Any] | None = None
+
+    @property
+    def scale(self) -> tuple[float, float] | None:
+        """The certified interval of the scale ``s`` (None without a scale unknown)."""
+        return self.unknowns.get("s")
 
     @property
     def method(self) -> str:
@@ -362,6 +433,11 @@ def search_beacon(
 ) -> BeaconResult:
     """Search one beacon's box with ``options.model`` (whatever ``options.method``).
 
+    The model's resolution (:meth:`~sosbox_range.models.RangeModel.min_width`)
+    applies unless the settings set ``min_width``; the ranges are multiplied
+    by ``options.range_scale`` if given; with ``options.auto_outliers`` the
+    budget is tuned on the data first (:func:`tuned_budget`).
+
     Raises
     ------
     DataError
@@ -370,7 +446,124 @@ def search_beacon(
         If the initial box does not have ``dim`` axes, or a setting is invalid.
     """
     opts = options or MapOptions()
-    settings, model = opts.settings, opts.model
+    data = _scaled(beacon, opts.range_scale)
+    settings = with_model_resolution(opts.settings, opts.model, data.dim)
+    if opts.auto_outliers is None:
+        return _search(data, opts, settings, truth)
+    return _search_tuned(data, opts, settings, truth)
+
+
+def with_model_resolution(settings: Settings, model: RangeModel, dim: int) -> Settings:
+    """``settings`` with ``min_width`` from ``model`` unless it is set already."""
+    widths = model.min_width(dim)
+    if settings.min_width is not None or widths is None:
+        return settings
+    return replace(settings, min_width=widths)
+
+
+def _scaled(beacon: BeaconData, scale: float | None) -> BeaconData:
+    """``beacon`` with its ranges multiplied by a known ``scale`` (None: unchanged)."""
+    if scale is None:
+        return beacon
+    return replace(beacon, ranges=np.asarray(beacon.ranges * scale, dtype=np.float64))
+
+
+#: The first pass of ``auto_outliers`` tolerates this share of the ranges ...
+AUTO_FIRST_FRACTION = 0.1
+#: ... doubled while no leaf survives, up to this share.
+AUTO_MAX_FRACTION = 0.5
+#: ``K`` of ``--outliers auto`` without ``:K``.
+AUTO_K = 4.0
+
+
+def auto_tolerated(c_min: int, k: float) -> int:
+    """The tuned budget ``c_min + ceil(K sqrt(c_min + 1))``."""
+    return c_min + math.ceil(k * math.sqrt(c_min + 1))
+
+
+def fraction_for(count: int, n: int) -> float:
+    """An ``outlier_fraction`` whose budget for ``n`` ranges is exactly ``count``.
+
+    ``(count + 0.5) / n``: ``Settings.budget`` floors ``fraction * n``, half a
+    measurement away from either integer (checked).
+    """
+    fraction = (count + 0.5) / n
+    if not 0 <= count < n or Settings(outlier_fraction=fraction).budget(n) != count:
+        raise SosboxError(f"no outlier fraction gives a budget of {count} of {n} ranges")
+    return fraction
+
+
+def _max_tolerated(n: int, dim: int) -> int:
+    """The largest budget that leaves ``dim + 1`` trusted ranges."""
+    return max(n - min_measurements(dim), 0)
+
+
+def first_pass_budgets(n: int, dim: int) -> list[int]:
+    """The budgets the first pass tries in turn: 10 % of ``n``, doubled up to 50 %."""
+    top = min(math.floor(AUTO_MAX_FRACTION * n), _max_tolerated(n, dim))
+    count = min(math.ceil(AUTO_FIRST_FRACTION * n), top)
+    counts = [count]
+    while counts[-1] < top:
+        counts.append(min(2 * max(counts[-1], 1), top))
+    return counts
+
+
+def tuned_budget(
+    beacon: BeaconData, options: MapOptions, settings: Settings
+) -> tuple[dict[str, Any], BeaconResult]:
+    """The data-tuned outlier budget of ``beacon`` and the first pass that chose it.
+
+    A first search tolerates :data:`AUTO_FIRST_FRACTION` of the ranges,
+    doubled while no leaf survives (up to :data:`AUTO_MAX_FRACTION`, at most
+    all but ``dim + 1``).  Every surviving leaf carries a certified count of
+    ranges inconsistent with it; their minimum ``c_min`` bounds from below the
+    outliers of every point (a point outside the leaves has more than the
+    pass's budget, which is ``>= c_min``).  The budget is ``c_min + ceil(K
+    sqrt(c_min + 1))`` (at most all but ``dim + 1`` ranges), ``K =
+    options.auto_outliers``.  ``c_min`` and ``tolerated`` are None when no leaf
+    survives the last first pass.
+    """
+    n, dim = len(beacon), beacon.dim
+    k = options.auto_outliers if options.auto_outliers is not None else AUTO_K
+    for count in first_pass_budgets(n, dim):
+        first_settings = replace(settings, outlier_fraction=fraction_for(count, n))
+        first = _search(beacon, options, first_settings, None)
+        assert first.search is not None
+        c_min = _fewest_outliers(first.search)
+        if c_min is not None:
+            break
+    tolerated = None if c_min is None else min(auto_tolerated(c_min, k), _max_tolerated(n, dim))
+    info = {"c_min": c_min, "K": k, "tolerated": tolerated, "first_pass": count}
+    return info, first
+
+
+def _fewest_outliers(result: SearchResult) -> int | None:
+    """The fewest certified outliers over the surviving (not dead-end) leaves."""
+    alive = result.leaf_kinds != LEAF_KINDS.index("dead_end")
+    return int(result.leaf_outliers[alive].min()) if alive.any() else None
+
+
+def _search_tuned(
+    beacon: BeaconData, options: MapOptions, settings: Settings, truth: Sequence[float] | None
+) -> BeaconResult:
+    """:func:`_search` with the budget of :func:`tuned_budget` (the first pass if empty)."""
+    info, first = tuned_budget(beacon, options, settings)
+    if info["tolerated"] is None:
+        return replace(first, truth=_truth(truth), budget=info)
+    fraction = fraction_for(info["tolerated"], len(beacon))
+    final = _search(beacon, options, replace(settings, outlier_fraction=fraction), truth)
+    return replace(final, budget=info, elapsed=first.elapsed + final.elapsed)
+
+
+def _truth(truth: Sequence[float] | None) -> tuple[float, ...] | None:
+    return None if truth is None else tuple(float(v) for v in truth)
+
+
+def _search(
+    beacon: BeaconData, opts: MapOptions, settings: Settings, truth: Sequence[float] | None
+) -> BeaconResult:
+    """One search of ``beacon`` with ``opts.model`` and ``settings`` as given."""
+    model = opts.model
     n, dim = len(beacon), beacon.dim
     budget = settings.budget(n)
     check_enough_measurements(beacon.id, n, budget, dim)
@@ -405,10 +598,23 @@ def search_beacon(
         stop_reason=result.stop_reason,
         stats=asdict(result.stats),
         elapsed=result.elapsed,
-        truth=None if truth is None else tuple(float(v) for v in truth),
+        truth=_truth(truth),
         search=result,
         extras=extras,
+        unknowns=_certified_unknowns(result, model, dim),
     )
+
+
+def _certified_unknowns(
+    result: SearchResult, model: RangeModel, dim: int
+) -> dict[str, tuple[float, float]]:
+    """Each extra unknown's interval over the surviving leaves (none survive: left out)."""
+    out = {}
+    for k, unknown in enumerate(model.extra_unknowns):
+        interval = result.surviving_interval(dim + k)
+        if interval is not None:
+            out[unknown.name] = interval
+    return out
 
 
 def _search_start(beacon: BeaconData, options: MapOptions, truth: Sequence[float] | None) -> Start:
@@ -449,7 +655,7 @@ def map_beacon(
     start = None
     if estimator.refines and "x0" not in opts.method_options:
         start = _search_start(beacon, opts, truth)
-    return estimator.estimate(beacon, opts.method_options, truth, start)
+    return estimator.estimate(_scaled(beacon, opts.range_scale), opts.method_options, truth, start)
 
 
 def _truth_for(
@@ -528,13 +734,16 @@ def map_beacons(
             overrides.pop("method", opts.method),
             overrides.pop("method_options", opts.method_options),
             model=model,
+            range_scale=overrides.pop("range_scale", opts.range_scale),
+            auto_outliers=overrides.pop("auto_outliers", opts.auto_outliers),
             **overrides,
         )
     check_names(opts.settings)
     chosen = data.select(beacons)
     truths = _truth_for(chosen, truth, selected=beacons is not None)
     for b in chosen.beacons:  # fail on bad input before any search runs
-        check_enough_measurements(b.id, len(b), opts.settings.budget(len(b)), b.dim)
+        budget = 0 if opts.auto_outliers is not None else opts.settings.budget(len(b))
+        check_enough_measurements(b.id, len(b), budget, b.dim)
         check_distinct_positions(b.id, b.positions, b.dim)
     started = time.perf_counter()
     done: list[BeaconOutcome]

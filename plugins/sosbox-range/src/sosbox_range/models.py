@@ -50,6 +50,8 @@ FloatArray = NDArray[np.float64]
 Corners = tuple[tuple[float, ...], tuple[float, ...]]
 _AXES = ("x", "y", "z")
 DIMS = (2, 3)
+#: Default width of ``s`` below which the scale model does not split it.
+DEFAULT_SCALE_RESOLUTION = 0.002
 
 
 @dataclass(frozen=True)
@@ -149,6 +151,15 @@ class RangeModel(ABC):
         extras = {u.name: (lo[n + k], hi[n + k]) for k, u in enumerate(self.extra_unknowns)}
         return (tuple(lo[:n]), tuple(hi[:n])), extras
 
+    def min_width(self, dim: int) -> tuple[float | None, ...] | None:
+        """The search's per-axis resolution (``Settings.min_width``) in ``dim`` dimensions.
+
+        None (here): every axis is a size axis, ``min_size`` is the product of
+        all widths.  A model with extra unknowns gives them a width, so that
+        ``min_size`` stays the position area (volume).
+        """
+        return None
+
     def to_dict(self) -> dict[str, Any]:
         """The model's entries of the JSON ``settings``."""
         return {"error_bound": self.error_bound}
@@ -247,15 +258,20 @@ class ScaledRange(RangeModel):
 
     The parameters are sound only for boxes with ``s >= s_min``; the search
     never leaves the initial interval.
+
+    ``scale_resolution`` is the width below which ``s`` is not split
+    (:meth:`min_width`); ``min_size`` then bounds the position area (volume).
     """
 
     bound: float
     scale_interval: tuple[float, float] = (0.8, 1.2)
+    scale_resolution: float = DEFAULT_SCALE_RESOLUTION
     name: ClassVar[str] = "scaled"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "bound", _check_bound(self.bound))
         object.__setattr__(self, "scale_interval", _check_scale(self.scale_interval))
+        object.__setattr__(self, "scale_resolution", _check_resolution(self.scale_resolution))
 
     @property
     def error_bound(self) -> float:
@@ -310,14 +326,29 @@ class ScaledRange(RangeModel):
         product = np.nextafter(r * self.scale_interval[1], np.inf)
         return np.asarray(np.nextafter(product + self.bound, np.inf))
 
+    def min_width(self, dim: int) -> tuple[float | None, ...]:
+        """The position axes are size axes; ``s`` stops at :attr:`scale_resolution`."""
+        return (*(None,) * dim, self.scale_resolution)
+
     def to_dict(self) -> dict[str, Any]:
-        return {"error_bound": self.bound, "model": self.name, "scale": list(self.scale_interval)}
+        return {
+            "error_bound": self.bound,
+            "model": self.name,
+            "scale": list(self.scale_interval),
+            "scale_resolution": self.scale_resolution,
+        }
 
 
 def _check_bound(e: Any) -> float:
     if isinstance(e, bool) or not isinstance(e, int | float) or not math.isfinite(e) or e < 0:
         raise ConfigError(f"error_bound must be a finite number >= 0, got {e!r}")
     return float(e)
+
+
+def _check_resolution(w: Any) -> float:
+    if isinstance(w, bool) or not isinstance(w, int | float) or not math.isfinite(w) or w <= 0:
+        raise ConfigError(f"scale_resolution must be a finite number > 0, got {w!r}")
+    return float(w)
 
 
 def _check_scale(interval: Any) -> tuple[float, float]:

@@ -46,13 +46,25 @@ def beacon_to_dict(b: BeaconOutcome) -> dict[str, Any]:
     out.update(_search_entries(b) if isinstance(b, BeaconResult) else _estimate_entries(b))
     if isinstance(b, EstimateResult) and b.details:
         out["details"] = b.details
-    if isinstance(b, BeaconResult) and b.extras:
-        out["extras"] = {k: list(v) for k, v in b.extras.items()}
+    if isinstance(b, BeaconResult):
+        out.update(_unknown_entries(b))
     if b.truth is not None:
         out["truth"] = list(b.truth)
         out["contains_truth"] = b.contains_truth
         out["error"] = b.error
         out["truth_cluster"] = b.truth_cluster if isinstance(b, BeaconResult) else None
+    return out
+
+
+def _unknown_entries(b: BeaconResult) -> dict[str, Any]:
+    """``extras`` (the best cluster's), the certified ``scale`` interval and the ``budget``."""
+    out: dict[str, Any] = {}
+    if b.extras:
+        out["extras"] = {k: list(v) for k, v in b.extras.items()}
+    if b.family.endswith("-scale"):
+        out["scale"] = None if b.scale is None else {"lo": b.scale[0], "hi": b.scale[1]}
+    if b.budget is not None:
+        out["budget"] = dict(b.budget)
     return out
 
 
@@ -141,6 +153,9 @@ def format_table(result: MappingResult) -> str:
     with_truth = any(b.truth is not None for b in result.beacons)
     unit = "m^2" if result.dim == 2 else "m^3"
     head = ["beacon", "box lo", "box hi", f"size [{unit}]", "estimate", "status"]
+    with_scale = any(u.name == "s" for u in result.options.model.extra_unknowns)
+    if with_scale:
+        head.insert(4, "s interval")
     if with_truth:
         head += ["error [m]", "contains truth"]
     rows = [head]
@@ -153,6 +168,9 @@ def format_table(result: MappingResult) -> str:
             _fmt(b.estimate),
             b.status,
         ]
+        if with_scale:
+            scale = b.scale if isinstance(b, BeaconResult) else None
+            row.insert(4, "-" if scale is None else f"[{scale[0]:.3f}, {scale[1]:.3f}]")
         if with_truth:
             row += [
                 "-" if b.error is None else f"{b.error:.3f}",

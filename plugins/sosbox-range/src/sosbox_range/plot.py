@@ -200,8 +200,14 @@ def render(
         if title:
             ax.set_title(title, fontsize=11)
     opts = result.options
-    frac = 100 * opts.settings.outlier_fraction
+    tolerated = f"{100 * opts.settings.outlier_fraction:g} %"
+    if opts.auto_outliers is not None:
+        tolerated = f"auto (K = {opts.auto_outliers:g})"
     band = f", error bound ±{opts.error_bound:g} m" if opts.error_bound > 0 else ""
+    if opts.model.extra_unknowns:
+        band += ", scale s unknown"
+    elif opts.range_scale is not None:
+        band += f", ranges scaled by {opts.range_scale:g}"
     title = "Robot trajectory and final beacon boxes"
     if opts.method != "sosbox":
         title = f"Robot trajectory and beacon estimates ({opts.method}: x)"
@@ -209,7 +215,7 @@ def render(
     size_name = "a = box area" if result.dim == 2 else "v = box volume"
     note = (
         f"r = % of ranges certified outliers, {size_name}\n"
-        f"tolerated outliers {frac:g} %{band}\nmin size {opts.settings.min_size:g}, "
+        f"tolerated outliers {tolerated}{band}\nmin size {opts.settings.min_size:g}, "
         f"backend {opts.settings.backend}"
     )
     handles = [
