@@ -38,7 +38,7 @@ demo: install
 	$(BIN)/sosbox map plugins/sosbox-range/src/sosbox_range/data/plaza1/ranges.csv \
 	    --truth plugins/sosbox-range/src/sosbox_range/data/plaza1/beacons.csv \
 	    --trajectory plugins/sosbox-range/src/sosbox_range/data/plaza1/trajectory.csv \
-	    --outliers 0.2 --error-bound 4 --min-size 0.01 \
+	    --model scale --error-bound 1 --outliers auto --min-size 0.01 \
 	    -o $(OUT)/plaza1.json --plot $(OUT)/plaza1.png
 
 test: $(VENV)/.test-installed

@@ -255,6 +255,7 @@ def test_file_and_line_are_named(sosbox_cli: Cli, tmp_path: Path) -> None:
 
 
 def test_plaza1_end_to_end(sosbox_cli: Cli, tmp_path: Path) -> None:
+    """The README's main job (make demo): the scale model with a data-tuned budget."""
     d = plaza1()
     out, png = tmp_path / "plaza1.json", tmp_path / "plaza1.png"
     run = sosbox_cli(
@@ -264,17 +265,19 @@ def test_plaza1_end_to_end(sosbox_cli: Cli, tmp_path: Path) -> None:
         d.beacons,
         "--trajectory",
         d.trajectory,
-        "--outliers",
-        "0.2",
+        "--model",
+        "scale",
         "--error-bound",
-        "4",
+        "1",
+        "--outliers",
+        "auto",
         "--min-size",
         "0.01",
         "-o",
         out,
         "--plot",
         png,
-    )  # the README's main job (make demo)
+    )
     assert run.returncode == 0, run.stderr
     doc = json.loads(out.read_text())
     assert sorted(b["id"] for b in doc["beacons"]) == ["0", "1", "5", "6"]
@@ -282,8 +285,23 @@ def test_plaza1_end_to_end(sosbox_cli: Cli, tmp_path: Path) -> None:
     for b in doc["beacons"]:
         assert b["stop_reason"] == "exhausted" and b["box"] is not None
         assert b["contains_truth"], (b["id"], b["box"])  # all four surveyed beacons
-        assert b["error"] < 5.0  # the boxes are biased by the ranges' +2.8 m bias, not lost
+        assert b["size"] < 3.0 and b["error"] < 0.35, (b["id"], b["size"], b["error"])
+        # Least squares of true distance against range gives 0.934 for every beacon.
+        assert b["scale"]["lo"] < 0.934 < b["scale"]["hi"]
     _assert_png(png)
+
+
+def test_plaza1_without_the_scale_is_contained_but_biased(sosbox_cli: Cli, tmp_path: Path) -> None:
+    d = plaza1()
+    out = tmp_path / "plaza1.json"
+    run = sosbox_cli(
+        "map", d.ranges, "--truth", d.beacons, "--outliers", "0.2", "--error-bound", "4",
+        "--min-size", "0.01", "-o", out, "--quiet",
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    for b in json.loads(out.read_text())["beacons"]:
+        assert b["stop_reason"] == "exhausted" and b["contains_truth"], (b["id"], b["box"])
+        assert b["error"] < 5.0  # biased by ranges that read about 7 % long, not lost
 
 
 @pytest.mark.parametrize(
