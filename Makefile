@@ -57,6 +57,10 @@ lint: install
 bench: install
 	$(BIN)/python benchmarks/bench_backends.py
 	$(BIN)/python benchmarks/bench_plaza1.py
+	$(BIN)/python benchmarks/bench_calibration.py
+	$(BIN)/python benchmarks/bench_soundness.py
+	$(BIN)/python benchmarks/bench_containment.py
+	$(BIN)/python benchmarks/bench_clusters.py
 
 clean:
 	rm -rf $(VENV) $(OLDEST) $(OUT) .pytest_cache .mypy_cache .ruff_cache
