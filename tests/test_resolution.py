@@ -21,9 +21,10 @@ from suite_support import range_family
 
 import sosbox
 from sosbox import ConfigError, QuadraticConstraint, Settings, SplitStrategy
+from sosbox.core.box import Box
 from sosbox.core.settings import load_toml
 from sosbox.engine.resolution import Resolution
-from sosbox.engine.result import ProjectedResult, SearchResult
+from sosbox.engine.result import ProjectedResult, SearchResult, SearchStats
 from sosbox.plugins.hookspecs import hookimpl
 from sosbox.plugins.manager import Registry, build_plugin_manager
 from sosbox.splitting.strategies import (
@@ -324,7 +325,14 @@ def test_projection_keeps_the_projected_truth(scale_result: SearchResult) -> Non
     assert plane.contains(truth) and not plane.contains([9.9, 9.9])
     best, full = plane.best, scale_result.best
     assert best is not None and full is not None
-    assert best.lo == full.lo[:2] and best.hi == full.hi[:2] and best.leaves == full.leaves
+    # Clusters of the plane are unions of the search's clusters (leaves join, never part).
+    assert set(full.leaves) <= set(best.leaves)
+    for c in scale_result.clusters:
+        assert sum(set(c.leaves) <= set(p.leaves) for p in plane.clusters) == 1
+    assert sorted(i for p in plane.clusters for i in p.leaves) == list(range(plane.n_leaves))
+    members = list(best.leaves)
+    assert best.lo == tuple(plane.leaves_lo[members].min(axis=0))
+    assert best.hi == tuple(plane.leaves_hi[members].max(axis=0))
     assert best.box.contains(truth)
     assert any(c.box.contains(truth) for c in plane.clusters)
     assert plane.initial_box.lo == (-10.0, -10.0) and plane.initial_box.hi == (10.0, 10.0)
@@ -338,7 +346,7 @@ def test_projection_json_and_composition(scale_result: SearchResult) -> None:
     assert list(d)[:2] == ["family", "axes"] and d["axes"] == [2, 0]
     assert d["initial_box"] == {"lo": [0.8, -10.0], "hi": [1.2, 10.0]}
     assert all(len(leaf["lo"]) == 2 for leaf in d["leaves"])
-    assert d["best"]["lo"] == [scale_result.clusters[0].lo[2], scale_result.clusters[0].lo[0]]
+    assert d["best"]["lo"] == list(swapped.leaves_lo[list(swapped.clusters[0].leaves)].min(axis=0))
     assert "axes" not in scale_result.to_dict(include_leaves=False)
     # Axes of a projection of a projection are those of the search.
     assert swapped.project([1]).axes == (0,)
@@ -348,6 +356,43 @@ def test_projection_json_and_composition(scale_result: SearchResult) -> None:
     for bad in ([], [0, 0], [3], [-1], "01", [0.5]):
         with pytest.raises(ValueError):
             scale_result.project(bad)  # type: ignore[arg-type]
+
+
+def _two_leaf_result(gap_x: float) -> SearchResult:
+    """A result of two resolved leaves at two scales, ``gap_x`` apart on x."""
+    lo = np.array([[0.0, 0.0, 0.90], [1.0 + gap_x, 0.0, 0.95]])
+    hi = lo + np.array([1.0, 1.0, 0.01])
+    return SearchResult(
+        family="two-leaves",
+        initial_box=Box((0.0, 0.0, 0.8), (4.0, 4.0, 1.2)),
+        n_measurements=5,
+        outliers_tolerated=1,
+        leaves_lo=lo,
+        leaves_hi=hi,
+        leaf_outliers=np.array([1, 0]),
+        leaf_kinds=np.zeros(2, dtype=np.int8),
+        clusters=[],
+        stop_reason="exhausted",
+        stats=SearchStats(),
+        settings={},
+        elapsed=0.0,
+    )
+
+
+def test_projection_joins_leaves_apart_only_on_a_dropped_axis() -> None:
+    touching = _two_leaf_result(0.0).project([0, 1])
+    assert len(touching.clusters) == 1
+    best = touching.best
+    assert best is not None and best.leaves == (0, 1) and best.outliers == 0
+    assert best.lo == (0.0, 0.0) and best.hi == (2.0, 1.0)
+    # A gap on a kept axis separates them, unless ``gap`` bridges it.
+    apart = _two_leaf_result(0.05)
+    assert len(apart.project([0, 1]).clusters) == 2
+    assert len(apart.project([0, 1], gap=0.05).clusters) == 1
+    assert len(apart.project([0, 1], gap=0.04).clusters) == 2
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="gap"):
+            apart.project([0, 1], gap=bad)
 
 
 def test_surviving_interval_on_one_axis(scale_result: SearchResult) -> None:

@@ -1,6 +1,6 @@
-"""Clusters of the leaves and their ranking, assembled into a :class:`SearchResult`.
+"""Clusters of the leaves and their ranking.
 
-Leaves are sorted by lower corner and grouped into connected components
+Leaves are grouped into connected components
 (:func:`~sosbox.engine.clusters.connected_components`, touching within
 :func:`cluster_tol`), dead ends apart from the other leaves.  Clusters are
 ranked by: has a resolved leaf (first); size of its smallest leaf (clusters
@@ -10,18 +10,65 @@ smallest hull; lowest corner.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from sosbox.core.box import Box, FloatArray, box_sizes
+from sosbox.core.box import Box, box_sizes
 from sosbox.engine.clusters import connected_components
-from sosbox.engine.context import SearchContext
 from sosbox.engine.leaves import LeafKind, LeafSet
-from sosbox.engine.result import Cluster, SearchResult
 
-__all__ = ["build_result", "cluster_labels", "cluster_tol", "rank_clusters"]
+__all__ = ["Cluster", "cluster_labels", "cluster_tol", "rank_clusters"]
+
+
+@dataclass(frozen=True)
+class Cluster:
+    """A connected set of leaves.
+
+    Attributes
+    ----------
+    lo, hi
+        Hull of the cluster's leaves.
+    support
+        Number of leaves in the cluster.
+    outliers
+        Fewest certified-inconsistent measurements among its leaves.
+    leaves
+        Indices into the result's leaves.
+    """
+
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+    support: int
+    outliers: int
+    leaves: tuple[int, ...]
+
+    @property
+    def box(self) -> Box:
+        """The hull as a :class:`~sosbox.core.box.Box`."""
+        return Box(self.lo, self.hi)
+
+    def project(self, axes: Sequence[int]) -> Cluster:
+        """The cluster with its hull restricted to ``axes`` (in that order)."""
+        return replace(self, lo=tuple(self.lo[k] for k in axes), hi=tuple(self.hi[k] for k in axes))
+
+    @property
+    def size(self) -> float:
+        """Product of the hull's widths."""
+        return float(np.prod(np.subtract(self.hi, self.lo)))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {
+            "lo": list(self.lo),
+            "hi": list(self.hi),
+            "size": self.size,
+            "support": self.support,
+            "outliers": self.outliers,
+        }
 
 
 def cluster_tol(box: Box) -> float:
@@ -82,34 +129,3 @@ def rank_clusters(leaves: LeafSet, labels: NDArray[np.int64]) -> list[Cluster]:
         ranked.append((key, cluster))
     ranked.sort(key=lambda item: item[0])
     return [cluster for _, cluster in ranked]
-
-
-def build_result(
-    ctx: SearchContext,
-    box: Box,
-    leaves: LeafSet,
-    explored: list[tuple[FloatArray, FloatArray]],
-    stop_reason: str,
-) -> SearchResult:
-    """The :class:`SearchResult`: leaves sorted by lower corner, ranked clusters, counters.
-
-    ``elapsed`` and ``backend_info`` are left for the caller to fill in.
-    """
-    leaves = leaves.sorted_by_corner()
-    clusters = rank_clusters(leaves, cluster_labels(leaves, cluster_tol(box)))
-    return SearchResult(
-        family=ctx.family.name,
-        initial_box=box,
-        n_measurements=ctx.N,
-        outliers_tolerated=ctx.budget,
-        leaves_lo=leaves.lo,
-        leaves_hi=leaves.hi,
-        leaf_outliers=leaves.outliers,
-        leaf_kinds=leaves.kind,
-        clusters=clusters,
-        stop_reason=stop_reason,
-        stats=ctx.stats,
-        settings=ctx.settings.to_dict(),
-        elapsed=0.0,
-        explored=explored,
-    )

@@ -13,7 +13,8 @@ from numpy.typing import NDArray
 
 from sosbox.core.box import Box, FloatArray, box_sizes, points_in_boxes
 from sosbox.core.recentre import shift_outward
-from sosbox.engine.leaves import LEAF_KINDS, LeafKind
+from sosbox.engine.leaves import LEAF_KINDS, LeafKind, LeafSet
+from sosbox.engine.ranking import Cluster, cluster_labels, cluster_tol, rank_clusters
 
 __all__ = [
     "LEAF_KINDS",
@@ -57,53 +58,6 @@ class SearchStats:
     solver_errors: int = 0
     fallback_splits: int = 0
     tightened: int = 0
-
-
-@dataclass(frozen=True)
-class Cluster:
-    """A connected set of leaves.
-
-    Attributes
-    ----------
-    lo, hi
-        Hull of the cluster's leaves.
-    support
-        Number of leaves in the cluster.
-    outliers
-        Fewest certified-inconsistent measurements among its leaves.
-    leaves
-        Indices into the result's leaves.
-    """
-
-    lo: tuple[float, ...]
-    hi: tuple[float, ...]
-    support: int
-    outliers: int
-    leaves: tuple[int, ...]
-
-    @property
-    def box(self) -> Box:
-        """The hull as a :class:`~sosbox.core.box.Box`."""
-        return Box(self.lo, self.hi)
-
-    def project(self, axes: Sequence[int]) -> Cluster:
-        """The cluster with its hull restricted to ``axes`` (in that order)."""
-        return replace(self, lo=tuple(self.lo[k] for k in axes), hi=tuple(self.hi[k] for k in axes))
-
-    @property
-    def size(self) -> float:
-        """Product of the hull's widths."""
-        return float(np.prod(np.subtract(self.hi, self.lo)))
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready form."""
-        return {
-            "lo": list(self.lo),
-            "hi": list(self.hi),
-            "size": self.size,
-            "support": self.support,
-            "outliers": self.outliers,
-        }
 
 
 @dataclass
@@ -248,32 +202,50 @@ class SearchResult:
             return None
         return float(self.leaves_lo[alive, k].min()), float(self.leaves_hi[alive, k].max())
 
-    def project(self, axes: Sequence[int]) -> ProjectedResult:
+    def project(self, axes: Sequence[int], gap: float | None = None) -> ProjectedResult:
         """The result on the axes ``axes`` (in that order): every box restricted to them.
 
-        Leaves, cluster hulls, the initial box and the explored boxes keep
-        their coordinates on ``axes``; clusters keep their members and their
-        ranking (``best`` is the projection of this result's best cluster).
-        A point lies in a projected leaf iff some point of the leaf projects
-        onto it, so :meth:`contains` on the projection holds every projected
-        point with at most ``outliers_tolerated`` violated measurements.
-        Projected leaves may overlap.
+        Leaves, the initial box and the explored boxes keep their coordinates
+        on ``axes``.  A point lies in a projected leaf iff some point of the
+        leaf projects onto it, so :meth:`contains` on the projection holds
+        every projected point with at most ``outliers_tolerated`` violated
+        measurements.  Projected leaves may overlap.
+
+        The clusters are those of the projection: projected leaves within
+        ``gap`` of each other on every axis are connected (default: the
+        search's own tolerance, ``1e-9`` of the projected initial box's
+        largest width), dead ends apart, ranked as in the search.  Leaves
+        apart in the full space (at two values of an unprojected unknown) may
+        so join one cluster.
+
+        Raises
+        ------
+        ValueError
+            ``axes`` not distinct indices of this result's axes, or ``gap``
+            negative or not finite.
         """
         picked = _axes(axes, self.dim)
         cols = list(picked)
+        if gap is not None and not (np.isfinite(gap) and gap >= 0):
+            raise ValueError(f"gap must be a finite number >= 0, got {gap!r}")
 
         def cut(lo: FloatArray, hi: FloatArray) -> tuple[FloatArray, FloatArray]:
             return lo[..., cols], hi[..., cols]
 
+        initial = Box(
+            tuple(self.initial_box.lo[k] for k in cols),
+            tuple(self.initial_box.hi[k] for k in cols),
+        )
+        leaves = LeafSet(
+            self.leaves_lo[:, cols], self.leaves_hi[:, cols], self.leaf_outliers, self.leaf_kinds
+        )
+        tol = cluster_tol(initial) if gap is None else float(gap)
         values = {f.name: getattr(self, f.name) for f in fields(SearchResult)}
         values.update(
-            initial_box=Box(
-                tuple(self.initial_box.lo[k] for k in cols),
-                tuple(self.initial_box.hi[k] for k in cols),
-            ),
-            leaves_lo=self.leaves_lo[:, cols],
-            leaves_hi=self.leaves_hi[:, cols],
-            clusters=[c.project(cols) for c in self.clusters],
+            initial_box=initial,
+            leaves_lo=leaves.lo,
+            leaves_hi=leaves.hi,
+            clusters=rank_clusters(leaves, cluster_labels(leaves, tol)) if len(leaves) else [],
             explored=[cut(lo, hi) for lo, hi in self.explored],
         )
         return ProjectedResult(**values, axes=tuple(self._source_axes()[k] for k in cols))

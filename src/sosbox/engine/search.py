@@ -18,8 +18,8 @@ leaf, the smallest consistent box along its branch.  The parts:
   may still be split;
 * :mod:`~sosbox.engine.levels`: the level loop, split and fallback;
 * :mod:`~sosbox.engine.tighten`: more levels for small loose clusters;
-* :mod:`~sosbox.engine.ranking`: clusters and their ranking into the
-  :class:`~sosbox.engine.result.SearchResult`.
+* :mod:`~sosbox.engine.ranking`: clusters of the leaves and their ranking,
+  assembled here into the :class:`~sosbox.engine.result.SearchResult`.
 """
 
 from __future__ import annotations
@@ -33,8 +33,9 @@ from sosbox.core.box import Box, FloatArray
 from sosbox.core.settings import Settings
 from sosbox.core.template import FamilyTemplate
 from sosbox.engine.context import SearchContext
+from sosbox.engine.leaves import LeafSet
 from sosbox.engine.levels import ProgressCallback, run_levels
-from sosbox.engine.ranking import build_result, cluster_tol
+from sosbox.engine.ranking import cluster_labels, cluster_tol, rank_clusters
 from sosbox.engine.result import SearchResult
 from sosbox.engine.tighten import tighten
 from sosbox.errors import ConfigError
@@ -103,4 +104,35 @@ def _run(
     if outcome.stop_reason == "exhausted" and len(leaves):
         leaves = tighten(ctx, leaves, split, fallback, cluster_tol(box))
     ctx.stats.solver_errors = ctx.call.solver_errors()
-    return build_result(ctx, box, leaves, outcome.explored, outcome.stop_reason)
+    return _build_result(ctx, box, leaves, outcome.explored, outcome.stop_reason)
+
+
+def _build_result(
+    ctx: SearchContext,
+    box: Box,
+    leaves: LeafSet,
+    explored: list[tuple[FloatArray, FloatArray]],
+    stop_reason: str,
+) -> SearchResult:
+    """The :class:`SearchResult`: leaves sorted by lower corner, ranked clusters, counters.
+
+    ``elapsed`` and ``backend_info`` are left for the caller to fill in.
+    """
+    leaves = leaves.sorted_by_corner()
+    clusters = rank_clusters(leaves, cluster_labels(leaves, cluster_tol(box)))
+    return SearchResult(
+        family=ctx.family.name,
+        initial_box=box,
+        n_measurements=ctx.N,
+        outliers_tolerated=ctx.budget,
+        leaves_lo=leaves.lo,
+        leaves_hi=leaves.hi,
+        leaf_outliers=leaves.outliers,
+        leaf_kinds=leaves.kind,
+        clusters=clusters,
+        stop_reason=stop_reason,
+        stats=ctx.stats,
+        settings=ctx.settings.to_dict(),
+        elapsed=0.0,
+        explored=explored,
+    )
