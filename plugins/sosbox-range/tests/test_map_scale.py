@@ -13,9 +13,13 @@ import synthetic
 from numpy.typing import NDArray
 
 from sosbox.cli.main import main
+from sosbox.core.box import Box
+from sosbox.engine.result import LEAF_KINDS, SearchResult, SearchStats
 from sosbox.plugin_api import Settings
 from sosbox_range import BeaconData, MapOptions
 from sosbox_range.mapping import (
+    _position_clusters,
+    _status,
     auto_tolerated,
     first_pass_budgets,
     fraction_for,
@@ -305,3 +309,48 @@ def test_plaza1_one_beacon_with_auto_budget() -> None:
     assert res.contains_truth and res.size is not None and res.size <= 2.5
     assert res.error is not None and res.error <= 0.3
     assert res.scale is not None and res.scale[0] <= 0.934 <= res.scale[1]
+
+
+# --- clusters of the position projection ---------------------------------------------
+
+
+def _ridge_result(lo_rows: list[list[float]], kinds: list[int]) -> SearchResult:
+    """Leaves of ``0.1 x 0.1 x 0.002`` (x, y, s) boxes at the given lower corners."""
+    lo = np.asarray(lo_rows, dtype=np.float64)
+    hi = lo + np.array([0.1, 0.1, 0.002])
+    return SearchResult(
+        family="range2d-scale",
+        initial_box=Box((-10.0, -10.0, 0.8), (10.0, 10.0, 1.2)),
+        n_measurements=50,
+        outliers_tolerated=5,
+        leaves_lo=lo,
+        leaves_hi=hi,
+        leaf_outliers=np.arange(len(lo_rows), dtype=np.int64),
+        leaf_kinds=np.asarray(kinds, dtype=np.int8),
+        clusters=[],
+        stop_reason="exhausted",
+        stats=SearchStats(),
+        settings={},
+        elapsed=0.0,
+    )
+
+
+def test_leaves_beside_the_ridge_are_one_place_but_a_mirror_image_is_another() -> None:
+    resolved = LEAF_KINDS.index("resolved")
+    # Two leaves side by side in position at two scales (apart in x, y, s), a third
+    # 0.05 m beside them (less than a leaf) at a third scale.
+    near = _ridge_result([[0.0, 0.0, 0.93], [0.1, 0.0, 0.95], [0.25, 0.0, 0.91]], [resolved] * 3)
+    clusters = _position_clusters(near, 2)
+    assert len(clusters) == 1
+    (one,) = clusters
+    assert one.leaves == (0, 1, 2) and one.outliers == 0
+    assert one.lo == pytest.approx((0.0, 0.0, 0.91)) and one.hi == pytest.approx((0.35, 0.1, 0.952))
+    assert _status(near, clusters, 5, 50, 2)[0] == "ok"
+    # The search's own clusters (in x, y, s) would have called it ambiguous.
+    assert _status(near, near.project([0, 1, 2]).clusters, 5, 50, 2)[0] == "ambiguous"
+    # A leaf metres away is a second place.
+    far = _ridge_result([[0.0, 0.0, 0.93], [0.1, 0.0, 0.95], [4.0, 3.0, 0.93]], [resolved] * 3)
+    clusters = _position_clusters(far, 2)
+    assert [c.leaves for c in clusters] == [(0, 1), (2,)]
+    status, message = _status(far, clusters, 5, 50, 2)
+    assert status == "ambiguous" and "2 separate clusters" in message

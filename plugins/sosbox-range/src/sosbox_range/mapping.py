@@ -385,8 +385,10 @@ def _fill(result: SearchResult, cluster: Cluster, dim: int) -> float:
     return float(grid.mean())
 
 
-def _status(result: SearchResult, budget: int, n: int, dim: int) -> tuple[str, str]:
-    best = result.best
+def _status(
+    result: SearchResult, clusters: Sequence[Cluster], budget: int, n: int, dim: int
+) -> tuple[str, str]:
+    best = clusters[0] if clusters else None
     if result.stop_reason != "exhausted":
         return "unfinished", f"stopped by the {result.stop_reason} guard before min_size"
     if best is None:
@@ -395,9 +397,7 @@ def _status(result: SearchResult, budget: int, n: int, dim: int) -> tuple[str, s
             "than tolerated or too small an error bound"
         )
     resolved = LEAF_KINDS.index("resolved")
-    n_resolved = sum(
-        bool(np.any(result.leaf_kinds[list(c.leaves)] == resolved)) for c in result.clusters
-    )
+    n_resolved = sum(bool(np.any(result.leaf_kinds[list(c.leaves)] == resolved)) for c in clusters)
     if n_resolved == 0:
         return "dead_end", "no sub-box of the best box survived: the box is above min_size"
     if n_resolved > 1:
@@ -576,8 +576,9 @@ def _search(
     result = search(model.template(dim), local.parameters, (local_lo, local_hi), settings=settings)
     if local.moved:
         result = result.translated(np.concatenate([local.origin, np.zeros(len(lo) - dim)]))
-    best = result.best
-    status, message = _status(result, result.outliers_tolerated, n, dim)
+    clusters = _position_clusters(result, dim) if model.extra_unknowns else result.clusters
+    best = clusters[0] if clusters else None
+    status, message = _status(result, clusters, result.outliers_tolerated, n, dim)
     kinds = {k: int(np.sum(result.leaf_kinds == i)) for i, k in enumerate(LEAF_KINDS)}
     initial, _ = model.split((tuple(map(float, lo)), tuple(map(float, hi))))
     box, extras = (None, {}) if best is None else model.split((best.lo, best.hi))
@@ -590,7 +591,7 @@ def _search(
         initial_box=initial,
         box=box,
         outliers=None if best is None else best.outliers,
-        clusters=tuple(result.clusters),
+        clusters=tuple(clusters),
         leaves=result.n_leaves,
         leaf_kinds=kinds,
         status=status,
@@ -603,6 +604,33 @@ def _search(
         extras=extras,
         unknowns=_certified_unknowns(result, model, dim),
     )
+
+
+def _position_clusters(result: SearchResult, dim: int) -> list[Cluster]:
+    """The clusters of the leaves' position projection, each with its hull on every axis.
+
+    With an extra unknown (the scale) the consistent set is a ridge along
+    which position and ``s`` trade off; leaves at neighbouring positions but
+    different ``s`` need not touch, so clusters of the full space split one
+    place into pieces.  Leaves are joined when their positions are within one
+    leaf width (the largest position width of a resolved leaf): gaps narrower
+    than the paving's resolution say nothing about a second place.
+    """
+    resolved = result.leaf_kinds == LEAF_KINDS.index("resolved")
+    widths = (result.leaves_hi - result.leaves_lo)[resolved, :dim]
+    gap = float(widths.max()) if widths.size else None
+    plane = result.project(range(dim), gap=gap)
+    lifted = []
+    for c in plane.clusters:
+        members = list(c.leaves)
+        lifted.append(
+            replace(
+                c,
+                lo=tuple(float(v) for v in result.leaves_lo[members].min(axis=0)),
+                hi=tuple(float(v) for v in result.leaves_hi[members].max(axis=0)),
+            )
+        )
+    return lifted
 
 
 def _certified_unknowns(

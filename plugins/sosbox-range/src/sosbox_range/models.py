@@ -72,6 +72,8 @@ class RangeModel(ABC):
 
     #: Short name (``exact``, ``bounded``, ``scaled``).
     name: ClassVar[str]
+    #: What follows ``range2d`` / ``range3d`` in the family names (``""``, ``"-bounded"``).
+    family_suffix: ClassVar[str]
 
     @property
     def extra_unknowns(self) -> tuple[Unknown, ...]:
@@ -84,9 +86,9 @@ class RangeModel(ABC):
         return 0.0
 
     @classmethod
-    @abstractmethod
     def family_for(cls, dim: int) -> str:
         """The registered family name of this model in ``dim`` dimensions."""
+        return f"range{dim}d{cls.family_suffix}"
 
     @classmethod
     @abstractmethod
@@ -170,10 +172,7 @@ class ExactRange(RangeModel):
     """The reference paper's model: ``f(x; p, r) = r^2 - |x - p|^2 = 0``."""
 
     name: ClassVar[str] = "exact"
-
-    @classmethod
-    def family_for(cls, dim: int) -> str:
-        return f"range{dim}d"
+    family_suffix: ClassVar[str] = ""
 
     @classmethod
     def describe(cls, dim: int) -> str:
@@ -191,16 +190,10 @@ class ExactRange(RangeModel):
 
 
 @dataclass(frozen=True)
-class BoundedError(RangeModel):
-    """Bounded error ``e``: the beacon lies at a distance in ``[r - e, r + e]``.
-
-    As constraints, ``(r + e)^2 - |x - p|^2 >= 0`` and ``|x - p|^2 - r_lo^2 >= 0`` with
-    ``r_lo = max(r - e, 0)``, a parameter of its own so that both constraints
-    stay polynomial in the parameters (exact verification works).
-    """
+class _ErrorBand(RangeModel):
+    """A model whose ranges hold within an error band of half-width ``bound``."""
 
     bound: float
-    name: ClassVar[str] = "bounded"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "bound", _check_bound(self.bound))
@@ -209,9 +202,25 @@ class BoundedError(RangeModel):
     def error_bound(self) -> float:
         return self.bound
 
-    @classmethod
-    def family_for(cls, dim: int) -> str:
-        return f"range{dim}d-bounded"
+    def _columns(
+        self, positions: FloatArray, ranges: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The robot positions, the ranges and the bound per range, as float arrays."""
+        r = np.asarray(ranges, dtype=np.float64)
+        return np.asarray(positions, dtype=np.float64), r, np.full_like(r, self.bound)
+
+
+@dataclass(frozen=True)
+class BoundedError(_ErrorBand):
+    """Bounded error ``e``: the beacon lies at a distance in ``[r - e, r + e]``.
+
+    As constraints, ``(r + e)^2 - |x - p|^2 >= 0`` and ``|x - p|^2 - r_lo^2 >= 0`` with
+    ``r_lo = max(r - e, 0)``, a parameter of its own so that both constraints
+    stay polynomial in the parameters (exact verification works).
+    """
+
+    name: ClassVar[str] = "bounded"
+    family_suffix: ClassVar[str] = "-bounded"
 
     @classmethod
     def describe(cls, dim: int) -> str:
@@ -230,14 +239,12 @@ class BoundedError(RangeModel):
     def parameters(self, positions: FloatArray, ranges: FloatArray) -> FloatArray:
         """``(p_1, ..., p_n, r, e, r_lo)``, ``r - e`` rounded down so that the band
         never excludes a distance the model allows."""
-        pos = np.asarray(positions, dtype=np.float64)
-        r = np.asarray(ranges, dtype=np.float64)
-        e = np.full_like(r, self.bound)
+        pos, r, e = self._columns(positions, ranges)
         return np.column_stack([pos, r, e, np.maximum(subtract_rounded_down(r, e), 0.0)])
 
 
 @dataclass(frozen=True)
-class ScaledRange(RangeModel):
+class ScaledRange(_ErrorBand):
     """Ranges read with an unknown scale ``s``: ``|s r - |x - p|| <= e``, unknowns ``(x, s)``.
 
     Per measurement, with parameters ``(p, r, e, a, b)``::
@@ -263,28 +270,20 @@ class ScaledRange(RangeModel):
     (:meth:`min_width`); ``min_size`` then bounds the position area (volume).
     """
 
-    bound: float
     scale_interval: tuple[float, float] = (0.8, 1.2)
     scale_resolution: float = DEFAULT_SCALE_RESOLUTION
     name: ClassVar[str] = "scaled"
+    family_suffix: ClassVar[str] = "-scale"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "bound", _check_bound(self.bound))
+        super().__post_init__()
         object.__setattr__(self, "scale_interval", _check_scale(self.scale_interval))
         object.__setattr__(self, "scale_resolution", _check_resolution(self.scale_resolution))
-
-    @property
-    def error_bound(self) -> float:
-        return self.bound
 
     @property
     def extra_unknowns(self) -> tuple[Unknown, ...]:
         """The scale ``s`` over :attr:`scale_interval`."""
         return (Unknown("s", self.scale_interval),)
-
-    @classmethod
-    def family_for(cls, dim: int) -> str:
-        return f"range{dim}d-scale"
 
     @classmethod
     def describe(cls, dim: int) -> str:
@@ -309,9 +308,7 @@ class ScaledRange(RangeModel):
 
     def parameters(self, positions: FloatArray, ranges: FloatArray) -> FloatArray:
         """``(p_1, ..., p_n, r, e, a, b)``: ``(a, b) = (r, e)`` where ``r s_min >= e``, else 0."""
-        pos = np.asarray(positions, dtype=np.float64)
-        r = np.asarray(ranges, dtype=np.float64)
-        e = np.full_like(r, self.bound)
+        pos, r, e = self._columns(positions, ranges)
         valid = self.lower_valid(r)
         return np.column_stack([pos, r, e, np.where(valid, r, 0.0), np.where(valid, e, 0.0)])
 
