@@ -22,6 +22,14 @@ CPU time per beacon with ``time.process_time``.
    interval containing 0.934.
 4. Reference: the old settings ``--outliers 0.2 --error-bound 4`` (range
    model, min size 0.01) on Plaza1.
+5. The floor of the rule, by brute force (``exact_consistent_set.py``, no
+   SOS): on a grid around the truth, the fewest ranges any allowed ``s``
+   violates.  Two checks and one figure per beacon of parts 1 and 2:
+   every grid point with at most sosbox's budget of violations lies in
+   sosbox's surviving leaves (soundness, independently); the grid's fewest
+   count is at least sosbox's ``c_min`` (a certified lower bound); and the
+   hull of the set that the ``K = 4`` rule gives with the grid's (nearly
+   exact) minimum, the size no resolution of the search can beat.
 
 Exit status 1 if a true position falls outside its box (a containment
 failure), else 0 (targets not met are reported, not failed).
@@ -35,6 +43,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+from exact_consistent_set import consistent_hull, fewest_violations
 
 from sosbox_range import BeaconData, MapOptions, load_measurements, load_truth, search_beacon
 from sosbox_range.calibration import calibrate
@@ -101,13 +110,19 @@ def least_squares_scale(beacon: BeaconData, truth: Sequence[float]) -> float:
     return float(np.dot(d, r) / np.dot(r, r))
 
 
-def part1(data: Measurements, truth: dict[str, tuple[float, ...]]) -> None:
+Mapped = dict[str, tuple[BeaconResult, tuple[float, float]]]
+
+
+def part1(data: Measurements, truth: dict[str, tuple[float, ...]]) -> Mapped:
     print("**1. `--model scale --error-bound 1 --outliers auto`, no calibration**\n")
     head = ["min size", *(f"B{b}: m² / inside / error / CPU" for b in ORDER), "run CPU [s]"]
     rows = []
+    kept: Mapped = {}
     for min_size in (0.01, 0.003):
         opts = MapOptions.create(model=ScaledRange(E), auto_outliers=4.0, min_size=min_size)
         results = [mapped(data.beacon(b), opts, truth[b], f"1 ({min_size})") for b in ORDER]
+        if min_size == 0.01:
+            kept = {b: (r, (0.8, 1.2)) for b, (r, _) in zip(ORDER, results, strict=True)}
         cells = [
             f"{size(r):.2f} / {yes(r.contains_truth)} / {error(r):.2f} m / {cpu:.1f} s"
             for r, cpu in results
@@ -126,9 +141,10 @@ def part1(data: Measurements, truth: dict[str, tuple[float, ...]]) -> None:
             f"{worst_err:.2f} m, most CPU {worst_cpu:.1f} s",
         )
     table(head, rows)
+    return kept
 
 
-def part2(data: Measurements, truth: dict[str, tuple[float, ...]]) -> None:
+def part2(data: Measurements, truth: dict[str, tuple[float, ...]]) -> Mapped:
     print(
         f"**2. Leave one out: calibrate on the other three (E = 1, outliers {CAL_FRACTION}), "
         "map with `--model scale --calibration` (min size 0.01)**\n"
@@ -137,6 +153,7 @@ def part2(data: Measurements, truth: dict[str, tuple[float, ...]]) -> None:
     head += ["certified s", "s_ls in it", "CPU [s]"]
     rows = []
     stats: dict[str, list[tuple[BeaconResult, bool]]] = {"auto": [], "fixed": []}
+    kept: Mapped = {}
     for b in ORDER:
         others = {k: v for k, v in truth.items() if k != b}
         cal, cal_cpu = timed(lambda others=others: calibrate(data, others, E, CAL_FRACTION))
@@ -153,6 +170,8 @@ def part2(data: Measurements, truth: dict[str, tuple[float, ...]]) -> None:
             s = r.scale
             holds = s is not None and s[0] <= s_ls <= s[1]
             stats[mode].append((r, holds))
+            if mode == "auto":
+                kept[b] = (r, (cal.lo, cal.hi))
             rows.append(
                 [
                     f"B{b}",
@@ -182,6 +201,7 @@ def part2(data: Measurements, truth: dict[str, tuple[float, ...]]) -> None:
             f"{inside}/4 inside, largest box {worst_size:.3f} m², largest error "
             f"{worst_err:.3f} m, s_ls inside {held}/4",
         )
+    return kept
 
 
 def synthetic_3d(seed: int = 2026, n: int = 300) -> tuple[list[BeaconData], dict[str, Any]]:
@@ -260,6 +280,64 @@ def part4(data: Measurements, truth: dict[str, tuple[float, ...]]) -> None:
     table(["beacon", "m²", "inside", "error", "CPU [s]"], rows)
 
 
+def part5(data: Measurements, truth: dict[str, tuple[float, ...]], runs: dict[str, Mapped]) -> None:
+    print("**5. Brute-force reference (grid, no SOS): sosbox's box against the consistent set**\n")
+    head = ["run", "beacon", "sosbox c_min / budget", "grid fewest", "grid points outside sosbox"]
+    head += ["sosbox box m²", "grid hull at sosbox's budget", "K = 4 rule on the grid's fewest"]
+    rows, lost, rule_sizes = [], 0, {name: [] for name in runs}
+    for name, mapped_run in runs.items():
+        half, step = (1.8, 0.025) if name.startswith("1") else (1.2, 0.02)
+        for b, (r, scale) in mapped_run.items():
+            beacon, centre = data.beacon(b), np.asarray(truth[b])
+            assert r.budget is not None and r.search is not None
+            same = consistent_hull(
+                beacon.positions, beacon.ranges, E, scale, centre, half, step, r.outliers_tolerated
+            )
+            rule = consistent_hull(beacon.positions, beacon.ranges, E, scale, centre, half, step)
+            outside = _grid_points_outside(r, beacon, scale, centre, half, step)
+            lost += outside
+            rule_sizes[name].append(rule.area)
+            edge = " (window edge)" if same.at_window_edge or rule.at_window_edge else ""
+            rows.append(
+                [
+                    name,
+                    f"B{b}",
+                    f"{r.budget['c_min']} / {r.outliers_tolerated}",
+                    f"{same.fewest}",
+                    f"{outside}",
+                    f"{size(r):.2f}",
+                    f"{same.area:.2f} m²",
+                    f"{rule.area:.2f} m² (c = {rule.fewest}, budget {rule.tolerated}){edge}",
+                ]
+            )
+            if same.fewest < r.budget["c_min"]:
+                failures.append(f"5: beacon {b}: grid fewest {same.fewest} < c_min")
+    table(head, rows)
+    if lost:
+        failures.append(f"5: {lost} consistent grid points outside sosbox's leaves")
+    for name, sizes in rule_sizes.items():
+        print(f"- {name}: the rule's own floor, largest box {max(sizes):.2f} m²")
+    print()
+
+
+def _grid_points_outside(
+    r: BeaconResult,
+    beacon: BeaconData,
+    scale: tuple[float, float],
+    centre: np.ndarray,
+    half: float,
+    step: float,
+) -> int:
+    """Grid points with at most sosbox's budget of violations that no surviving leaf holds."""
+    assert r.search is not None
+    axis = np.arange(-half, half + step / 2, step)
+    mesh = np.meshgrid(*(c + axis for c in centre), indexing="ij")
+    points = np.stack([m.ravel() for m in mesh], axis=1)
+    counts = fewest_violations(points, beacon.positions, beacon.ranges, E, scale)
+    plane = r.search.project(range(beacon.dim))
+    return sum(not plane.contains(p) for p in points[counts <= r.outliers_tolerated])
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.parse_args()
@@ -268,10 +346,15 @@ def main() -> int:
     truth = load_truth(d.beacons)
     print(f"Plaza1: {len(data.beacons)} beacons, {data.n_measurements} ranges, E = {E:g} m\n")
     wall0, cpu0 = time.perf_counter(), time.process_time()
-    part1(data, truth)
-    part2(data, truth)
+    no_calibration = part1(data, truth)
+    leave_one_out = part2(data, truth)
     part3()
     part4(data, truth)
+    part5(
+        data,
+        truth,
+        {"1 (no calibration)": no_calibration, "2 (leave one out, auto)": leave_one_out},
+    )
     print("**Targets**\n")
     for name, met, numbers in verdicts:
         print(f"- {'MET' if met else 'NOT MET'}: {name}: {numbers}")
