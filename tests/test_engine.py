@@ -247,7 +247,13 @@ def test_time_budget_guard_stops_and_keeps_the_truth(bounded_range2d: Constraint
     budget = 1.0
     started = time.perf_counter()
     result = sosbox.search(
-        bounded_range2d, theta, box, min_size=1e-8, time_budget=budget, max_boxes=10**9
+        bounded_range2d,
+        theta,
+        box,
+        min_size=1e-8,
+        time_budget=budget,
+        max_boxes=10**9,
+        inner_boxes=False,  # with inner boxes this search ends within the budget
     )
     wall = time.perf_counter() - started
     assert result.stop_reason == "time_budget" and not result.complete
@@ -289,6 +295,7 @@ def test_settings_round_trip_into_the_result(range2d: sosbox.QuadraticConstraint
         "time_budget": 60.0,
         "on_backend_error": "undecided",
         "record_explored": True,
+        "inner_boxes": False,
     }
     assert set(chosen) == set(Settings().to_dict())
     result = sosbox.search(range2d, theta, ([-5, -5], [5, 5]), **chosen)

@@ -14,9 +14,10 @@ def _leaves(kind: LeafKind, corners: list[tuple[float, float]], outliers: int) -
 
 
 def test_leaf_kind_names_and_values_are_unchanged() -> None:
-    assert LEAF_KINDS == ("resolved", "dead_end", "unfinished")
+    assert LEAF_KINDS == ("resolved", "dead_end", "unfinished", "inside")
     assert RESULT_LEAF_KINDS is LEAF_KINDS
-    assert [int(k) for k in LeafKind] == [0, 1, 2]
+    assert [int(k) for k in LeafKind] == [0, 1, 2, 3]
+    assert [k.settles for k in LeafKind] == [True, False, False, True]
     assert [LEAF_KINDS[k] for k in LeafKind] == [k.label for k in LeafKind]
     assert LEAF_KINDS.index("dead_end") == LeafKind.DEAD_END
 

@@ -24,7 +24,7 @@ from sosbox import ConfigError, QuadraticConstraint, Settings, SplitStrategy
 from sosbox.core.box import Box
 from sosbox.core.settings import load_toml
 from sosbox.engine.resolution import Resolution
-from sosbox.engine.result import ProjectedResult, SearchResult, SearchStats
+from sosbox.engine.result import LEAF_KINDS, ProjectedResult, SearchResult, SearchStats
 from sosbox.plugins.hookspecs import hookimpl
 from sosbox.plugins.manager import Registry, build_plugin_manager
 from sosbox.splitting.strategies import (
@@ -108,6 +108,7 @@ def _comparable(result: SearchResult) -> dict[str, Any]:
     d: dict[str, Any] = json.loads(result.to_json())
     d.pop("elapsed")
     d["settings"].pop("min_width")
+    d["settings"].pop("inner_boxes")
     return d
 
 
@@ -117,15 +118,55 @@ def _digest(result: SearchResult) -> str:
 
 
 @pytest.mark.parametrize("name", sorted(GOLDEN))
-def test_default_settings_give_the_results_of_before(name: str) -> None:
+def test_the_uniform_paving_gives_the_results_of_before(name: str) -> None:
     dim, theta, box, overrides, digest = GOLDEN[name]
-    result = sosbox.search(range_family(dim), theta, box, **overrides)
+    uniform = {**overrides, "inner_boxes": False}
+    result = sosbox.search(range_family(dim), theta, box, **uniform)
     assert result.settings["min_width"] is None
     assert _digest(result) == digest
     # No limit on any axis is the default, through the per-axis code path too.
-    explicit = sosbox.search(range_family(dim), theta, box, min_width=[None] * dim, **overrides)
+    explicit = sosbox.search(range_family(dim), theta, box, min_width=[None] * dim, **uniform)
     assert explicit.settings["min_width"] == [None] * dim
     assert _comparable(explicit) == _comparable(result)
+
+
+#: Bounded-error searches (inequalities, so boxes can be proven inside): seed, shifted
+#: ranges (outliers), split, min size, outlier fraction.
+INNER_CASES = {
+    "quad": (5, 0, "quad", 1e-3, 0.0),
+    "outliers-offset": (6, 3, "offset", 1e-3, 0.3),
+    "bisect-fine": (7, 1, "bisect-longest", 1e-4, 0.1),
+}
+
+
+@pytest.mark.parametrize("name", sorted(INNER_CASES))
+def test_inner_boxes_keep_the_union_of_the_uniform_paving(
+    name: str, bounded_range2d: sosbox.ConstraintFamily
+) -> None:
+    """Inside leaves stand for exactly the resolved leaves they would have been split into."""
+    seed, shift, split, min_size, fraction = INNER_CASES[name]
+    plain = _theta(seed, [1.3, -2.2], 12, shift)
+    theta = np.column_stack([plain, np.full(len(plain), 0.5)])
+    settings = {"split": split, "min_size": min_size, "outlier_fraction": fraction}
+    box = ([-10, -10], [10, 10])
+    uniform = sosbox.search(bounded_range2d, theta, box, **settings, inner_boxes=False)
+    inner = sosbox.search(bounded_range2d, theta, box, **settings)
+    inside = inner.leaf_kinds == LEAF_KINDS.index("inside")
+    assert inside.any() and inner.n_leaves < uniform.n_leaves
+    assert inner.stats.boxes_evaluated < uniform.stats.boxes_evaluated
+    assert not np.any(uniform.leaf_kinds == LEAF_KINDS.index("inside"))
+    # Same union: equal total area, and each paving's leaf centres lie in the other.
+    assert inner.leaf_sizes.sum() == pytest.approx(uniform.leaf_sizes.sum(), rel=1e-12)
+    for a, b in ((inner, uniform), (uniform, inner)):
+        centres = (a.leaves_lo + a.leaves_hi) / 2
+        assert all(b.contains(c) for c in centres)
+    # An inside leaf is above the resolution.
+    assert np.all(inner.leaf_sizes[inside] > min_size)
+    # Same clusters' hulls; a cluster's fewest certified outliers can only drop.
+    assert [(c.lo, c.hi) for c in inner.clusters] == [(c.lo, c.hi) for c in uniform.clusters]
+    for c_inner, c_uniform in zip(inner.clusters, uniform.clusters, strict=True):
+        assert c_inner.outliers <= c_uniform.outliers
+    assert inner.contains([1.3, -2.2]) and uniform.contains([1.3, -2.2])
 
 
 def test_default_resolution_is_the_min_size_rule() -> None:

@@ -24,7 +24,7 @@ from sosbox.errors import ConfigError
 pytest.importorskip("sosbox_range")
 
 #: Settings that are tables, per-axis lists or figure switches, set in the config file only.
-CONFIG_ONLY = {"backend_options", "min_width", "record_explored"}
+CONFIG_ONLY = {"backend_options", "min_width", "record_explored", "inner_boxes"}
 GIVEN = [
     "--backend", "scs", "--split", "bisect", "--fallback-split", "none", "--outliers", "0.25",
     "--min-size", "0.5", "--verify", "exact", "--max-boxes", "77", "--time-budget", "9.5",

@@ -26,6 +26,7 @@ DEFAULTS: dict[str, Any] = {
     "time_budget": None,
     "on_backend_error": "stop",
     "record_explored": False,
+    "inner_boxes": True,
 }
 
 
@@ -56,6 +57,7 @@ max_boxes = 5000
 time_budget = 12.5
 on_backend_error = "undecided"
 record_explored = true
+inner_boxes = false
 
 [backend_options]
 eps_abs = 1e-7
@@ -81,6 +83,7 @@ error_bound = 4.0
         "time_budget": 12.5,
         "on_backend_error": "undecided",
         "record_explored": True,
+        "inner_boxes": False,
     }
     assert settings.budget(10) == 2
 
@@ -176,6 +179,8 @@ def test_invalid_values_are_refused(changes: dict[str, Any], fragment: str) -> N
         ({"fallback_split": 3}, "fallback_split"),
         ({"record_explored": "no"}, "record_explored"),
         ({"record_explored": None}, "record_explored"),
+        ({"inner_boxes": "yes"}, "inner_boxes"),
+        ({"inner_boxes": 1}, "inner_boxes"),
     ],
 )
 def test_names_and_flags_are_type_checked(changes: dict[str, Any], fragment: str) -> None:

@@ -354,3 +354,29 @@ def test_leaves_beside_the_ridge_are_one_place_but_a_mirror_image_is_another() -
     assert [c.leaves for c in clusters] == [(0, 1), (2,)]
     status, message = _status(far, clusters, 5, 50, 2)
     assert status == "ambiguous" and "2 separate clusters" in message
+
+
+def test_the_first_pass_paves_uniformly_whatever_inner_boxes_says() -> None:
+    """``c_min`` comes from leaves of one resolution: inside leaves would lower it."""
+    beacon = np.array([0.7, -1.3])
+    pos = synthetic.circle(30)
+    rng = np.random.default_rng(3)
+    r = synthetic.ranges(pos, beacon) + rng.uniform(-0.4, 0.4, 30)
+    r[:4] += 6.0
+    data = BeaconData("b", pos, r)
+    infos = []
+    for inner in (True, False):
+        opts = MapOptions.create(
+            model=BoundedError(0.5),
+            min_size=1e-3,
+            box=((-6, -6), (6, 6)),
+            auto_outliers=4.0,
+            settings=Settings(inner_boxes=inner),
+        )
+        info, first = tuned_budget(data, opts, opts.settings)
+        assert first.leaf_kinds["inside"] == 0
+        infos.append(info)
+        final = search_beacon(data, opts, truth=beacon)
+        assert final.contains_truth and final.budget == info
+        assert (final.leaf_kinds["inside"] > 0) == inner
+    assert infos[0] == infos[1]

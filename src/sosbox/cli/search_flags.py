@@ -7,8 +7,8 @@ with :func:`add_search_flags` and turn the given ones into
 
 A flag's argparse default is None ("not given"), so the precedence
 defaults < ``--config`` file < flags holds; the help shows the built-in default.
-``backend_options`` (a table), ``min_width`` (one entry per unknown) and
-``record_explored`` stay in the config file.
+``backend_options`` (a table), ``min_width`` (one entry per unknown),
+``record_explored`` and ``inner_boxes`` stay in the config file.
 """
 
 from __future__ import annotations

@@ -62,6 +62,12 @@ class Settings:
         back, or huge boxes, as an "exhausted" search.
     record_explored
         Keep every surviving box of every level in the result (for figures).
+    inner_boxes
+        Keep a box on which at least ``N - b`` measurements are proven to hold
+        whole, as an ``inside`` leaf, instead of splitting it down to
+        ``min_size``: every point of it violates at most ``b`` measurements, so
+        all its sub-boxes would survive.  The union of the leaves is the same
+        either way; ``false`` gives the uniform paving of earlier versions.
     """
 
     backend: str = "auto"
@@ -76,6 +82,7 @@ class Settings:
     time_budget: float | None = None
     on_backend_error: str = "stop"
     record_explored: bool = False
+    inner_boxes: bool = True
 
     def __post_init__(self) -> None:
         if self.fallback_split in ("", "none"):
@@ -86,10 +93,9 @@ class Settings:
                 raise ConfigError(f"{name} must be a name, got {value!r}")
         if self.fallback_split is not None and not isinstance(self.fallback_split, str):
             raise ConfigError(f"fallback_split must be a name or none, got {self.fallback_split!r}")
-        if not isinstance(self.record_explored, bool):
-            raise ConfigError(
-                f"record_explored must be true or false, got {self.record_explored!r}"
-            )
+        for flag in ("record_explored", "inner_boxes"):
+            if not isinstance(getattr(self, flag), bool):
+                raise ConfigError(f"{flag} must be true or false, got {getattr(self, flag)!r}")
         if not isinstance(self.backend_options, Mapping):
             raise ConfigError("backend_options must be a table of option = value")
         object.__setattr__(self, "backend_options", dict(self.backend_options))

@@ -93,6 +93,15 @@ class SearchContext:
         """Which boxes are within the budget (at most ``b`` certified outliers)."""
         return np.asarray(counts <= self.budget, dtype=bool)
 
+    def proven_inside(self, state: StateArray) -> BoolArray:
+        """Which boxes have at least ``N - b`` measurements proven to hold on them (``IN``).
+
+        At most ``b`` measurements can then be violated at any point of the
+        box: it lies in the consistent set whole.
+        """
+        held = np.count_nonzero(state == MeasurementState.IN, axis=1)
+        return np.asarray(held >= self.N - self.budget, dtype=bool)
+
     def reserve(self, boxes: int) -> None:
         """The ``max_boxes`` guard: raise :class:`StopSearch` unless ``boxes`` more fit."""
         if self.stats.boxes_evaluated + boxes > self.settings.max_boxes:

@@ -20,18 +20,27 @@ class LeafKind(IntEnum):
     ``RESOLVED``: it survived and reached ``min_size``; ``DEAD_END``: it
     survived but none of its children did (after the fallback split too);
     ``UNFINISHED``: it was still on the frontier when a guard stopped the
-    search.  The values are those of :attr:`SearchResult.leaf_kinds
+    search; ``INSIDE``: at least ``N - b`` measurements are proven to hold on
+    the whole box, so every point of it violates at most ``b`` and it is kept
+    whole (it is above ``min_size``: a smaller box is ``RESOLVED``).  The
+    values are those of :attr:`SearchResult.leaf_kinds
     <sosbox.engine.result.SearchResult.leaf_kinds>`.
     """
 
     RESOLVED = 0
     DEAD_END = 1
     UNFINISHED = 2
+    INSIDE = 3
 
     @property
     def label(self) -> str:
-        """The name used in JSON and reports: ``"resolved"``, ``"dead_end"``, ``"unfinished"``."""
+        """The name used in JSON and reports (``"resolved"``, ``"dead_end"``, ...)."""
         return self.name.lower()
+
+    @property
+    def settles(self) -> bool:
+        """Whether the search ended here at the resolution or proved the box inside."""
+        return self in (LeafKind.RESOLVED, LeafKind.INSIDE)
 
 
 #: Leaf kind names indexed by :class:`LeafKind` value.

@@ -2,7 +2,9 @@
 
 Per level, surviving boxes with no axis above its resolution
 (:mod:`~sosbox.engine.resolution`: by default, size ``<= min_size``) become
-``RESOLVED`` leaves and the others are split by the primary strategy on their
+``RESOLVED`` leaves; with ``inner_boxes``, boxes on which at least ``N - b``
+measurements are proven to hold (``IN`` pairs) become ``INSIDE`` leaves, since
+every sub-box would survive; the others are split by the primary strategy on their
 splittable axes (:func:`next_level`).  A box the strategy cannot divide (a
 child equal to it) is resolved too, so every strategy terminates.  A box none
 of whose children survive is divided again by the fallback strategy; if none
@@ -82,6 +84,11 @@ def run_levels(
             if small.any():
                 leaves.append(leaves_of(frontier.take(small), LeafKind.RESOLVED))
                 frontier, axes = frontier.take(~small), axes[~small]
+            if settings.inner_boxes and len(frontier):
+                inside = ctx.proven_inside(frontier.state)
+                if inside.any():
+                    leaves.append(leaves_of(frontier.take(inside), LeafKind.INSIDE))
+                    frontier, axes = frontier.take(~inside), axes[~inside]
             if not len(frontier):
                 break
             frontier, ended = next_level(ctx, frontier, split, fallback, axes)

@@ -3,8 +3,8 @@
 Leaves are grouped into connected components
 (:func:`~sosbox.engine.clusters.connected_components`, touching within
 :func:`cluster_tol`), dead ends apart from the other leaves.  Clusters are
-ranked by: has a resolved leaf (first); size of its smallest leaf (clusters
-without a resolved leaf only); fewest certified outliers; most leaves;
+ranked by: has a resolved or inside leaf (first); size of its smallest leaf
+(clusters without one only); fewest certified outliers; most leaves;
 smallest hull; lowest corner.
 """
 
@@ -21,7 +21,10 @@ from sosbox.core.box import Box, box_sizes
 from sosbox.engine.clusters import connected_components
 from sosbox.engine.leaves import LeafKind, LeafSet
 
-__all__ = ["Cluster", "cluster_labels", "cluster_tol", "rank_clusters"]
+__all__ = ["SETTLED", "Cluster", "cluster_labels", "cluster_tol", "rank_clusters"]
+
+#: The leaf kinds that make a cluster settled: it reached the resolution or was proven inside.
+SETTLED = np.array([k for k in LeafKind if k.settles], dtype=np.int8)
 
 
 @dataclass(frozen=True)
@@ -101,7 +104,7 @@ def rank_clusters(leaves: LeafSet, labels: NDArray[np.int64]) -> list[Cluster]:
 
     Outlier counts are compared between boxes of one resolution only: a large
     dead end always has fewer certified outliers than a small box.  So
-    clusters with a resolved leaf come first, the others by their smallest
+    clusters with a resolved or inside leaf come first, the others by their smallest
     leaf, and only then fewest outliers, most leaves, smallest hull, lowest
     corner.
     """
@@ -116,7 +119,7 @@ def rank_clusters(leaves: LeafSet, labels: NDArray[np.int64]) -> list[Cluster]:
             outliers=int(leaves.outliers[members].min()),
             leaves=tuple(int(i) for i in members),
         )
-        resolved = bool(np.any(leaves.kind[members] == LeafKind.RESOLVED))
+        resolved = bool(np.any(np.isin(leaves.kind[members], SETTLED)))
         resolution = 0.0 if resolved else float(sizes[members].min())
         key = (
             not resolved,

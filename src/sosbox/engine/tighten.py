@@ -85,19 +85,22 @@ def _loose_leaves(
 ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
     """Resolved leaves in clusters of at most ``4^n`` leaves with a loose hull, and their axes.
 
+    Clusters holding an inside leaf are left alone.
+
     Returns the leaf indices and, per leaf, the ``(n,)`` loose axes of its
     cluster's hull (the axes it is cut on).
     """
     n = leaves.lo.shape[1]
-    resolved = np.flatnonzero(leaves.kind == LeafKind.RESOLVED)
+    settled = np.flatnonzero(np.isin(leaves.kind, [LeafKind.RESOLVED, LeafKind.INSIDE]))
     targets = [np.zeros(0, dtype=np.int64)]
     axes = [np.zeros((0, n), dtype=bool)]
-    if resolved.size == 0:
+    if settled.size == 0:
         return targets[0], axes[0]
-    labels = connected_components(leaves.lo[resolved], leaves.hi[resolved], tol)
+    labels = connected_components(leaves.lo[settled], leaves.hi[settled], tol)
     for label in range(int(labels.max()) + 1):
-        members = resolved[labels == label]
-        if members.size > LEAVES_PER_AXIS**n:
+        members = settled[labels == label]
+        # An inside leaf stands for the many resolved leaves it would have been split into.
+        if members.size > LEAVES_PER_AXIS**n or np.any(leaves.kind[members] == LeafKind.INSIDE):
             continue
         loose = resolution.loose(
             leaves.lo[members].min(axis=0), leaves.hi[members].max(axis=0), LOOSE_FACTOR

@@ -396,8 +396,10 @@ def _status(
             f"no box is consistent with {n - budget} of the {n} ranges: more outliers "
             "than tolerated or too small an error bound"
         )
-    resolved = LEAF_KINDS.index("resolved")
-    n_resolved = sum(bool(np.any(result.leaf_kinds[list(c.leaves)] == resolved)) for c in clusters)
+    settled = [LEAF_KINDS.index("resolved"), LEAF_KINDS.index("inside")]
+    n_resolved = sum(
+        bool(np.any(np.isin(result.leaf_kinds[list(c.leaves)], settled))) for c in clusters
+    )
     if n_resolved == 0:
         return "dead_end", "no sub-box of the best box survived: the box is above min_size"
     if n_resolved > 1:
@@ -518,7 +520,9 @@ def tuned_budget(
     all but ``dim + 1``).  Every surviving leaf carries a certified count of
     ranges inconsistent with it; their minimum ``c_min`` bounds from below the
     outliers of every point (a point outside the leaves has more than the
-    pass's budget, which is ``>= c_min``).  The budget is ``c_min + ceil(K
+    pass's budget, which is ``>= c_min``).  The first pass splits every
+    surviving box down to ``min_size`` (no inside leaves), so ``c_min`` is
+    taken over leaves of one resolution.  The budget is ``c_min + ceil(K
     sqrt(c_min + 1))`` (at most all but ``dim + 1`` ranges), ``K =
     options.auto_outliers``.  ``c_min`` and ``tolerated`` are None when no leaf
     survives the last first pass.
@@ -526,7 +530,11 @@ def tuned_budget(
     n, dim = len(beacon), beacon.dim
     k = options.auto_outliers if options.auto_outliers is not None else AUTO_K
     for count in first_pass_budgets(n, dim):
-        first_settings = replace(settings, outlier_fraction=fraction_for(count, n))
+        # A uniform paving: an inside leaf would be coarse and certify fewer outliers,
+        # so c_min would depend on where the search stopped splitting.
+        first_settings = replace(
+            settings, outlier_fraction=fraction_for(count, n), inner_boxes=False
+        )
         first = _search(beacon, options, first_settings, None)
         assert first.search is not None
         c_min = _fewest_outliers(first.search)
