@@ -83,23 +83,25 @@ def _theta(seed: int, truth: list[float], count: int, shift: int = 0) -> FloatAr
 
 
 #: Searches whose results the code before ``min_width`` gave; digests of their
-#: ``to_dict()`` (without ``elapsed`` and the new setting), recorded from that code.
+#: ``to_dict()`` (without ``elapsed``, the newer settings and the two counters
+#: the fused separable test changed), recorded from that code: with the counters,
+#: the unfused pipeline still gives the digests recorded before it existed.
 GOLDEN: dict[str, tuple[int, FloatArray, tuple[list[float], list[float]], dict[str, Any], str]] = {
     "quad-2d": (
         2, _theta(1, [1.3, -2.2], 10), ([-10, -10], [10, 10]), {"min_size": 1e-3},
-        "84cf63ddf027473b",
+        "715c0940f25097f9",
     ),
     "bisect-3d": (
         3, _theta(2, [0.7, 1.1, -0.4], 12), ([-10, -8, -6], [10, 8, 6]),
-        {"min_size": 1e-2, "split": "bisect-longest"}, "4012e62db4814a08",
+        {"min_size": 1e-2, "split": "bisect-longest"}, "e46ca022d9f6d0be",
     ),
     "corner-3d": (
         3, _theta(3, [0.0, 5.0, -5.0], 12), ([-10, -10, -10], [10, 10, 10]), {"min_size": 1e-3},
-        "85e2fe922f534c50",
+        "91ec185ecac5f871",
     ),
     "outliers-2d": (
         2, _theta(4, [2.0, 3.0], 20, shift=3), ([-10, -10], [10, 10]),
-        {"min_size": 1e-3, "outlier_fraction": 0.15, "split": "offset"}, "157f75879b9cc235",
+        {"min_size": 1e-3, "outlier_fraction": 0.15, "split": "offset"}, "a1c23043c95d6ce0",
     ),
 }  # fmt: skip
 
@@ -109,6 +111,10 @@ def _comparable(result: SearchResult) -> dict[str, Any]:
     d.pop("elapsed")
     d["settings"].pop("min_width")
     d["settings"].pop("inner_boxes")
+    # The fused separable test evaluates the closed form for every pair instead
+    # of sample signs first: only how the tests split between these two changed.
+    d["stats"].pop("decided_by_samples")
+    d["stats"].pop("solves")
     return d
 
 

@@ -45,7 +45,14 @@ __all__ = [
 
 @runtime_checkable
 class Backend(Protocol):
-    """Decides batches of positivity problems."""
+    """Decides batches of positivity problems.
+
+    A backend may also set ``closed_form = True`` when it decides by
+    :func:`sosbox.core.closed_form.separable_certificates` and nothing else
+    (the ``separable`` backend): the engine then evaluates that closed form
+    itself, fused with the verification of its certificates, instead of
+    building and sending the problems (same verdicts, same certificates).
+    """
 
     name: str
 

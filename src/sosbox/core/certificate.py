@@ -50,11 +50,14 @@ UNIT_ROUNDOFF = 2.0**-53
 SUBNORMAL_EXPONENT = -1074
 
 __all__ = [
+    "Arrowhead",
     "Certificate",
     "VerifyMode",
+    "arrowhead_cholesky_succeeds",
     "cholesky_succeeds",
     "exact_positive_definite",
     "gamma",
+    "verify_arrowhead",
     "verify_batch",
     "verify_certificate",
 ]
@@ -163,10 +166,17 @@ def _margin(
     Relative rounding only (``|delta| <= u`` per operation); see
     :func:`_underflow_bound` for the absolute part.
     """
+    diag_abs = np.abs(np.diagonal(G, axis1=1, axis2=2))
+    return _margin_of(diag_abs, _frobenius(M), sigma, eps, ops)
+
+
+def _margin_of(
+    diag_abs: FloatArray, m_norm: FloatArray, sigma: FloatArray, eps: FloatArray, ops: int
+) -> FloatArray:
+    """:func:`_margin` from ``|diag G|`` (``(K, n+1)``) and ``||M||_F`` (``(K,)``)."""
     n = sigma.shape[-1]
     m = n + 1
-    diag_abs = np.abs(np.diagonal(G, axis1=1, axis2=2))
-    data = gamma(ops + 2 * n + 6) * _frobenius(M)
+    data = gamma(ops + 2 * n + 6) * m_norm
     assembly = gamma(n + 2) * (
         np.abs(eps) + np.abs(sigma).sum(axis=-1)
     ) + UNIT_ROUNDOFF * diag_abs.max(axis=-1)
@@ -254,6 +264,115 @@ def verify_batch(
         idx = np.arange(G.shape[-1])
         G[:, idx, idx] -= alpha[:, None]
         return np.asarray(well_formed & cholesky_succeeds(G), dtype=bool)
+
+
+@dataclass(frozen=True)
+class Arrowhead:
+    """Gram matrices without cross terms, by their entries.
+
+    ``diag`` ``(K, n)``: ``G_jj``; ``col`` ``(K, n)``: ``G_jn = G_nj``;
+    ``corner`` ``(K,)``: ``G_nn``; every other entry is zero.
+    """
+
+    diag: FloatArray
+    col: FloatArray
+    corner: FloatArray
+
+    def frobenius(self) -> FloatArray:
+        """``||G_k||_F`` per matrix (the off-diagonal entries count twice).
+
+        Norms outside ``[2^-450, 2^450]`` are recomputed on the full matrices
+        by :func:`_frobenius`, which rescales them exactly first.
+        """
+        norm = np.sqrt(
+            np.einsum("kj,kj->k", self.diag, self.diag)
+            + 2.0 * np.einsum("kj,kj->k", self.col, self.col)
+            + self.corner * self.corner
+        )
+        unsafe = ~((norm > _SAFE_NORM_LO) & (norm < _SAFE_NORM_HI))
+        if unsafe.any():
+            norm[unsafe] = _frobenius(self.take(unsafe).full())
+        return np.asarray(norm, dtype=np.float64)
+
+    def take(self, rows: NDArray[np.bool_] | NDArray[np.int64]) -> Arrowhead:
+        """The matrices ``rows``."""
+        return Arrowhead(self.diag[rows], self.col[rows], self.corner[rows])
+
+    def full(self) -> FloatArray:
+        """The ``(K, n+1, n+1)`` matrices."""
+        K, n = self.diag.shape
+        G = np.zeros((K, n + 1, n + 1))
+        idx = np.arange(n)
+        G[:, idx, idx] = self.diag
+        G[:, idx, n] = G[:, n, idx] = self.col
+        G[:, n, n] = self.corner
+        return G
+
+
+def arrowhead_cholesky_succeeds(G: Arrowhead) -> BoolArray:
+    """:func:`cholesky_succeeds` for arrowhead matrices, in ``O(n)`` per matrix.
+
+    The Cholesky factor of an arrowhead matrix is an arrowhead too: pivots
+    ``G_jj`` and ``s = G_nn - sum_j G_jn^2 / G_jj``.  These are the operations
+    the general factorisation performs once its products with exact zeros
+    (exact, and adding nothing) are left out, in the same order, so the
+    verdict and its backward-error bound are those of the general one.
+    """
+    ok = np.all(G.diag > 0.0, axis=-1)
+    ljj = np.sqrt(np.where(ok[:, None], G.diag, 1.0))
+    last_row = G.col / ljj
+    pivot = G.corner - np.einsum("kl,kl->k", last_row, last_row)
+    return np.asarray(ok & (pivot > 0.0), dtype=bool)
+
+
+def verify_arrowhead(
+    constraint: GramTemplate,
+    parameters: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    G: Arrowhead,
+    M: Arrowhead,
+    sigma: FloatArray,
+    eps: FloatArray,
+) -> BoolArray:
+    """``"margin"`` verification of certificates whose Gram matrices are arrowheads.
+
+    The same proof as :func:`verify_batch` in ``O(n)`` per certificate,
+    for constraints without cross terms (``constraint.separable``), whose
+    ``G = sign P_u + diag(sigma, -eps - sum(sigma))`` and
+    ``M = |T|^T gram_abs |T|`` have exact zeros off the diagonal, last row
+    and last column.
+
+    Parameters
+    ----------
+    constraint
+        The constraint's numeric template (``rounding_ops``, ``gram_abs``).
+    parameters
+        ``(K, p)`` measurement parameters, one row per certificate.
+    lo, hi
+        ``(K, n)`` boxes.
+    G, M
+        The certificates' Gram matrices, computed as :func:`verify_batch` does
+        (``sign * normalise(F)`` plus the multipliers; :func:`transform_abs`
+        of ``gram_abs``).
+    sigma, eps
+        ``(K, n)`` and ``(K,)`` multipliers.
+    """
+    K = eps.shape[0]
+    if K == 0:
+        return np.zeros(0, dtype=bool)
+    well_formed = (
+        np.all(np.isfinite(sigma), axis=-1)
+        & np.isfinite(eps)
+        & np.all(sigma >= 0.0, axis=-1)
+        & (eps > 0.0)
+    )
+    with np.errstate(over="ignore", invalid="ignore"):
+        diag_abs = np.abs(np.concatenate([G.diag, G.corner[:, None]], axis=1))
+        alpha = _margin_of(diag_abs, M.frobenius(), sigma, eps, constraint.rounding_ops)
+        alpha += 2.0 * _underflow_bound(constraint, parameters, lo, hi)
+        shifted = Arrowhead(G.diag - alpha[:, None], G.col, G.corner - alpha)
+        return np.asarray(well_formed & arrowhead_cholesky_succeeds(shifted), dtype=bool)
 
 
 def exact_positive_definite(G: Sequence[Sequence[Fraction]]) -> bool:

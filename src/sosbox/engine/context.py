@@ -37,6 +37,7 @@ from sosbox.engine.frontier import (
 from sosbox.engine.pair_test import PairTest
 from sosbox.engine.resolution import Resolution
 from sosbox.engine.result import SearchStats
+from sosbox.engine.separable_test import SeparablePairTest
 
 __all__ = ["MAX_PAIRS", "SearchContext"]
 
@@ -68,7 +69,11 @@ class SearchContext:
         When a box is resolved and which axes may be split
         (:class:`~sosbox.engine.resolution.Resolution`).
     test_pairs
-        The per-pair test (:class:`~sosbox.engine.pair_test.PairTest`).
+        The per-pair test: :class:`~sosbox.engine.separable_test.SeparablePairTest`
+        (closed form fused with verification) for a separable family, a
+        backend that decides by that closed form (``closed_form = True``) and
+        ``"margin"`` verification; :class:`~sosbox.engine.pair_test.PairTest`
+        otherwise.
     """
 
     def __init__(
@@ -86,7 +91,11 @@ class SearchContext:
         self.budget = settings.budget(self.N)
         self.stats = SearchStats()
         verify: VerifyMode = "exact" if settings.verify == "exact" else "margin"
-        self.test_pairs = PairTest(family, parameters, self.call.decide, verify, self.stats)
+        self.test_pairs: PairTest | SeparablePairTest
+        if family.separable and verify == "margin" and getattr(backend, "closed_form", False):
+            self.test_pairs = SeparablePairTest(family, parameters, self.stats)
+        else:
+            self.test_pairs = PairTest(family, parameters, self.call.decide, verify, self.stats)
         self.chunks = measurement_chunks(self.N)
 
     def survives(self, counts: NDArray[np.int64]) -> BoolArray:

@@ -33,16 +33,17 @@ STOP_REASONS = ("exhausted", "max_boxes", "time_budget")
 class SearchStats:
     """Work counters of one search.
 
-    ``tests`` counts (box, measurement) pairs examined; ``inherited`` pairs
-    settled by a parent's certificate or inside proof without a test;
-    ``decided_by_samples`` constraint tests settled by a sign change at the
-    box's corners and centre; ``solves`` positivity problems sent to the
-    backend; ``proven_inside`` inequality constraints proven to hold on a
-    whole box; ``certificates`` verified certificates (each prunes a pair);
+    ``tests`` counts (box, measurement) pairs examined; ``inherited`` pairs settled by a
+    parent's certificate or inside proof without a test; ``decided_by_samples``
+    constraint tests settled by a sign change at the box's corners and centre;
+    ``solves`` positivity problems sent to the backend (with the fused separable test,
+    closed forms evaluated: one per pair and constraint, and no sample test);
+    ``proven_inside`` inequality constraints proven to hold on a whole box;
+    ``certificates`` verified certificates (each prunes a pair);
     ``certificates_rejected`` proposed certificates that failed verification;
-    ``undecided`` failed solves plus rejected certificates; ``tightened``
-    min-size leaves split again to shrink a small cluster's hull; ``solver_errors``
-    solves that raised inside the backend (counted among ``undecided``).
+    ``undecided`` failed solves plus rejected certificates; ``tightened`` min-size
+    leaves split again to shrink a small cluster's hull; ``solver_errors`` solves that
+    raised inside the backend (counted among ``undecided``).
     """
 
     boxes_evaluated: int = 0

@@ -1,0 +1,163 @@
+"""The per-pair test for separable families, fused: closed form and verification in one pass.
+
+For a constraint without cross terms ``x_i x_j`` the Gram matrix ``F`` has
+zeros off its diagonal, last row and last column, and so has ``P_u = T^T F
+T`` in box-normalised coordinates (:mod:`sosbox.engine.pair_test`): an
+arrowhead, known by ``2 n + 1`` entries.  This test computes those entries
+directly (the operations of :func:`~sosbox.core.normal_form.normalise` that do
+not multiply an exact zero), decides ``s f > 0`` on the box by the exact
+closed form for both signs in one pass
+(:func:`~sosbox.core.closed_form.separable_signs`), builds the certificates of
+the pairs it decides (:func:`~sosbox.core.closed_form.separable_certificates`)
+and verifies each with
+:func:`~sosbox.core.certificate.verify_arrowhead`, the ``"margin"`` proof of
+:func:`~sosbox.core.certificate.verify_batch` in ``O(n)``.  No problem is built,
+sampled or sent to a backend.
+
+Verdicts are those of :class:`~sosbox.engine.pair_test.PairTest` with the
+``separable`` backend: the sign test on samples only skips problems whose
+closed form cannot certify anyway, and the certificates are the same.  A pair
+is ``OUT`` only on a verified certificate; ``IN`` (every inequality's closed
+form ``min f > 0``) is unverified, as in ``PairTest``, because it can only
+save work.  Counters: ``solves`` counts the closed forms evaluated (one per
+pair and constraint, both signs at once), ``decided_by_samples`` stays zero.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sosbox.core.box import FloatArray
+from sosbox.core.certificate import Arrowhead, verify_arrowhead
+from sosbox.core.closed_form import separable_certificates, separable_signs
+from sosbox.core.template import FamilyTemplate, GramTemplate
+from sosbox.engine.result import SearchStats
+
+__all__ = ["SeparablePairTest"]
+
+BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class _Constraint:
+    """One separable constraint's Gram entries (and their magnitudes) per measurement."""
+
+    template: GramTemplate
+    gram: Arrowhead
+    magnitude: Arrowhead
+
+    @classmethod
+    def of(cls, template: GramTemplate, parameters: FloatArray, n: int) -> _Constraint:
+        idx = np.arange(n)
+
+        def parts(F: FloatArray) -> Arrowhead:
+            return Arrowhead(
+                np.ascontiguousarray(F[:, idx, idx]),
+                np.ascontiguousarray(F[:, idx, n]),
+                np.ascontiguousarray(F[:, n, n]),
+            )
+
+        return cls(template, parts(template.gram(parameters)), parts(template.gram_abs(parameters)))
+
+
+def _congruence(F: Arrowhead, meas: IntArray, c: FloatArray, h: FloatArray) -> Arrowhead:
+    """``T^T F T`` of the arrowheads ``F[meas]``, as :func:`~sosbox.core.normal_form.congruence`.
+
+    The same floating-point operations on the entries that are not exact
+    zeros (products with a zero are zero, and adding one changes nothing).
+    """
+    a, b = F.diag[meas], F.col[meas]
+    ac_b = a * c + b
+    corner = np.einsum("ki,ki->k", ac_b + b, c) + F.corner[meas]
+    return Arrowhead(a * h * h, h * ac_b, corner)
+
+
+class SeparablePairTest:
+    """Tests (box, measurement) pairs of a separable family; see the module docstring.
+
+    Parameters
+    ----------
+    family
+        Numeric template, every constraint separable.
+    parameters
+        ``(N, p)`` checked measurement parameters.
+    stats
+        Counters updated by every test.
+    """
+
+    def __init__(self, family: FamilyTemplate, parameters: FloatArray, stats: SearchStats) -> None:
+        if not family.separable:
+            raise ValueError(f"family {family.name!r} is not separable")
+        self.theta = parameters
+        self.stats = stats
+        self.constraints = [_Constraint.of(c, parameters, family.dim) for c in family.constraints]
+        self.track_inside = all(c.kind == "ge" for c in family.constraints)
+
+    def __call__(
+        self, lo: FloatArray, hi: FloatArray, meas: IntArray
+    ) -> tuple[BoolArray, BoolArray]:
+        """Test measurement ``meas[k]`` against box ``[lo[k], hi[k]]``.
+
+        Returns
+        -------
+        inconsistent, inside
+            As :meth:`sosbox.engine.pair_test.PairTest.__call__`.
+        """
+        K = meas.size
+        self.stats.tests += K
+        centre, half = (lo + hi) * 0.5, (hi - lo) * 0.5
+        inconsistent = np.zeros(K, dtype=bool)
+        inside = np.full(K, self.track_inside)
+        for constraint in self.constraints:
+            todo = np.flatnonzero(~inconsistent)
+            if todo.size == 0:
+                break
+            j = meas[todo]
+            P = _congruence(constraint.gram, j, centre[todo], half[todo])
+            positive, negative = separable_signs(P.diag, P.col, P.corner)
+            self.stats.solves += todo.size
+            if constraint.template.kind == "ge":
+                self.stats.proven_inside += int(np.count_nonzero(positive & inside[todo]))
+                inside[todo[~positive]] = False
+                out, sign = negative, np.full(todo.size, -1.0)
+            else:
+                out, sign = positive | negative, np.where(positive, 1.0, -1.0)
+            rows = np.flatnonzero(out)
+            if rows.size == 0:
+                continue
+            verified = self._verified(
+                constraint, todo[rows], j[rows], lo, hi, P.take(rows), sign[rows], centre, half
+            )
+            inconsistent[todo[rows[verified]]] = True
+        return inconsistent, inside & ~inconsistent
+
+    def _verified(
+        self,
+        constraint: _Constraint,
+        pairs: IntArray,
+        meas: IntArray,
+        lo: FloatArray,
+        hi: FloatArray,
+        P: Arrowhead,
+        sign: FloatArray,
+        centre: FloatArray,
+        half: FloatArray,
+    ) -> BoolArray:
+        """The certificates of ``sign * P > 0``, verified; counts them."""
+        diag, col, corner = sign[:, None] * P.diag, sign[:, None] * P.col, sign * P.corner
+        _, sigma, eps = separable_certificates(diag, col, corner)
+        G = Arrowhead(diag + sigma, col, corner - (eps + sigma.sum(axis=-1)))
+        M = _congruence(constraint.magnitude, meas, np.abs(centre[pairs]), np.abs(half[pairs]))
+        with np.errstate(over="ignore", invalid="ignore"):
+            verified = verify_arrowhead(
+                constraint.template, self.theta[meas], lo[pairs], hi[pairs], G, M, sigma, eps
+            )
+        accepted = int(verified.sum())
+        self.stats.certificates += accepted
+        self.stats.certificates_rejected += verified.size - accepted
+        self.stats.undecided += verified.size - accepted
+        return verified
