@@ -1,7 +1,9 @@
 """sosbox: guaranteed boxes from sum-of-squares certificates.
 
 The names below are imported lazily (PEP 562), so ``import sosbox`` loads
-neither sympy nor any solver.
+neither sympy nor any solver.  ``polynomial_family`` builds a numeric template
+from coefficient tables (no sympy); ``template_module`` writes such tables,
+derived by sympy, as Python source for a plugin to commit.
 """
 
 from __future__ import annotations
@@ -24,12 +26,14 @@ if TYPE_CHECKING:
     from sosbox.core.box import Box
     from sosbox.core.certificate import Certificate, verify_certificate
     from sosbox.core.decisions import Decisions, Status
+    from sosbox.core.polynomial import polynomial_family
     from sosbox.core.settings import Settings
     from sosbox.core.template import FamilyTemplate, GramTemplate
     from sosbox.engine.result import Cluster, SearchResult
     from sosbox.plugins.hookspecs import hookimpl
     from sosbox.plugins.records import CliCommand, ConstraintFamilySpec
     from sosbox.splitting.strategies import SplitStrategy
+    from sosbox.symbolic.pregenerate import template_module
     from sosbox.symbolic.quadratic import ConstraintFamily, QuadraticConstraint
 
 __version__ = "0.1.0"
@@ -42,6 +46,7 @@ _LAZY = {
     "verify_certificate": "sosbox.core.certificate",
     "Decisions": "sosbox.core.decisions",
     "Status": "sosbox.core.decisions",
+    "polynomial_family": "sosbox.core.polynomial",
     "Settings": "sosbox.core.settings",
     "FamilyTemplate": "sosbox.core.template",
     "GramTemplate": "sosbox.core.template",
@@ -53,6 +58,7 @@ _LAZY = {
     "SplitStrategy": "sosbox.splitting.strategies",
     "ConstraintFamily": "sosbox.symbolic.quadratic",
     "QuadraticConstraint": "sosbox.symbolic.quadratic",
+    "template_module": "sosbox.symbolic.pregenerate",
 }
 
 __all__ = [
@@ -79,7 +85,9 @@ __all__ = [
     "SymbolicError",
     "__version__",
     "hookimpl",
+    "polynomial_family",
     "search",
+    "template_module",
     "verify_certificate",
 ]
 

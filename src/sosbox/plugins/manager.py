@@ -3,6 +3,9 @@
 Nothing happens at import time: :func:`build_plugin_manager` registers the
 built-ins and loads the ``sosbox`` entry points when it is called, and
 :func:`get_registry` caches one registry per process and configuration.
+Entry points are discovered and loaded once per process and configuration:
+a registry with ``extra`` plugins (the command line's) reuses the plugins the
+registry without them loaded.
 
 Entry-point plugins are isolated from each other: one that cannot be
 imported, whose hook raises or returns something other than a list of named
@@ -150,10 +153,21 @@ def _load_entry_points(pm: PluginManager, disabled: frozenset[str]) -> None:
         pm.entry_points[ep.name] = info
 
 
+def _register_loaded(pm: PluginManager, source: pluggy.PluginManager) -> None:
+    """Register the entry-point plugins ``source`` loaded (and still holds) in ``pm``."""
+    entry_points: dict[str, EntryPointPlugin] = getattr(source, "entry_points", {})
+    for name, info in entry_points.items():
+        plugin = source.get_plugin(name)
+        if plugin is not None:  # None: skipped as broken when its registry was built
+            pm.register(plugin, name=name)
+            pm.entry_points[name] = info
+
+
 def build_plugin_manager(
     load_entry_points: bool | None = None,
     extra: Iterable[object] = (),
     disable: Iterable[str] = (),
+    loaded_from: pluggy.PluginManager | None = None,
 ) -> PluginManager:
     """A plugin manager with the built-ins, the entry-point plugins and ``extra`` objects.
 
@@ -165,13 +179,18 @@ def build_plugin_manager(
         Plugin objects registered after the entry points (named by ``PLUGIN_NAME``).
     disable
         Entry-point or distribution names not to load, besides ``SOSBOX_DISABLE_PLUGINS``.
+    loaded_from
+        Instead of discovering entry points, register those this manager loaded
+        (and did not drop as broken); ``load_entry_points`` and ``disable`` are then unused.
     """
     from sosbox.plugins import builtins
 
     pm = PluginManager()
     pm.add_hookspecs(hookspecs)
     pm.register(builtins, name=BUILTIN)
-    if _autoload() if load_entry_points is None else load_entry_points:
+    if loaded_from is not None:
+        _register_loaded(pm, loaded_from)
+    elif _autoload() if load_entry_points is None else load_entry_points:
         _load_entry_points(pm, disabled_plugins(disable))
     for obj in extra:
         pm.register(obj, name=getattr(obj, "PLUGIN_NAME", None))
@@ -366,7 +385,9 @@ def get_registry(extra: tuple[object, ...] = (), disable: Iterable[str] = ()) ->
     its own commands this way, through the same hook as third parties);
     ``disable`` names entry-point plugins (entry-point or distribution names)
     not to load, besides those of ``SOSBOX_DISABLE_PLUGINS``.  One registry is
-    cached per ``extra`` and configuration (environment included).
+    cached per ``extra`` and configuration (environment included); the
+    entry points are discovered once per configuration, by the registry
+    without ``extra``, whose plugins every registry with ``extra`` reuses.
     """
     return _cached_registry(extra, disabled_plugins(disable), _autoload())
 
@@ -375,6 +396,9 @@ def get_registry(extra: tuple[object, ...] = (), disable: Iterable[str] = ()) ->
 def _cached_registry(
     extra: tuple[object, ...], disabled: frozenset[str], autoload: bool
 ) -> Registry:
+    if extra and autoload:
+        base = _cached_registry((), disabled, autoload).plugin_manager
+        return Registry(build_plugin_manager(extra=extra, loaded_from=base))
     return Registry(build_plugin_manager(load_entry_points=autoload, extra=extra, disable=disabled))
 
 

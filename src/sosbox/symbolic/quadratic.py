@@ -22,6 +22,7 @@ import numpy as np
 import sympy
 
 from sosbox.core.box import FloatArray
+from sosbox.core.polynomial import ExactTerms, exact_gram_of
 from sosbox.core.template import ExactGram, FamilyTemplate, GramTemplate, Kind
 from sosbox.errors import SymbolicError
 
@@ -88,10 +89,10 @@ def gram_matrix(
     return G.applyfunc(sympy.expand)
 
 
-def _exact_evaluator(
+def _exact_terms(
     entries: list[sympy.Expr], parameters: Sequence[sympy.Symbol]
-) -> Callable[[Sequence[Fraction]], list[Fraction]] | None:
-    """Rational-arithmetic evaluator of polynomial entries, or None if one is not."""
+) -> ExactTerms | None:
+    """The exact ``(coefficient, exponents)`` terms of polynomial entries, or None if one is not."""
     compiled: list[list[tuple[Fraction, tuple[int, ...]]]] = []
     for e in entries:
         if not parameters:
@@ -108,21 +109,7 @@ def _exact_evaluator(
                 return None
             terms.append((Fraction(int(coeff.p), int(coeff.q)), tuple(int(m) for m in monom)))
         compiled.append(terms)
-
-    def evaluate(theta: Sequence[Fraction]) -> list[Fraction]:
-        out = []
-        for terms in compiled:
-            total = Fraction(0)
-            for coeff, monom in terms:
-                value = coeff
-                for t, power in zip(theta, monom, strict=True):
-                    if power:
-                        value *= t**power
-                total += value
-            out.append(total)
-        return out
-
-    return evaluate
+    return compiled
 
 
 def _rounding_ops(entry: sympy.Expr, parameters: Sequence[sympy.Symbol]) -> int:
@@ -163,19 +150,8 @@ def compile_template(
 
         return evaluate
 
-    exact_entries = _exact_evaluator(entries, parameters)
-    exact_gram: ExactGram | None = None
-    if exact_entries is not None:
-        evaluator = exact_entries
-
-        def exact_gram(theta: Sequence[Fraction]) -> list[list[Fraction]]:
-            values = evaluator(theta)
-            out = [[Fraction(0)] * m for _ in range(m)]
-            for (i, j), v in zip(upper, values, strict=True):
-                out[i][j] = v
-                out[j][i] = v
-            return out
-
+    exact_terms = _exact_terms(entries, parameters)
+    exact_gram: ExactGram | None = None if exact_terms is None else exact_gram_of(exact_terms, m)
     separable = all(sympy.simplify(G[i, j]) == 0 for i in range(n) for j in range(n) if i != j)
     return GramTemplate(
         kind=kind,

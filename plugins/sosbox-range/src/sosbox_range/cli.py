@@ -125,19 +125,28 @@ def configure(p: argparse.ArgumentParser) -> None:
     r.add_argument("--quiet", action="store_true", help="no progress bar and no table")
 
 
+class _NoBar:
+    """Stands in for the progress bar when none is shown (tqdm is not even imported)."""
+
+    def set_postfix_str(self, text: str) -> None:
+        """Ignore the beacon's name."""
+
+    def update(self, n: int = 1) -> None:
+        """Ignore the progress."""
+
+    def close(self) -> None:
+        """Nothing to close."""
+
+
 def _progress(total: int, quiet: bool) -> Any:
+    """A tqdm bar on stderr when it is a terminal and not ``quiet``, else a :class:`_NoBar`."""
+    stream: IO[str] = sys.stderr
+    if quiet or not stream.isatty():
+        return _NoBar()
     from tqdm import tqdm
 
     tqdm.monitor_interval = 0  # no monitor thread: worker processes are forked
-    stream: IO[str] = sys.stderr
-    return tqdm(
-        total=total,
-        desc="mapping",
-        unit="beacon",
-        file=stream,
-        disable=quiet or not stream.isatty(),
-        leave=False,
-    )
+    return tqdm(total=total, desc="mapping", unit="beacon", file=stream, leave=False)
 
 
 def check_outputs(args: argparse.Namespace) -> None:
@@ -212,6 +221,7 @@ def run(args: argparse.Namespace) -> int:
     truth = load_truth(args.truth, data.dim) if args.truth else None
     trajectory = load_trajectory(args.trajectory) if args.trajectory else None
     selected = data.select(cfg.beacons)
+    cfg.options.model.template(data.dim)  # built once, before any worker: forked ones inherit it
 
     bar = _progress(len(selected.beacons), args.quiet)
 

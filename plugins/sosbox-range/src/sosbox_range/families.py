@@ -20,8 +20,9 @@ declares one family per dimension:
       (a, b) = (r, e) if r s_min >= e, else (0, 0)
 
 Every family is separable (no cross terms ``x_i x_j``), so the default ``auto``
-backend decides it exactly in closed form.  Templates are built on first use
-(sympy) and cached per process.
+backend decides it exactly in closed form.  Templates are built on first use,
+from the pre-generated tables of :mod:`sosbox_range.generated_families`
+(no sympy), and cached per process.
 """
 
 from __future__ import annotations
@@ -68,7 +69,7 @@ def family_parameters(
 
 
 def build_family(name: str) -> FamilyTemplate:
-    """Build (once per process) the numeric template of the family ``name``."""
+    """Build (once per process, without sympy) the numeric template of the family ``name``."""
     model, dim = owner_of(name)
     return model.template(dim)
 

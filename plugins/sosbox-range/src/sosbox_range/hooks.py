@@ -1,7 +1,8 @@
 """The plugin's hook implementations (entry point ``sosbox`` -> ``range``).
 
 The ``sosbox`` command imports this module at every start, so it imports
-nothing heavy: sympy, matplotlib and the mapping code load on first use.
+nothing heavy: matplotlib and the mapping code load on first use (the families
+need no sympy at all, see :mod:`sosbox_range.generated_families`).
 """
 
 from __future__ import annotations

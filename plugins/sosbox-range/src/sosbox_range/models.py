@@ -12,8 +12,13 @@ unknowns).  Two models exist:
 
 A new model is one subclass listed in :data:`MODELS`; its families are then
 registered with sosbox and :func:`~sosbox_range.mapping.map_beacon` searches
-with it when :class:`~sosbox_range.mapping.MapOptions` carries it.  Building
-a family imports sympy; nothing else here does.
+with it when :class:`~sosbox_range.mapping.MapOptions` carries it.
+
+The sympy declarations (:meth:`RangeModel.declare`) define the families, but
+the numeric templates are built from their Gram coefficient tables,
+pre-generated into :mod:`sosbox_range.generated_families` (``python -m
+sosbox_range.generate`` after changing a declaration), so using a family
+needs no sympy.  A family without tables there is derived with sympy.
 """
 
 from __future__ import annotations
@@ -118,7 +123,11 @@ class RangeModel(ABC):
 
     @classmethod
     def template(cls, dim: int) -> FamilyTemplate:
-        """The numeric template of the family of ``dim`` dimensions (built once per process)."""
+        """The numeric template of the family of ``dim`` dimensions (built once per process).
+
+        Built from the pre-generated tables, without sympy; the same as
+        ``cls.declare(dim).template`` up to rounding (see :mod:`sosbox.core.polynomial`).
+        """
         return _template(cls, dim)
 
     @classmethod
@@ -360,7 +369,15 @@ def _check_scale(interval: Any) -> tuple[float, float]:
 
 @cache
 def _template(model: type[RangeModel], dim: int) -> FamilyTemplate:
-    return model.declare(dim).template
+    """The family's template from its pre-generated tables, or derived by sympy without them."""
+    from sosbox import polynomial_family
+    from sosbox_range.generated_families import FAMILIES
+
+    name = model.family_for(dim)
+    tables = FAMILIES.get(name)
+    if tables is None:
+        return model.declare(dim).template
+    return polynomial_family(name, description=model.describe(dim), **tables)
 
 
 def _declare(
