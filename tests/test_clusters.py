@@ -138,3 +138,40 @@ def test_leaves_just_beyond_tolerance_stay_apart() -> None:
     labels = connected_components(lo, lo.copy(), tol)
     assert _same_partition(labels, _brute_force(lo, lo.copy(), tol))
     assert set(labels[:2000]) != set(labels[2000:])
+
+
+def _scipy_components(size: int, a: NDArray[np.int64], b: NDArray[np.int64]) -> NDArray[np.int64]:
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components as graph_components
+
+    graph = coo_matrix((np.ones(a.size, dtype=np.int8), (a, b)), shape=(size, size))
+    return np.asarray(graph_components(graph, directed=False)[1], dtype=np.int64)
+
+
+def _same_partition(x: NDArray[np.int64], y: NDArray[np.int64]) -> bool:
+    """Whether two labellings of the same nodes group them alike."""
+    pairs = np.unique(np.column_stack([x, y]), axis=0)
+    return len(pairs) == len(np.unique(x)) == len(np.unique(y))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_union_find_gives_scipys_components(seed: int) -> None:
+    """Random graphs, a path through every node in random order, a star, no edges."""
+    from sosbox.engine.clusters import _roots
+
+    rng = np.random.default_rng(seed)
+    size = int(rng.integers(2, 3000))
+    edges = int(rng.integers(0, 2 * size))
+    path = rng.permutation(size)
+    graphs = [
+        (rng.integers(0, size, edges), rng.integers(0, size, edges)),
+        (path[:-1], path[1:]),
+        (np.zeros(size, dtype=np.int64), np.arange(size)),
+        (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)),
+    ]
+    for a, b in graphs:
+        roots = _roots(size, a.astype(np.int64), b.astype(np.int64))
+        assert _same_partition(roots, _scipy_components(size, a, b))
+        # Each node's label is the smallest node of its component.
+        assert np.all(roots <= np.arange(size)) and np.all(roots[roots] == roots)
+        assert np.all(roots[a] == roots[b])

@@ -22,6 +22,7 @@ from bad_input_support import (
     assert_refused_in_subprocess,
     run_in_process,
 )
+from template_checks import assert_same_template
 
 from sosbox.plugin_api import DataError
 from sosbox_range.calibrate_cli import command
@@ -356,3 +357,10 @@ def test_a_guard_stopping_the_search_keeps_the_interval_sound(tmp_path: Path) ->
     cal = calibrate(data, truth, E, 0.12, settings=Settings(max_boxes=3))
     assert not any(b.complete for b in cal.per_beacon)
     assert cal.lo <= TRUE_SCALE <= cal.hi
+
+
+def test_the_calibration_tables_are_the_sympy_family() -> None:
+    """The 1-D family is built from coefficient tables (no sympy at run time)."""
+    from sosbox_range.calibration import _template, declare
+
+    assert_same_template(_template(), declare().template, np.random.default_rng(7))

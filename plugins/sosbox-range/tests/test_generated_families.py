@@ -18,7 +18,7 @@ from sosbox_range.families import FAMILY_NAMES, build_family
 from sosbox_range.generated_families import FAMILIES
 from sosbox_range.models import owner_of
 
-HEAVY = ("sympy", "matplotlib", "tqdm", "clarabel", "scs", "cvxpy")
+HEAVY = ("sympy", "scipy", "matplotlib", "tqdm", "clarabel", "scs", "cvxpy")
 
 
 def test_every_family_has_tables() -> None:

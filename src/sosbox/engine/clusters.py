@@ -21,17 +21,15 @@ The work is bounded by the number of boxes even where ``tol`` dwarfs them
    their boxes touches: first boxes first, then the remaining box pairs in
    chunks of bounded size, skipping groups already linked.
 
-Every edge is checked exactly and the components come from
-:mod:`scipy.sparse.csgraph`, so the result is the exact component structure
-of the touching relation.
+Every edge is checked exactly and the components come from a union-find by
+hooking and pointer jumping (:func:`_roots`), so the result is the exact
+component structure of the touching relation.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components as graph_components
 
 from sosbox.core.box import FloatArray
 
@@ -187,12 +185,36 @@ def _touching_pairs(lo: FloatArray, hi: FloatArray, tol: float) -> tuple[IntArra
     return a[keep], b[keep]
 
 
+def _roots(size: int, a: IntArray, b: IntArray) -> IntArray:
+    """The smallest node of each node's connected component, for the edges ``(a[i], b[i])``.
+
+    Hooking and shortcutting (as in Shiloach and Vishkin's algorithm): every
+    node points to a node no larger than itself, so the pointers form a
+    forest; each round hooks, for every edge joining two trees, the larger
+    root onto the smaller, then jumps pointers until each node points to its
+    root.  Rounds end when no edge joins two trees: each tree is then a
+    component, and its root its smallest node (no root is ever hooked onto
+    a larger one).
+    """
+    parent = np.arange(size, dtype=np.int64)
+    while True:
+        ra, rb = parent[a], parent[b]
+        apart = ra != rb
+        if not apart.any():
+            return parent
+        low, high = np.minimum(ra[apart], rb[apart]), np.maximum(ra[apart], rb[apart])
+        np.minimum.at(parent, high, low)
+        while True:
+            jumped = parent[parent]
+            if np.array_equal(jumped, parent):
+                break
+            parent = jumped
+
+
 def _merge(labels: IntArray, a: IntArray, b: IntArray) -> IntArray:
     """``labels`` with the labels of ``a[i]`` and ``b[i]`` merged (labels index nodes)."""
-    size = labels.size
-    graph = coo_matrix((np.ones(a.size, dtype=np.int8), (a, b)), shape=(size, size))
-    _, joined = graph_components(graph, directed=False)
-    return np.asarray(joined, dtype=np.int64)[labels]
+    roots = _roots(labels.size, np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64))
+    return roots[labels]
 
 
 def _link(

@@ -33,7 +33,6 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import least_squares
 
 __all__ = [
     "BASELINES",
@@ -206,6 +205,8 @@ def levenberg_marquardt(
     p, r = _check(positions, ranges, need=3)
     start = trilaterate(p, r).estimate if x0 is None else np.asarray(x0, dtype=np.float64)
     fun, jac = _residuals(p, r)
+    from scipy.optimize import least_squares  # about 0.3 s to import: only when used
+
     sol = least_squares(fun, start, jac=jac, method="lm", max_nfev=max_nfev)
     x = np.asarray(sol.x, dtype=np.float64)
     info = {
@@ -272,6 +273,8 @@ def robust_least_squares(
     if not f_scale > 0:
         raise ValueError(f"f_scale must be > 0, got {f_scale!r}")
     fun, jac = _residuals(p, r)
+    from scipy.optimize import least_squares
+
     sol = least_squares(
         fun, start, jac=jac, method="trf", loss=loss, f_scale=f_scale, max_nfev=max_nfev
     )

@@ -38,7 +38,7 @@ from sosbox.plugin_api import ConfigError, DataError
 from sosbox_range.models import ScaledRange
 
 if TYPE_CHECKING:
-    from sosbox.plugin_api import FamilyTemplate, SearchResult, Settings
+    from sosbox.plugin_api import ConstraintFamily, FamilyTemplate, SearchResult, Settings
     from sosbox_range.data import Measurements
 
 __all__ = [
@@ -61,22 +61,38 @@ FAMILY = "range-calibration"
 DEFAULT_RESOLUTION = 1e-4
 
 
-@cache
-def _template() -> FamilyTemplate:
-    """The 1-D family ``(s; r, e, d_lo, d_hi)`` (sympy, built once per process)."""
+#: The Gram coefficient tables of the 1-D family ``(s; r, e, d_lo, d_hi)``, ``Q = (s, 1)``:
+#: ``s r + e - d_lo >= 0`` and ``d_hi + e - s r >= 0`` (upper triangles, row by row;
+#: the sympy declaration :func:`declare` gives the same, checked by the tests).
+_TABLES = (
+    ("ge", ((), (("1/2", (1, 0, 0, 0)),), ((1, (0, 1, 0, 0)), (-1, (0, 0, 1, 0))))),
+    ("ge", ((), (("-1/2", (1, 0, 0, 0)),), ((1, (0, 0, 0, 1)), (1, (0, 1, 0, 0))))),
+)
+_DESCRIPTION = "range scale, beacon known: d_lo - e <= s r <= d_hi + e"
+
+
+def declare() -> ConstraintFamily:
+    """The sympy declaration of the calibration family (what :data:`_TABLES` hold)."""
     import sympy
 
     from sosbox.plugin_api import ConstraintFamily
 
     s, r, e, d_lo, d_hi = sympy.symbols("s r e d_lo d_hi")
-    family = ConstraintFamily(
+    return ConstraintFamily(
         FAMILY,
         (s,),
         (r, e, d_lo, d_hi),
         [(s * r + e - d_lo, "ge"), (d_hi + e - s * r, "ge")],
-        description="range scale, beacon known: d_lo - e <= s r <= d_hi + e",
+        description=_DESCRIPTION,
     )
-    return family.template
+
+
+@cache
+def _template() -> FamilyTemplate:
+    """The 1-D family's template, from :data:`_TABLES` (no sympy; built once per process)."""
+    from sosbox import polynomial_family
+
+    return polynomial_family(FAMILY, ("s",), ("r", "e", "d_lo", "d_hi"), _TABLES, _DESCRIPTION)
 
 
 def _sqrt_bracket(d2: Fraction) -> tuple[float, float]:
