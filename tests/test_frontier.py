@@ -6,31 +6,67 @@ import numpy as np
 import pytest
 
 from sosbox.core.box import Box
-from sosbox.engine.frontier import FIRST_CHUNK, Frontier, MeasurementState, measurement_chunks
+from sosbox.engine.frontier import (
+    FIRST_CHUNK,
+    Frontier,
+    MeasurementOrder,
+    OpenSets,
+    measurement_chunks,
+)
 from sosbox.engine.pair_test import sample_test
 from sosbox.splitting.strategies import SplitStrategy, bisect_longest
 
-OUT, IN, PENDING = MeasurementState.OUT, MeasurementState.IN, MeasurementState.PENDING
+
+def _sets(rows: list[list[int]], counts: list[int], n: int) -> OpenSets:
+    """Open sets from their rows of ranks."""
+    offsets = np.cumsum([0] + [len(r) for r in rows]).astype(np.int64)
+    ranks = np.array([k for r in rows for k in r], dtype=np.int32)
+    return OpenSets(offsets, ranks, np.array(counts, dtype=np.int64), n)
 
 
-def test_pending_is_zero() -> None:
-    assert (int(PENDING), int(OUT), int(IN)) == (0, 1, 2)
+def _rows(sets: OpenSets) -> list[list[int]]:
+    return [
+        sets.ranks[a:b].tolist() for a, b in zip(sets.offsets[:-1], sets.offsets[1:], strict=True)
+    ]
 
 
-def test_children_inherit_their_parents_states() -> None:
+def test_children_inherit_their_parents_knowledge() -> None:
     root = Frontier.root(Box.from_bounds([0.0, 0.0], [4.0, 2.0]), 3)
-    assert root.state.tolist() == [[0, 0, 0]] and root.counts.tolist() == [0]
+    assert _rows(root.open) == [[0, 1, 2]] and root.counts.tolist() == [0]
+    assert root.open.held.tolist() == [0]
+    # Box 0: measurement rank 0 OUT, 1 open, 2 IN; box 1: 0 open, 1 and 2 OUT.
     parents = Frontier(
         np.array([[0.0, 0.0], [4.0, 0.0]]),
         np.array([[4.0, 2.0], [6.0, 4.0]]),
-        np.array([[OUT, PENDING, IN], [PENDING, OUT, OUT]], dtype=np.int8),
-        np.array([1, 2], dtype=np.int64),
+        _sets([[1], [0]], [1, 2], 3),
     )
-    lo, hi, state, C = parents.split(SplitStrategy("bisect-longest", bisect_longest))
+    assert parents.open.held.tolist() == [1, 0] and parents.open.lengths.tolist() == [1, 1]
+    lo, hi, known, C = parents.split(SplitStrategy("bisect-longest", bisect_longest))
     assert C == 2 and lo.shape == hi.shape == (4, 2)
-    assert state.tolist() == [[1, 0, 2], [1, 0, 2], [0, 1, 1], [0, 1, 1]]
+    assert _rows(known) == [[1], [1], [0], [0]] and known.counts.tolist() == [1, 1, 2, 2]
     assert np.all(lo[:2] >= parents.lo[0]) and np.all(hi[:2] <= parents.hi[0])
-    assert len(Frontier.concatenate([parents.take(np.array([1])), parents])) == 3
+    both = Frontier.concatenate([parents.take(np.array([1])), parents])
+    assert len(both) == 3 and _rows(both.open) == [[0], [1], [0]]
+    assert both.counts.tolist() == [2, 1, 2]
+
+
+def test_open_sets_take_repeats_and_masks() -> None:
+    sets = _sets([[0, 2, 5], [], [1, 3]], [0, 4, 1], 6)
+    assert _rows(sets.take(np.array([2, 0, 2]))) == [[1, 3], [0, 2, 5], [1, 3]]
+    assert _rows(sets.take(np.array([False, True, True]))) == [[], [1, 3]]
+    assert sets.take(np.array([2, 0, 2])).counts.tolist() == [1, 0, 1]
+    assert sets.box_of_entries().tolist() == [0, 0, 0, 2, 2]
+    assert sets.held.tolist() == [3, 2, 3]
+    assert _rows(OpenSets.all_open(2, 3)) == [[0, 1, 2], [0, 1, 2]]
+    empty = sets.take(np.zeros(0, dtype=np.int64))
+    assert len(empty) == 0 and empty.ranks.size == 0
+
+
+def test_the_measurement_order_is_the_chunks_in_turn() -> None:
+    order = MeasurementOrder.of(100)
+    chunks = measurement_chunks(100)
+    assert order.measurement.tolist() == np.concatenate(chunks).tolist()
+    assert [stop - start for start, stop in order.chunks()] == [c.size for c in chunks]
 
 
 @pytest.mark.parametrize("N", [1, 7, 8, 9, 24, 100])

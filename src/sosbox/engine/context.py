@@ -2,16 +2,17 @@
 
 :meth:`SearchContext.evaluate` settles a batch of boxes:
 
-* **Inheritance.**  Boxes arrive with the states their parent settled
-  (:mod:`sosbox.engine.frontier`); those pairs are not tested again
-  (``stats.inherited``), and ``OUT`` ones already count.
-* **Chunks and early exit.**  Pending measurements are tested chunk by chunk
+* **Inheritance.**  Boxes arrive with what their parent settled
+  (:class:`~sosbox.engine.frontier.OpenSets`: the ``OUT`` count and the open
+  measurements); settled pairs are not tested again (``stats.inherited``),
+  and ``OUT`` ones already count.
+* **Chunks and early exit.**  Open measurements are tested chunk by chunk
   (:func:`~sosbox.engine.frontier.measurement_chunks`: 8, 16, 32, ...).  Before
   each chunk, boxes with more than ``b`` certified outliers are dropped from
   testing: they are pruned whatever the remaining measurements say.  So every
   measurement of a surviving box was tested or inherited and its count is
   exact; a pruned box's count is only a lower bound.
-* **Batches.**  All pending pairs of a chunk go to
+* **Batches.**  All open pairs of a chunk go to
   :class:`~sosbox.engine.pair_test.PairTest` together,
   at most :data:`MAX_PAIRS` per call; the deadline is checked after each.
 """
@@ -27,13 +28,7 @@ from sosbox.core.certificate import VerifyMode
 from sosbox.core.settings import Settings
 from sosbox.core.template import FamilyTemplate
 from sosbox.engine.backend_call import BackendCall, StopSearch
-from sosbox.engine.frontier import (
-    BoolArray,
-    Frontier,
-    MeasurementState,
-    StateArray,
-    measurement_chunks,
-)
+from sosbox.engine.frontier import BoolArray, Frontier, MeasurementOrder, OpenSets
 from sosbox.engine.pair_test import PairTest
 from sosbox.engine.resolution import Resolution
 from sosbox.engine.result import SearchStats
@@ -96,52 +91,61 @@ class SearchContext:
             self.test_pairs = SeparablePairTest(family, parameters, self.stats)
         else:
             self.test_pairs = PairTest(family, parameters, self.call.decide, verify, self.stats)
-        self.chunks = measurement_chunks(self.N)
+        self.order = MeasurementOrder.of(self.N)
 
     def survives(self, counts: NDArray[np.int64]) -> BoolArray:
         """Which boxes are within the budget (at most ``b`` certified outliers)."""
         return np.asarray(counts <= self.budget, dtype=bool)
 
-    def proven_inside(self, state: StateArray) -> BoolArray:
+    def proven_inside(self, open_sets: OpenSets) -> BoolArray:
         """Which boxes have at least ``N - b`` measurements proven to hold on them (``IN``).
 
         At most ``b`` measurements can then be violated at any point of the
-        box: it lies in the consistent set whole.
+        box: it lies in the consistent set whole.  (Valid for evaluated boxes
+        that survive: every measurement of theirs was tested or inherited.)
         """
-        held = np.count_nonzero(state == MeasurementState.IN, axis=1)
-        return np.asarray(held >= self.N - self.budget, dtype=bool)
+        return np.asarray(open_sets.held >= self.N - self.budget, dtype=bool)
 
     def reserve(self, boxes: int) -> None:
         """The ``max_boxes`` guard: raise :class:`StopSearch` unless ``boxes`` more fit."""
         if self.stats.boxes_evaluated + boxes > self.settings.max_boxes:
             raise StopSearch("max_boxes")
 
-    def evaluate(self, lo: FloatArray, hi: FloatArray, state: StateArray) -> Frontier:
-        """Test the pending pairs of boxes ``[lo, hi]`` until each box is decided.
+    def evaluate(self, lo: FloatArray, hi: FloatArray, known: OpenSets) -> Frontier:
+        """Test the open pairs of boxes ``[lo, hi]`` until each box is decided.
 
-        ``state`` (``(M, N)``, the inherited states) is updated in place and
-        becomes the returned frontier's.
+        ``known`` holds what the boxes inherited (their parents' ``OUT``
+        counts and open measurements); the returned frontier holds what is
+        known after the tests.  Per chunk, the open measurements of a box are
+        one run of its row (ranks are sorted), found by binary search.
         """
-        self.stats.boxes_evaluated += lo.shape[0]
-        self.stats.inherited += int(np.count_nonzero(state))
-        counts = np.count_nonzero(state == MeasurementState.OUT, axis=1).astype(np.int64)
-        for chunk in self.chunks:
+        M, N = lo.shape[0], self.N
+        self.stats.boxes_evaluated += M
+        self.stats.inherited += M * N - int(known.ranks.size)
+        counts = known.counts.copy()
+        box_of = known.box_of_entries()
+        keys = box_of * N + known.ranks
+        settled = np.zeros(keys.size, dtype=bool)
+        for start, stop in self.order.chunks():
             alive = np.flatnonzero(self.survives(counts))
             if alive.size == 0:
                 break
-            todo_box, todo_meas = np.nonzero(
-                state[np.ix_(alive, chunk)] == MeasurementState.PENDING
-            )
-            boxes, meas = alive[todo_box], chunk[todo_meas]
-            for start in range(0, boxes.size, MAX_PAIRS):
-                b = boxes[start : start + MAX_PAIRS]
-                j = meas[start : start + MAX_PAIRS]
+            first = np.searchsorted(keys, alive * N + start)
+            runs = np.searchsorted(keys, alive * N + stop) - first
+            total = int(runs.sum())
+            run_starts = np.cumsum(runs) - runs
+            entries = np.repeat(first - run_starts, runs) + np.arange(total, dtype=np.int64)
+            for begin in range(0, total, MAX_PAIRS):
+                e = entries[begin : begin + MAX_PAIRS]
+                b = box_of[e]
+                j = self.order.measurement[known.ranks[e]]
                 out, into = self.test_pairs(lo[b], hi[b], j)
-                state[b[out], j[out]] = MeasurementState.OUT
-                state[b[into], j[into]] = MeasurementState.IN
-                counts += np.bincount(b[out], minlength=counts.size)
+                settled[e[out | into]] = True
+                counts += np.bincount(b[out], minlength=M)
                 self.call.check_time()
-        return Frontier(lo, hi, state, counts)
+        keep = ~settled
+        opened = OpenSets.from_rows(box_of[keep], known.ranks[keep], counts, N)
+        return Frontier(lo, hi, opened)
 
     def close(self) -> None:
         """Release the backend's worker thread (if any)."""

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from sosbox.core.box import Box, FloatArray
 from sosbox.engine.backend_call import StopSearch
 from sosbox.engine.context import SearchContext
-from sosbox.engine.frontier import BoolArray, Frontier, StateArray
+from sosbox.engine.frontier import BoolArray, Frontier, OpenSets
 from sosbox.engine.leaves import LeafKind, LeafSet
 from sosbox.splitting.strategies import SplitStrategy
 
@@ -71,7 +71,7 @@ def run_levels(
     stop_reason = "exhausted"
     frontier = Frontier.root(box, ctx.N)
     try:
-        root = ctx.evaluate(frontier.lo, frontier.hi, frontier.state.copy())
+        root = ctx.evaluate(frontier.lo, frontier.hi, frontier.open)
         frontier = root.take(ctx.survives(root.counts))
         while len(frontier):
             ctx.stats.levels += 1
@@ -85,7 +85,7 @@ def run_levels(
                 leaves.append(leaves_of(frontier.take(small), LeafKind.RESOLVED))
                 frontier, axes = frontier.take(~small), axes[~small]
             if settings.inner_boxes and len(frontier):
-                inside = ctx.proven_inside(frontier.state)
+                inside = ctx.proven_inside(frontier.open)
                 if inside.any():
                     leaves.append(leaves_of(frontier.take(inside), LeafKind.INSIDE))
                     frontier, axes = frontier.take(~inside), axes[~inside]
@@ -119,7 +119,7 @@ def next_level(
         kept = ~stuck[parent]
         c_lo, c_hi, parent = c_lo[kept], c_hi[kept], parent[kept]
     ctx.reserve(c_lo.shape[0])
-    children = ctx.evaluate(c_lo, c_hi, frontier.state[parent])
+    children = ctx.evaluate(c_lo, c_hi, frontier.open.take(parent))
     alive = ctx.survives(children.counts)
     dead = ~stuck
     dead[parent[alive]] = False
@@ -205,24 +205,24 @@ def _fallback(
         f_lo, f_hi, f_parent = f_lo[kept], f_hi[kept], f_parent[kept]
     ctx.reserve(f_lo.shape[0])
     ctx.stats.fallback_splits += int(np.count_nonzero(~stuck))
-    state = _inherited_states(children, parent, idx, f_lo, f_hi, f_parent, parents.state)
-    result = ctx.evaluate(f_lo, f_hi, state)
+    known = _inherited(children, parent, idx, f_lo, f_hi, f_parent, parents.open)
+    result = ctx.evaluate(f_lo, f_hi, known)
     alive = ctx.survives(result.counts)
     rescued = np.zeros(idx.size, dtype=bool)
     rescued[f_parent[alive]] = True
     return result.take(alive), rescued
 
 
-def _inherited_states(
+def _inherited(
     children: Frontier,
     parent: NDArray[np.int64],
     idx: NDArray[np.int64],
     f_lo: FloatArray,
     f_hi: FloatArray,
     f_parent: NDArray[np.int64],
-    parent_state: StateArray,
-) -> StateArray:
-    """States of fallback children: the parent's, or all of a primary child containing them.
+    parent_known: OpenSets,
+) -> OpenSets:
+    """What fallback children know: their parent's, or all of a primary child containing them.
 
     ``children`` (grouped by ``parent``) are the primary children of the
     frontier, ``idx`` the frontier rows of the fallback's parents and
@@ -232,10 +232,11 @@ def _inherited_states(
     count = np.bincount(parent, minlength=int(idx.max()) + 1)
     start = np.cumsum(count) - count
     first, many = start[idx][f_parent], count[idx][f_parent]
-    state = parent_state[f_parent].copy()
+    # Rows of [parents; primary children]: the parent by default.
+    source = f_parent.copy()
     for c in range(int(many.max()) if many.size else 0):
         has = c < many
         row = np.where(has, first + c, 0)
         within = has & np.all((children.lo[row] <= f_lo) & (f_hi <= children.hi[row]), axis=1)
-        state[within] = children.state[row[within]]
-    return state
+        source[within] = len(parent_known) + row[within]
+    return OpenSets.concatenate([parent_known, children.open]).take(source)

@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from sosbox.engine.backend_call import StopSearch
 from sosbox.engine.clusters import connected_components
 from sosbox.engine.context import SearchContext
+from sosbox.engine.frontier import OpenSets
 from sosbox.engine.leaves import LeafKind, LeafSet
 from sosbox.engine.levels import leaves_of, next_level
 from sosbox.engine.resolution import Resolution
@@ -67,8 +68,8 @@ def tighten(
                 break
             ctx.stats.tightened += parents.size
             # Leaves keep no measurement states: the parents are evaluated afresh.
-            state = np.zeros((parents.size, ctx.N), dtype=np.int8)
-            frontier = ctx.evaluate(leaves.lo[parents], leaves.hi[parents], state)
+            fresh = OpenSets.all_open(parents.size, ctx.N)
+            frontier = ctx.evaluate(leaves.lo[parents], leaves.hi[parents], fresh)
             children, ended = next_level(ctx, frontier, split, fallback, axes)
             keep = np.ones(len(leaves), dtype=bool)
             keep[parents] = False
