@@ -7,7 +7,7 @@ OUT    ?= out
 
 OLDEST ?= .venv-oldest
 
-.PHONY: install demo test test-oldest lint bench clean
+.PHONY: install demo test test-oldest lint bench bench-codac clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -61,6 +61,13 @@ bench: install
 	$(BIN)/python benchmarks/bench_soundness.py
 	$(BIN)/python benchmarks/bench_containment.py
 	$(BIN)/python benchmarks/bench_clusters.py
+	$(BIN)/python benchmarks/bench_startup.py
+	$(BIN)/python benchmarks/bench_scaling.py
+
+# The comparison with codac (about 13 minutes; installs the optional bench extra).
+bench-codac: install
+	$(BIN)/pip install -e ".[bench]"
+	$(BIN)/python benchmarks/bench_vs_codac.py
 
 clean:
 	rm -rf $(VENV) $(OLDEST) $(OUT) .pytest_cache .mypy_cache .ruff_cache
