@@ -11,6 +11,7 @@ from sosbox.engine.frontier import (
     Frontier,
     MeasurementOrder,
     OpenSets,
+    first_chunk,
     measurement_chunks,
 )
 from sosbox.engine.pair_test import sample_test
@@ -109,3 +110,35 @@ def test_sample_test_for_inequalities() -> None:
     assert out.tolist() == [True, False, False, False, False]
     assert np.all(sign == -1.0)
     assert inside.tolist() == [False, False, False, True, False]
+
+
+def test_the_first_chunk_is_just_above_the_budget() -> None:
+    # A box is pruned only after b + 1 OUT measurements: smaller chunks cannot stop one early.
+    assert [first_chunk(b) for b in (0, 3, 7, 8, 90, 1000)] == [8, 8, 8, 16, 128, 1024]
+    chunks = measurement_chunks(1000, first_chunk(90))
+    assert [c.size for c in chunks] == [128, 256, 512, 104]
+    assert sorted(np.concatenate(chunks).tolist()) == list(range(1000))
+    order = MeasurementOrder.of(1000, 90)
+    assert order.chunks() == [(0, 128), (128, 384), (384, 896), (896, 1000)]
+
+
+def test_the_chunking_does_not_change_a_search(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Survivors are tested on every measurement whatever the chunks: same leaves."""
+    from suite_support import bounded_range_family
+
+    import sosbox
+    import sosbox.engine.frontier as frontier
+
+    rng = np.random.default_rng(4)
+    robots = rng.uniform(-10.0, 10.0, (60, 2))
+    r = np.linalg.norm(robots - [1.0, 2.0], axis=1) + rng.uniform(-0.3, 0.3, 60)
+    r[:6] += 5.0
+    theta = np.column_stack([robots, r, np.full(60, 0.4)])
+    family = bounded_range_family()
+    settings = {"min_size": 1e-3, "outlier_fraction": 0.2}
+    budget_sized = sosbox.search(family, theta, ([-12, -12], [12, 12]), **settings)
+    monkeypatch.setattr(frontier, "first_chunk", lambda budget: frontier.FIRST_CHUNK)
+    eights = sosbox.search(family, theta, ([-12, -12], [12, 12]), **settings)
+    for field in ("leaves_lo", "leaves_hi", "leaf_outliers", "leaf_kinds"):
+        assert np.array_equal(getattr(budget_sized, field), getattr(eights, field)), field
+    assert budget_sized.stats.boxes_evaluated == eights.stats.boxes_evaluated

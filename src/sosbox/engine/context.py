@@ -91,7 +91,7 @@ class SearchContext:
             self.test_pairs = SeparablePairTest(family, parameters, self.stats)
         else:
             self.test_pairs = PairTest(family, parameters, self.call.decide, verify, self.stats)
-        self.order = MeasurementOrder.of(self.N)
+        self.order = MeasurementOrder.of(self.N, self.budget)
 
     def survives(self, counts: NDArray[np.int64]) -> BoolArray:
         """Which boxes are within the budget (at most ``b`` certified outliers)."""

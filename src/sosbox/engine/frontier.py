@@ -29,7 +29,14 @@ from numpy.typing import NDArray
 from sosbox.core.box import Box, FloatArray
 from sosbox.splitting.strategies import SplitStrategy
 
-__all__ = ["BoolArray", "Frontier", "MeasurementOrder", "OpenSets", "measurement_chunks"]
+__all__ = [
+    "BoolArray",
+    "Frontier",
+    "MeasurementOrder",
+    "OpenSets",
+    "first_chunk",
+    "measurement_chunks",
+]
 
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
@@ -40,8 +47,18 @@ FIRST_CHUNK = 8
 ORDER_SEED = 20240601
 
 
-def measurement_chunks(n_measurements: int) -> list[IntArray]:
-    """Measurement indices in chunks of 8, 16, 32, ... of a fixed pseudo-random order.
+def first_chunk(budget: int) -> int:
+    """The size of the first chunk: :data:`FIRST_CHUNK`, or the power of two above ``b``.
+
+    A box is pruned only once more than ``b`` of its measurements are
+    ``OUT``, so chunks smaller than ``b + 1`` cannot let any box stop early;
+    they would only cost calls.
+    """
+    return max(FIRST_CHUNK, 1 << max(budget, 0).bit_length())
+
+
+def measurement_chunks(n_measurements: int, first: int = FIRST_CHUNK) -> list[IntArray]:
+    """Measurement indices in chunks of ``first``, twice that, ... of a fixed pseudo-random order.
 
     Each chunk is sorted.  Small chunks first let a box whose budget is spent
     early skip most measurements; the order is pseudo-random so that it does
@@ -50,7 +67,7 @@ def measurement_chunks(n_measurements: int) -> list[IntArray]:
     """
     order = np.random.default_rng(ORDER_SEED).permutation(n_measurements)
     chunks: list[IntArray] = []
-    start, size = 0, FIRST_CHUNK
+    start, size = 0, first
     while start < n_measurements:
         chunks.append(np.sort(order[start : start + size]))
         start += size
@@ -66,9 +83,9 @@ class MeasurementOrder:
     bounds: IntArray
 
     @classmethod
-    def of(cls, n_measurements: int) -> MeasurementOrder:
-        """The order of :func:`measurement_chunks` (the chunks one after the other)."""
-        chunks = measurement_chunks(n_measurements)
+    def of(cls, n_measurements: int, budget: int = 0) -> MeasurementOrder:
+        """The order of :func:`measurement_chunks` for budget ``b`` (chunks one after the other)."""
+        chunks = measurement_chunks(n_measurements, first_chunk(budget))
         sizes = [c.size for c in chunks]
         measurement = np.concatenate(chunks) if chunks else np.zeros(0, dtype=np.int64)
         return cls(measurement.astype(np.int64), np.cumsum([0, *sizes]).astype(np.int64))
