@@ -184,6 +184,17 @@ def _margin_of(
     return np.asarray(2.0 * (data + assembly + factorisation), dtype=np.float64)
 
 
+def _well_formed(sigma: FloatArray, eps: FloatArray) -> BoolArray:
+    """Multipliers a certificate may have: every ``sigma_j`` finite and ``>= 0``, ``eps > 0``."""
+    return np.asarray(
+        np.all(np.isfinite(sigma), axis=-1)
+        & np.isfinite(eps)
+        & np.all(sigma >= 0.0, axis=-1)
+        & (eps > 0.0),
+        dtype=bool,
+    )
+
+
 def verify_batch(
     constraint: GramTemplate,
     parameters: FloatArray,
@@ -225,13 +236,7 @@ def verify_batch(
     K = sign.shape[0]
     if K == 0:
         return np.zeros(0, dtype=bool)
-    well_formed = (
-        np.all(np.isfinite(sigma), axis=-1)
-        & np.isfinite(eps)
-        & np.all(sigma >= 0.0, axis=-1)
-        & (eps > 0.0)
-        & ((sign == 1.0) | (sign == -1.0))
-    )
+    well_formed = _well_formed(sigma, eps) & ((sign == 1.0) | (sign == -1.0))
     if mode == "exact":
         if constraint.exact_gram is None:
             raise ConfigError(
@@ -361,12 +366,7 @@ def verify_arrowhead(
     K = eps.shape[0]
     if K == 0:
         return np.zeros(0, dtype=bool)
-    well_formed = (
-        np.all(np.isfinite(sigma), axis=-1)
-        & np.isfinite(eps)
-        & np.all(sigma >= 0.0, axis=-1)
-        & (eps > 0.0)
-    )
+    well_formed = _well_formed(sigma, eps)
     with np.errstate(over="ignore", invalid="ignore"):
         diag_abs = np.abs(np.concatenate([G.diag, G.corner[:, None]], axis=1))
         alpha = _margin_of(diag_abs, M.frobenius(), sigma, eps, constraint.rounding_ops)
