@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import pickle
 import signal
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from typing import Any
@@ -13,7 +14,8 @@ import pytest
 import synthetic
 
 from sosbox_range import BeaconData, Measurements, map_beacons
-from sosbox_range.mapping import BeaconResult, MappingResult
+from sosbox_range.mapping import BeaconResult, MappingResult, summary
+from sosbox_range.output import to_dict
 from sosbox_range.workers import ProcessPerTask, WorkerLostError
 
 BEACONS = np.array([[3.1, -2.2], [-6.4, 4.9], [14.3, 7.6], [0.4, 0.9]])
@@ -32,7 +34,8 @@ def _key(result: MappingResult) -> list[tuple[Any, ...]]:
     out = []
     for b in result.beacons:
         assert isinstance(b, BeaconResult)
-        out.append((b.id, b.box, b.clusters, b.leaves, b.stats, b.status, b.leaf_kinds))
+        clusters = [(c.lo, c.hi, c.support, c.outliers) for c in b.clusters]
+        out.append((b.id, b.box, clusters, b.leaves, b.stats, b.status, b.leaf_kinds))
     return out
 
 
@@ -65,6 +68,33 @@ def test_any_executor_gives_the_serial_results_in_order(make: Any, serial: Mappi
     assert _key(res) == _key(serial)
     assert [b.id for b in res.beacons] == [str(k) for k in range(len(BEACONS))]
     assert sorted(seen) == sorted(b.id for b in res.beacons)
+    # Workers send summaries back: no leaves, the same JSON.
+    assert all(isinstance(b, BeaconResult) and b.search is None for b in res.beacons)
+    assert all(isinstance(b, BeaconResult) and b.search is not None for b in serial.beacons)
+    assert _json(res) == _json(serial)
+
+
+def _json(result: MappingResult) -> list[dict[str, Any]]:
+    beacons = to_dict(result)["beacons"]
+    for b in beacons:
+        b.pop("elapsed", None)
+    return beacons
+
+
+def test_summaries_are_small_and_the_search_is_kept_on_request(serial: MappingResult) -> None:
+    first = serial.beacons[0]
+    assert isinstance(first, BeaconResult)
+    small = summary(first)
+    assert isinstance(small, BeaconResult) and small.search is None
+    assert all(c.leaves == () for c in small.clusters) and small.box == first.box
+    assert len(pickle.dumps(small)) < len(pickle.dumps(first))
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        kept = map_beacons(
+            _data(), outlier_fraction=0.05, min_size=0.05, executor=pool, keep_search=True
+        )
+    assert all(isinstance(b, BeaconResult) and b.search is not None for b in kept.beacons)
+    lean = map_beacons(_data(), outlier_fraction=0.05, min_size=0.05, keep_search=False)
+    assert all(isinstance(b, BeaconResult) and b.search is None for b in lean.beacons)
 
 
 def test_baselines_run_through_an_executor(serial: MappingResult) -> None:

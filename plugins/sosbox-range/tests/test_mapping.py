@@ -8,6 +8,7 @@ import synthetic
 
 from sosbox.errors import ConfigError, DataError
 from sosbox_range import BeaconData, MapOptions, Measurements, map_beacon, map_beacons
+from sosbox_range.mapping import summary
 
 RNG = np.random.default_rng(20240601)
 TRAJECTORIES_2D = {"circle": synthetic.circle(), "lawnmower": synthetic.lawnmower()}
@@ -130,7 +131,10 @@ def test_jobs_give_identical_results() -> None:
     two = map_beacons(data, outlier_fraction=0.05, jobs=2)
     assert [b.id for b in one.beacons] == [b.id for b in two.beacons]
     for a, b in zip(one.beacons, two.beacons, strict=True):
-        assert (a.box, a.clusters, a.leaves, a.stats) == (b.box, b.clusters, b.leaves, b.stats)
+        assert (a.box, a.leaves, a.stats) == (b.box, b.leaves, b.stats)
+        assert summary(a).clusters == b.clusters and b.search is None  # workers send summaries
+    kept = map_beacons(data, outlier_fraction=0.05, jobs=2, keep_search=True)
+    assert [b.clusters for b in kept.beacons] == [b.clusters for b in one.beacons]
 
 
 def test_select_beacons_and_errors() -> None:

@@ -237,6 +237,7 @@ def run(args: argparse.Namespace) -> int:
             beacons=cfg.beacons,
             jobs=cfg.jobs,
             on_result=advance,
+            keep_search=bool(args.plot),  # the figure draws the explored boxes
         )
     finally:
         bar.close()

@@ -60,6 +60,7 @@ __all__ = [
     "map_beacon",
     "map_beacons",
     "search_beacon",
+    "summary",
 ]
 
 #: Settings fields whose values are names looked up in the plugin registry.
@@ -726,6 +727,7 @@ def map_beacons(
     jobs: int = 1,
     executor: Executor | None = None,
     on_result: BeaconCallback | None = None,
+    keep_search: bool | None = None,
     **overrides: Any,
 ) -> MappingResult:
     """Map every beacon (or those in ``beacons``) of ``data``.
@@ -754,6 +756,13 @@ def map_beacons(
         a broken executor gets ``status="failed"``.
     on_result
         Called with each beacon's result as it completes (for progress bars).
+    keep_search
+        Keep each beacon's :class:`~sosbox.engine.result.SearchResult` (its
+        leaves, and the explored boxes a figure draws) in its result.  By
+        default it is kept when the beacons are mapped in this process, and
+        dropped by workers (``jobs > 1`` or an ``executor``), which send back
+        only the :func:`summary` (box, clusters, counts, timing): about 1 kB
+        per Plaza1 beacon instead of 40-90 kB.
     """
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ConfigError(f"jobs must be a positive integer, got {jobs!r}")
@@ -783,18 +792,20 @@ def map_beacons(
         check_distinct_positions(b.id, b.positions, b.dim)
     started = time.perf_counter()
     done: list[BeaconOutcome]
+    in_process = executor is None and (jobs == 1 or len(chosen.beacons) == 1)
+    keep = in_process if keep_search is None else bool(keep_search)
     if executor is not None:
-        done = _run(executor, chosen.beacons, opts, truths, on_result)
-    elif jobs == 1 or len(chosen.beacons) == 1:
+        done = _run(executor, chosen.beacons, opts, truths, on_result, keep)
+    elif in_process:
         done = []
         for b in chosen.beacons:
-            done.append(map_beacon(b, opts, truths[b.id]))
+            done.append(_map_task(b, opts, truths[b.id], keep))
             if on_result is not None:
                 on_result(done[-1])
     else:
         pool = ProcessPerTask(jobs)
         try:
-            done = _run(pool, chosen.beacons, opts, truths, on_result)
+            done = _run(pool, chosen.beacons, opts, truths, on_result, keep)
         except BaseException:
             pool.stop()
             raise
@@ -816,6 +827,7 @@ def _run(
     options: MapOptions,
     truths: Mapping[str, tuple[float, ...] | None],
     on_result: BeaconCallback | None,
+    keep_search: bool,
 ) -> list[BeaconOutcome]:
     """Map each beacon as a task of ``executor``; results in beacon order.
 
@@ -825,7 +837,7 @@ def _run(
     tasks: dict[Future[BeaconOutcome], int] = {}
     try:
         for k, b in enumerate(beacons):
-            tasks[executor.submit(map_beacon, b, options, truths[b.id])] = k
+            tasks[executor.submit(_map_task, b, options, truths[b.id], keep_search)] = k
         results: list[BeaconOutcome | None] = [None] * len(beacons)
         for future in as_completed(tasks):
             k = tasks[future]
@@ -837,6 +849,29 @@ def _run(
             future.cancel()
         raise
     return [r for r in results if r is not None]
+
+
+def summary(result: BeaconOutcome) -> BeaconOutcome:
+    """``result`` without its search (leaves, explored boxes) and its clusters' leaf indices.
+
+    What a worker sends back: everything the JSON, the table and the status
+    need.  Estimates (no search) are returned as they are.
+    """
+    if not isinstance(result, BeaconResult) or result.search is None:
+        return result
+    clusters = tuple(replace(c, leaves=()) for c in result.clusters)
+    return replace(result, search=None, clusters=clusters)
+
+
+def _map_task(
+    beacon: BeaconData,
+    options: MapOptions,
+    truth: Sequence[float] | None,
+    keep_search: bool,
+) -> BeaconOutcome:
+    """One beacon's task: :func:`map_beacon`, then :func:`summary` unless ``keep_search``."""
+    result = map_beacon(beacon, options, truth)
+    return result if keep_search else summary(result)
 
 
 def _outcome(
