@@ -174,8 +174,7 @@ CASES: Cases = {
     "outliers NaN": (_flags("--outliers", "nan"), "--outliers"),
     "error-bound negative": (_flags("--error-bound", "-1"), "--error-bound: error bound must be"),
     "error-bound NaN": (_flags("--error-bound", "nan"), "--error-bound"),
-    "jobs 0": (_flags("--jobs", "0"), "--jobs: jobs must be a positive integer"),
-    "jobs -1": (_flags("--jobs", "-1"), "--jobs: jobs must be a positive integer"),
+    "jobs -1": (_flags("--jobs", "-1"), "--jobs: jobs must be an integer >= 1, or 0 for every"),
     "jobs not an int": (_flags("--jobs", "two"), "argument --jobs: invalid int value"),
     "unknown backend": (_flags("--backend", "nosuch"), "--backend: unknown backend 'nosuch'"),
     "unknown split": (_flags("--split", "nosuch"), "--split: unknown split strategy"),
@@ -277,7 +276,7 @@ CASES: Cases = {
     "config: missing file": (lambda t: _argv(t, "--config", str(t / "no.toml")), "cannot read"),
     **config_cases(_toml),
     "config: unknown [map] key": (_toml("[map]\nfoo = 1\n"), "unknown [map] option 'foo'"),
-    "config: wrong type": (_toml('[map]\njobs = "two"\n'), "jobs must be a positive integer"),
+    "config: wrong type": (_toml('[map]\njobs = "two"\n'), "jobs must be an integer >= 1"),
     "config: bad box": (_toml("[map]\nbox = [1, 2]\n"), "box must be [[lo...], [hi...]]"),
     "config: [map] not a table": (_toml("map = 3\n"), "[map] must be a table"),
     # --truth and --trajectory

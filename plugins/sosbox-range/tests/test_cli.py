@@ -203,7 +203,7 @@ BAD_INPUTS: dict[str, tuple[Callable[[Path], list[str | Path]], str]] = {
         lambda t: [_write(t, GOOD_HEAD + GOOD_ROWS), "--error-bound", "-1"],
         "--error-bound",
     ),
-    "bad jobs": (lambda t: [_write(t, GOOD_HEAD + GOOD_ROWS), "--jobs", "0"], "--jobs"),
+    "bad jobs": (lambda t: [_write(t, GOOD_HEAD + GOOD_ROWS), "--jobs", "-2"], "--jobs"),
     "repeated column": (
         lambda t: [_write(t, "beacon_id,robot_x,robot_y,range,range\na,0,0,1,2\n")],
         "line 1: column range appears more than once",

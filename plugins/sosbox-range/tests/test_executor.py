@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 import synthetic
 
+from sosbox.plugin_api import ConfigError
 from sosbox_range import BeaconData, Measurements, map_beacons
 from sosbox_range.mapping import BeaconResult, MappingResult, summary
 from sosbox_range.output import to_dict
-from sosbox_range.workers import ProcessPerTask, WorkerLostError
+from sosbox_range.workers import ProcessPerTask, WorkerLostError, resolve_jobs, usable_cores
 
 BEACONS = np.array([[3.1, -2.2], [-6.4, 4.9], [14.3, 7.6], [0.4, 0.9]])
 
@@ -144,3 +145,14 @@ def test_a_broken_pool_fails_the_beacons_it_lost() -> None:
     assert b.status == "failed" and b.box is None
     assert "the executor mapping this beacon broke" in b.message
     assert all(r.status == "ok" for r in res.beacons if r.id != "1")
+
+
+def test_jobs_zero_means_every_usable_core(serial: MappingResult) -> None:
+    cores = usable_cores()
+    assert resolve_jobs(0) == cores >= 1 and resolve_jobs(3) == 3
+    for bad in (-1, 1.5, True, "2"):
+        with pytest.raises(ConfigError, match="jobs must be an integer >= 1, or 0"):
+            resolve_jobs(bad)
+    res = map_beacons(_data(), outlier_fraction=0.05, min_size=0.05, jobs=0)
+    assert res.jobs == cores
+    assert _key(res) == _key(serial)

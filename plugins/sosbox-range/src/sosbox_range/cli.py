@@ -121,7 +121,12 @@ def configure(p: argparse.ArgumentParser) -> None:
     add_search_flags(g, include=[f for f in _FIELDS if f != "outlier_fraction"], help=_SEARCH_HELP)
     r = p.add_argument_group("run")
     r.add_argument("--config", metavar="FILE.toml", help="settings file ([map] for map options)")
-    r.add_argument("--jobs", type=int, metavar="N", help="beacons searched in parallel processes")
+    r.add_argument(
+        "--jobs",
+        type=int,
+        metavar="N",
+        help="beacons searched in parallel processes; 0: one per core (default: 1)",
+    )
     r.add_argument("--quiet", action="store_true", help="no progress bar and no table")
 
 

@@ -105,9 +105,9 @@ def _box_from_toml(value: Any, source: str) -> tuple[list[float], list[float]]:
 
 
 def _jobs(value: Any, source: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ConfigError(f"{source}: jobs must be a positive integer, got {value!r}")
-    return value
+    from sosbox_range.workers import resolve_jobs
+
+    return resolve_jobs(value, source)
 
 
 def _error_bound(value: Any, source: str) -> float:

@@ -48,7 +48,7 @@ from sosbox_range.bounds import (
 from sosbox_range.data import BeaconData, Measurements
 from sosbox_range.estimators import ESTIMATORS, EstimateResult, Start, get_estimator
 from sosbox_range.models import Corners, RangeModel, model_for
-from sosbox_range.workers import ProcessPerTask, WorkerError, WorkerLostError
+from sosbox_range.workers import ProcessPerTask, WorkerError, WorkerLostError, resolve_jobs
 
 __all__ = [
     "METHODS",
@@ -745,8 +745,9 @@ def map_beacons(
     beacons
         Ids to map, in this order (default: all, in file order).
     jobs
-        Beacons mapped in parallel processes (same results as ``jobs=1``),
-        one process per beacon (:class:`~sosbox_range.workers.ProcessPerTask`).
+        Beacons mapped in parallel processes (same results as ``jobs=1``; 0:
+        as many as the cores this process may use), one process per beacon
+        (:class:`~sosbox_range.workers.ProcessPerTask`).
         A beacon whose process dies (the out-of-memory killer) gets
         ``status="failed"``; the others are kept.
     executor
@@ -764,8 +765,7 @@ def map_beacons(
         only the :func:`summary` (box, clusters, counts, timing): about 1 kB
         per Plaza1 beacon instead of 40-90 kB.
     """
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
-        raise ConfigError(f"jobs must be a positive integer, got {jobs!r}")
+    jobs = resolve_jobs(jobs)
     opts = options or MapOptions()
     if overrides:
         model = overrides.pop("model", None)

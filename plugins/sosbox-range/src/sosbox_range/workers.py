@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing
+import os
 import signal
 import threading
 from collections import deque
@@ -29,10 +30,33 @@ from typing import Any, ParamSpec, TypeVar, cast
 
 from sosbox.plugin_api import ConfigError, SosboxError
 
-__all__ = ["ProcessPerTask", "WorkerError", "WorkerLostError"]
+__all__ = ["ProcessPerTask", "WorkerError", "WorkerLostError", "resolve_jobs", "usable_cores"]
 
 P = ParamSpec("P")
 T = TypeVar("T")
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the platform has one)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(len(os.sched_getaffinity(0)), 1)
+    return os.cpu_count() or 1
+
+
+def resolve_jobs(jobs: Any, where: str | None = None) -> int:
+    """``jobs`` checked: an integer ``>= 1``, or 0 for :func:`usable_cores`.
+
+    Raises
+    ------
+    ConfigError
+        Anything else, the message starting with ``where`` (a flag or a file).
+    """
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 0:
+        prefix = f"{where}: " if where else ""
+        raise ConfigError(
+            f"{prefix}jobs must be an integer >= 1, or 0 for every core, got {jobs!r}"
+        )
+    return jobs or usable_cores()
 
 
 class WorkerError(SosboxError):
