@@ -45,6 +45,7 @@ LAYER_OF = {
     "sosbox.api": "api",
     "sosbox": "package",
     "sosbox.cli": "cli",
+    "sosbox.__main__": "cli",  # ``python -m sosbox``: the command line
     "sosbox.plugin_api": "plugin_api",
 }
 
