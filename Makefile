@@ -24,6 +24,11 @@ $(VENV)/.test-installed: $(VENV)/.installed tests/fixtures/sosbox-testplugin/pyp
 
 install: $(VENV)/.installed
 
+# What the demo needs: the package with its plot extra and the range plugin, no dev tools.
+$(VENV)/.runtime-installed: $(BIN)/python pyproject.toml plugins/sosbox-range/pyproject.toml
+	$(BIN)/pip install -e ".[plot]" -e plugins/sosbox-range
+	touch $@
+
 # The same suite against the oldest dependency versions pyproject.toml admits.
 $(OLDEST)/.installed: pyproject.toml plugins/sosbox-range/pyproject.toml \
     plugins/sosbox-paper/pyproject.toml constraints/oldest.txt
@@ -34,7 +39,7 @@ $(OLDEST)/.installed: pyproject.toml plugins/sosbox-range/pyproject.toml \
 	    -e plugins/sosbox-paper -e tests/fixtures/sosbox-testplugin
 	touch $@
 
-demo: install
+demo: $(VENV)/.runtime-installed
 	$(BIN)/sosbox map plugins/sosbox-range/src/sosbox_range/data/plaza1/ranges.csv \
 	    --truth plugins/sosbox-range/src/sosbox_range/data/plaza1/beacons.csv \
 	    --trajectory plugins/sosbox-range/src/sosbox_range/data/plaza1/trajectory.csv \
