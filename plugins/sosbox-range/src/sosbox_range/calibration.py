@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 from functools import cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -64,7 +64,8 @@ DEFAULT_RESOLUTION = 1e-4
 #: The Gram coefficient tables of the 1-D family ``(s; r, e, d_lo, d_hi)``, ``Q = (s, 1)``:
 #: ``s r + e - d_lo >= 0`` and ``d_hi + e - s r >= 0`` (upper triangles, row by row;
 #: the sympy declaration :func:`declare` gives the same, checked by the tests).
-_TABLES = (
+_Entry = tuple[tuple[str | int, tuple[int, ...]], ...]
+_TABLES: tuple[tuple[Literal["ge"], tuple[_Entry, ...]], ...] = (
     ("ge", ((), (("1/2", (1, 0, 0, 0)),), ((1, (0, 1, 0, 0)), (-1, (0, 0, 1, 0))))),
     ("ge", ((), (("-1/2", (1, 0, 0, 0)),), ((1, (0, 0, 0, 1)), (1, (0, 1, 0, 0))))),
 )
