@@ -53,6 +53,28 @@ def test_search_finds_the_truth_and_writes_json(measurements: Path, tmp_path: Pa
     assert doc["best"]["size"] <= 2e-3
     assert doc["stop_reason"] == "exhausted" and doc["n_measurements"] == 12
     assert "best box: lo=" in run.stdout
+    assert doc["best"]["kind"] == "resolved" and run.stderr == ""
+    assert {c["kind"] for c in doc["clusters"]} <= {"resolved", "dead_end"}
+
+
+def test_a_box_that_is_no_answer_does_not_look_like_success(
+    measurements: Path, tmp_path: Path
+) -> None:
+    """A guard that stops early, and no consistent box: both say so and exit 1."""
+    out = tmp_path / "r.json"
+    run = _run("search", FAMILY, measurements, "--box", "-5", "-5", "5", "5",
+               "--max-boxes", "5", "-o", out)  # fmt: skip
+    assert run.returncode == 1
+    doc = json.loads(out.read_text())
+    assert doc["stop_reason"] == "max_boxes" and doc["best"]["kind"] == "unfinished"
+    assert "best box (unfinished): lo=" in run.stdout
+    assert run.stderr.startswith("sosbox: hint: a guard stopped the search")
+    assert len(run.stderr.splitlines()) == 1 and "--max-boxes" in run.stderr
+    # A box far from the truth: nothing is consistent.
+    far = _run("search", FAMILY, measurements, "--box", "40", "40", "50", "50", "-o", out)
+    assert far.returncode == 1, far.stderr
+    assert json.loads(out.read_text())["best"] is None
+    assert "no box is consistent" in far.stdout and far.stderr.startswith("sosbox: hint: no box")
 
 
 def test_box_in_scientific_notation_and_a_bom(measurements: Path, tmp_path: Path) -> None:
@@ -147,7 +169,8 @@ def test_unicode_line_breaks_and_quoted_newlines_stay_in_their_field(
     good = tmp_path / "notes.csv"
     good.write_text(text, encoding="utf-8")
     out = tmp_path / "r.json"
-    assert main(["search", FAMILY, str(good), *BOX, "--max-boxes", "20", "-o", str(out)]) == 0
+    # 20 boxes do not reach min size: written, exit 1 (unfinished)
+    assert main(["search", FAMILY, str(good), *BOX, "--max-boxes", "20", "-o", str(out)]) == 1
     assert json.loads(out.read_text())["n_measurements"] == 12
     bad = tmp_path / "bad.csv"
     bad.write_text(text + "9,x,1,1,\n", encoding="utf-8")  # 12 rows of 2 lines each

@@ -115,6 +115,9 @@ def _comparable(result: SearchResult) -> dict[str, Any]:
     # of sample signs first: only how the tests split between these two changed.
     d["stats"].pop("decided_by_samples")
     d["stats"].pop("solves")
+    for cluster in [d["best"], *d["clusters"]]:  # a key added later
+        if cluster is not None:
+            cluster.pop("kind")
     return d
 
 

@@ -374,7 +374,7 @@ def test_a_killed_worker_fails_its_beacon_and_keeps_the_others(
     ranges, truth = data2d
     out = tmp_path / "r.json"
     argv = ["map", str(ranges), "--truth", str(truth), "--jobs", "2", "--min-size", "0.1"]
-    assert main([*argv, "-o", str(out), "--quiet"]) == 0
+    assert main([*argv, "-o", str(out), "--quiet"]) == 1  # written, but a beacon has no box
     beacons = json.loads(out.read_text())["beacons"]
     assert [b["id"] for b in beacons] == list(BEACONS_2D)  # file order, as with --jobs 1
     a, b, c = beacons
@@ -382,7 +382,11 @@ def test_a_killed_worker_fails_its_beacon_and_keeps_the_others(
     assert b["status"] == "failed" and b["box"] is None and b["estimate"] is None
     assert "killed by SIGKILL (e.g. by the out-of-memory killer)" in b["message"]
     err = capsys.readouterr().err.splitlines()
-    assert err == [f"sosbox: warning: beacon 'B' failed: {b['message']}"]
+    assert err == [
+        f"sosbox: warning: beacon 'B' failed: {b['message']}",
+        "sosbox: hint: 1 of 3 beacons have no resolved box; failed: beacon B: use fewer --jobs "
+        "or a larger --min-size (a worker died, e.g. out of memory)",
+    ]
 
 
 def test_an_interrupt_stops_the_workers_at_once(data2d: tuple[Path, Path]) -> None:
@@ -455,3 +459,24 @@ def test_a_worker_error_is_one_line_and_stops_the_other_workers(
     assert time.monotonic() - started < 60 and multiprocessing.active_children() == []
     assert capsys.readouterr().err.splitlines() == ["sosbox: error: beacon 'A': broken"]
     assert not out.exists()
+
+
+def test_results_without_a_box_do_not_look_like_success(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Plaza1 with the defaults (exact ranges, no outlier): every beacon empty, exit 1, a hint."""
+    from sosbox.cli.main import main
+    from sosbox_range.data import plaza1
+
+    out = tmp_path / "r.json"
+    assert main(["map", str(plaza1().ranges), "-o", str(out), "--quiet"]) == 1
+    beacons = json.loads(out.read_text())["beacons"]  # the results are still written
+    assert [b["status"] for b in beacons] == ["empty"] * 4
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("sosbox: hint: 4 of 4 beacons have no resolved box")
+    for flag in ("--error-bound", "--outliers auto", "--model scale"):
+        assert flag in err[0]
+    # Resolved beacons (ambiguous counts as resolved) exit 0 without a hint.
+    ok = main(["map", str(plaza1().ranges), "--model", "scale", "--error-bound", "1",
+               "--outliers", "auto", "--beacon", "0", "-o", str(out), "--quiet"])  # fmt: skip
+    assert ok == 0 and capsys.readouterr().err == ""

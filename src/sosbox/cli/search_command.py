@@ -7,6 +7,8 @@ plugin's command.  Settings: defaults < ``--config FILE.toml`` < flags.
 from __future__ import annotations
 
 import argparse
+import sys
+from collections import Counter
 from typing import Any
 
 from sosbox.cli.search_flags import add_search_flags, apply_overrides, settings_overrides
@@ -80,13 +82,33 @@ def run(args: argparse.Namespace) -> int:
     best = result.best
     tolerated = result.outliers_tolerated
     print(f"{family.name}: {result.n_measurements} measurements, {tolerated} tolerated as outliers")
+    kind = "empty"
     if best is None:
         print("no box is consistent with the measurements")
     else:
-        print(f"best box: lo={list(best.lo)} hi={list(best.hi)} size={best.size:.6g}")
-        print(f"clusters: {len(result.clusters)}, leaves: {result.n_leaves}")
+        kind = result.cluster_kind(best)
+        label = "best box" if kind == "resolved" else f"best box ({kind.replace('_', ' ')})"
+        print(f"{label}: lo={list(best.lo)} hi={list(best.hi)} size={best.size:.6g}")
+        kinds = Counter(result.cluster_kind(c) for c in result.clusters)
+        counted = ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in sorted(kinds.items()))
+        print(f"clusters: {len(result.clusters)} ({counted}), leaves: {result.n_leaves}")
     print(f"stop: {result.stop_reason}; {result.stats.tests} tests in {result.elapsed:.3f} s")
+    hint = _HINTS.get(kind)
+    if hint is not None:
+        print(f"sosbox: hint: {hint}", file=sys.stderr)
+        return 1
     return 0
+
+
+#: What to try when the best cluster is not resolved (exit status 1).
+_HINTS = {
+    "empty": "no box is consistent with all but the tolerated measurements: tolerate more "
+    "(--outliers) or check the measurements and the box",
+    "dead_end": "the best box is a dead end (none of its sub-boxes survived, it is above "
+    "--min-size): tolerate more outliers (--outliers) or allow a larger --min-size",
+    "unfinished": "a guard stopped the search before --min-size: raise --max-boxes or "
+    "--time-budget, or allow a larger --min-size",
+}
 
 
 def command() -> CliCommand:

@@ -126,8 +126,8 @@ class SearchResult:
             "n_measurements": self.n_measurements,
             "outliers_tolerated": self.outliers_tolerated,
             "stop_reason": self.stop_reason,
-            "best": best.to_dict() if best else None,
-            "clusters": [c.to_dict() for c in self.clusters],
+            "best": self._cluster_dict(best) if best else None,
+            "clusters": [self._cluster_dict(c) for c in self.clusters],
             "n_leaves": self.n_leaves,
             "stats": asdict(self.stats),
             "backend": dict(self.backend_info),
@@ -147,6 +147,18 @@ class SearchResult:
                 )
             ]
         return out
+
+    def cluster_kind(self, cluster: Cluster) -> str:
+        """``"resolved"`` if a leaf of ``cluster`` reached the resolution or was proven
+        inside, else ``"unfinished"`` if a guard left one on the frontier, else ``"dead_end"``.
+        """
+        kinds = self.leaf_kinds[list(cluster.leaves)]
+        if np.any((kinds == LeafKind.RESOLVED) | (kinds == LeafKind.INSIDE)):
+            return "resolved"
+        return "unfinished" if np.any(kinds == LeafKind.UNFINISHED) else "dead_end"
+
+    def _cluster_dict(self, cluster: Cluster) -> dict[str, Any]:
+        return {**cluster.to_dict(), "kind": self.cluster_kind(cluster)}
 
     def to_json(self, include_leaves: bool = True) -> str:
         """Serialise :meth:`to_dict` as JSON."""

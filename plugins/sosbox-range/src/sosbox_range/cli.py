@@ -181,6 +181,33 @@ def _warn_failed(result: MappingResult) -> None:
             print(f"sosbox: warning: beacon {b.id!r} failed: {b.message}", file=sys.stderr)
 
 
+#: Statuses of a beacon without a resolved box, each with what to try.
+_UNRESOLVED = {
+    "empty": "raise --error-bound, tolerate more outliers (--outliers 0.2, or --outliers auto), "
+    "or try --model scale if the ranges read long or short",
+    "dead_end": "raise --error-bound or --outliers, or allow a larger --min-size",
+    "unfinished": "raise --max-boxes or --time-budget, or allow a larger --min-size",
+    "failed": "use fewer --jobs or a larger --min-size (a worker died, e.g. out of memory)",
+}
+
+
+def unresolved_hint(result: MappingResult) -> str | None:
+    """One line for the beacons left without a resolved box, and what to try; None if none.
+
+    Exit status 1 goes with it: the results are written, but some beacon has
+    no answer (``empty``, ``dead_end``, ``unfinished`` or ``failed``).
+    """
+    parts = []
+    for status, advice in _UNRESOLVED.items():
+        ids = [b.id for b in result.beacons if b.status == status]
+        if ids:
+            parts.append(f"{status}: beacon{'s' * (len(ids) > 1)} {', '.join(ids)}: {advice}")
+    if not parts:
+        return None
+    n = sum(b.status in _UNRESOLVED for b in result.beacons)
+    return f"{n} of {len(result.beacons)} beacons have no resolved box; " + "; ".join(parts)
+
+
 def run(args: argparse.Namespace) -> int:
     """Execute ``sosbox map``; returns the exit status (errors raise SosboxError)."""
     from sosbox.plugin_api import ConfigError, json_bytes, settings_overrides
@@ -274,6 +301,10 @@ def run(args: argparse.Namespace) -> int:
     _warn_failed(result)
     if not args.quiet:
         print(output.format_table(result))
+    hint = unresolved_hint(result)
+    if hint is not None:
+        print(f"sosbox: hint: {hint}", file=sys.stderr)
+        return 1
     return 0
 
 
