@@ -329,7 +329,10 @@ CASES: Cases = {
     ),
     "-o is a FIFO": (_output(make_fifo), "is not a regular file"),
     "-o where os.access lies (/proc)": (_output(lambda t: "/proc/r.json"), "cannot write /proc"),
-    "--plot not .png": (_output(lambda t: str(t / "fig.pdf"), "--plot"), "must end in .png"),
+    "--plot not .png, .svg or .pdf": (
+        _output(lambda t: str(t / "fig.jpg"), "--plot"),
+        "must end in .png, .svg or .pdf",
+    ),
     "--plot is a directory": (
         _output(_directory("figs.png"), "--plot"),
         "--plot: {t}/figs.png is a directory, not a file",

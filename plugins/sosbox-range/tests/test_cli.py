@@ -306,7 +306,10 @@ def test_plaza1_without_the_scale_is_contained_but_biased(sosbox_cli: Cli, tmp_p
 
 @pytest.mark.parametrize(
     ("flag", "target", "expected"),
-    [("-o", ".", "is a directory, not a file"), ("--plot", "fig.pdf", "must end in .png")],
+    [
+        ("-o", ".", "is a directory, not a file"),
+        ("--plot", "fig.jpg", "must end in .png, .svg or .pdf"),
+    ],
 )
 def test_unwritable_outputs_are_refused_before_the_search(
     sosbox_cli: Cli, tmp_path: Path, flag: str, target: str, expected: str

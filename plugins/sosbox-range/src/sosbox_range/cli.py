@@ -15,9 +15,12 @@ if TYPE_CHECKING:
     from sosbox.plugin_api import CliCommand, Writer
     from sosbox_range.mapping import BeaconOutcome, MappingResult
 
-__all__ = ["check_outputs", "command", "configure", "run"]
+__all__ = ["PLOT_SUFFIXES", "check_outputs", "command", "configure", "run"]
 
 HELP = "map range-only beacons: a guaranteed box per beacon from range measurements"
+
+#: The suffixes ``--plot`` accepts, each naming its format (sosbox_range.plot.FORMATS).
+PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 
 #: Help of the shared search flags where ``sosbox map`` says more.
 _SEARCH_HELP = {
@@ -87,7 +90,17 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--trajectory", metavar="FILE.csv", help="robot path (t,x,y[,z]) drawn in the figure"
     )
-    p.add_argument("--plot", metavar="FILE.png", help="draw the result into a PNG figure")
+    p.add_argument(
+        "--plot",
+        metavar="FILE.png",
+        help="draw the map (overview and a zoom per beacon) into a figure: "
+        f"{', '.join(PLOT_SUFFIXES)} by the suffix",
+    )
+    p.add_argument(
+        "--show-explored",
+        action="store_true",
+        help="--plot: also draw every box the searches evaluated (records them: slower)",
+    )
     g = p.add_argument_group("search")
     g.add_argument(
         "--method",
@@ -171,8 +184,13 @@ def check_outputs(args: argparse.Namespace) -> None:
     for flag, target in (("-o", args.output), ("--plot", args.plot)):
         if target:
             check_writable(target, flag)
-    if args.plot and Path(args.plot).suffix.lower() != ".png":
-        raise ConfigError(f"--plot: {args.plot} must end in .png (the figure is a PNG)")
+    if args.plot and Path(args.plot).suffix.lower() not in PLOT_SUFFIXES:
+        raise ConfigError(
+            f"--plot: {args.plot} must end in {', '.join(PLOT_SUFFIXES[:-1])} or "
+            f"{PLOT_SUFFIXES[-1]} (the suffix chooses the figure format)"
+        )
+    if getattr(args, "show_explored", False) and not args.plot:
+        raise ConfigError("--show-explored draws into the figure: give --plot FILE too")
 
 
 def _warn_failed(result: MappingResult) -> None:
@@ -226,7 +244,7 @@ def run(args: argparse.Namespace) -> int:
     settings_flags = {
         **settings_overrides(args),
         "outlier_fraction": fraction,
-        "record_explored": True if args.plot else None,
+        "record_explored": True if args.show_explored else None,
     }
     data = load_measurements(args.measurements)
     cfg = resolve(
@@ -269,7 +287,7 @@ def run(args: argparse.Namespace) -> int:
             beacons=cfg.beacons,
             jobs=cfg.jobs,
             on_result=advance,
-            keep_search=bool(args.plot),  # the figure draws the explored boxes
+            keep_search=bool(args.plot),  # the zooms draw the leaves of the best clusters
         )
     finally:
         bar.close()
@@ -292,9 +310,12 @@ def run(args: argparse.Namespace) -> int:
         from sosbox_range.plot import save_figure
 
         positions = selected.robot_positions
+        fmt = Path(args.plot).suffix.lower()[1:]
 
         def draw(fh: IO[bytes]) -> None:
-            save_figure(fh, result, positions, trajectory)
+            save_figure(
+                fh, result, positions, trajectory, fmt=fmt, show_explored=args.show_explored
+            )
 
         files.append((args.plot, draw))
     output.write_together(files)
