@@ -8,6 +8,7 @@ derived by sympy, as Python source for a plugin to commit.
 
 from __future__ import annotations
 
+import logging
 from typing import TYPE_CHECKING
 
 from sosbox.errors import (
@@ -92,3 +93,7 @@ __all__ = [
 ]
 
 __getattr__, __dir__ = lazy_exports(__name__, _LAZY, sorted(__all__))
+
+# A library leaves logging to the application: records of the ``sosbox`` loggers
+# go nowhere (not to Python's last-resort stderr handler) until one configures it.
+logging.getLogger(__name__).addHandler(logging.NullHandler())

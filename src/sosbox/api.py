@@ -11,8 +11,9 @@ from sosbox.backends.base import Backend, build_backend
 from sosbox.core.box import Box
 from sosbox.core.settings import Settings
 from sosbox.core.template import FamilyTemplate
+from sosbox.engine.progress import ProgressCallback
 from sosbox.engine.result import SearchResult
-from sosbox.engine.search import ProgressCallback, branch_and_prune
+from sosbox.engine.search import branch_and_prune
 from sosbox.errors import ConfigError
 from sosbox.plugins.manager import Registry, get_registry
 from sosbox.splitting.strategies import SplitStrategy
@@ -70,7 +71,9 @@ def search(
     registry
         Where backend and split names are looked up (default: all plugins).
     progress
-        Optional ``callback(level, frontier_size)``.
+        Optional ``callback(report)``, called after each level of the search
+        with a :class:`~sosbox.engine.progress.LevelReport` (level, boxes
+        alive, leaves by kind, tests, solves, elapsed).
     **overrides
         Any :class:`~sosbox.core.settings.Settings` field, e.g. ``backend="scs"``,
         ``outlier_fraction=0.1``, ``min_size=1e-3``.

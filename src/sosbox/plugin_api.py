@@ -18,6 +18,9 @@ plugin needs is re-exported here, from where it lives::
   :func:`shift_outward`;
 * command lines: :func:`add_search_flags`, :func:`settings_overrides`,
   :func:`apply_overrides`, :data:`SEARCH_FLAGS`, :data:`FLAG_FOR`;
+* progress and logging: :class:`LevelReport` and :data:`ProgressCallback`
+  (the search's per-level reports), :func:`add_verbosity_flags`,
+  :func:`verbosity`, :func:`console`, :class:`ProgressDisplay`;
 * files: :func:`read_records`, :func:`read_table`, :func:`parse_number`,
   :func:`check_writable`, :func:`check_distinct`, :data:`Writer`,
   :func:`write_together`, :func:`write_atomically`, :func:`prepare`,
@@ -62,6 +65,7 @@ if TYPE_CHECKING:
         write_atomically,
         write_together,
     )
+    from sosbox.cli.progress import ProgressDisplay, add_verbosity_flags, console, verbosity
     from sosbox.cli.search_flags import (
         FLAG_FOR,
         SEARCH_FLAGS,
@@ -79,6 +83,7 @@ if TYPE_CHECKING:
     )
     from sosbox.core.settings import Settings, load_toml
     from sosbox.core.template import FamilyTemplate, GramTemplate
+    from sosbox.engine.progress import LevelReport, ProgressCallback
     from sosbox.engine.result import LEAF_KINDS, Cluster, SearchResult
     from sosbox.jsonio import dumps, json_bytes, to_jsonable
     from sosbox.plugins.hookspecs import hookimpl
@@ -103,6 +108,8 @@ _LAZY = {
     "SearchResult": "sosbox.engine.result",
     "Cluster": "sosbox.engine.result",
     "LEAF_KINDS": "sosbox.engine.result",
+    "LevelReport": "sosbox.engine.progress",
+    "ProgressCallback": "sosbox.engine.progress",
     "search": "sosbox.api",
     "get_registry": "sosbox.plugins.manager",
     "Box": "sosbox.core.box",
@@ -117,6 +124,10 @@ _LAZY = {
     "settings_overrides": "sosbox.cli.search_flags",
     "apply_overrides": "sosbox.cli.search_flags",
     "FLAG_FOR": "sosbox.cli.search_flags",
+    "ProgressDisplay": "sosbox.cli.progress",
+    "add_verbosity_flags": "sosbox.cli.progress",
+    "console": "sosbox.cli.progress",
+    "verbosity": "sosbox.cli.progress",
     "read_records": "sosbox.cli.files",
     "parse_number": "sosbox.cli.files",
     "read_table": "sosbox.cli.files",
@@ -148,7 +159,10 @@ __all__ = [
     "DataError",
     "FamilyTemplate",
     "GramTemplate",
+    "LevelReport",
     "PluginError",
+    "ProgressCallback",
+    "ProgressDisplay",
     "QuadraticConstraint",
     "Recentred",
     "SearchResult",
@@ -158,10 +172,12 @@ __all__ = [
     "SymbolicError",
     "Writer",
     "add_search_flags",
+    "add_verbosity_flags",
     "apply_overrides",
     "check_distinct",
     "check_writable",
     "commit",
+    "console",
     "discard",
     "dumps",
     "exact_origin",
@@ -181,6 +197,7 @@ __all__ = [
     "shift_outward",
     "shift_parameters",
     "to_jsonable",
+    "verbosity",
     "write_atomically",
     "write_together",
 ]

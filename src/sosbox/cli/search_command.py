@@ -7,12 +7,18 @@ plugin's command.  Settings: defaults < ``--config FILE.toml`` < flags.
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from collections import Counter
-from typing import Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
+from sosbox.cli.progress import add_verbosity_flags
 from sosbox.cli.search_flags import add_search_flags, apply_overrides, settings_overrides
 from sosbox.plugins.records import CliCommand
+
+if TYPE_CHECKING:
+    from sosbox.engine.result import SearchResult
 
 __all__ = ["command"]
 
@@ -35,6 +41,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", metavar="FILE.toml", help="settings file")
     add_search_flags(parser.add_argument_group("search settings"))
     parser.add_argument("--leaves", action="store_true", help="include every leaf in the JSON")
+    add_verbosity_flags(parser, "no progress line and no summary on stdout (exit status only)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -47,6 +54,7 @@ def run(args: argparse.Namespace) -> int:
         read_parameters,
         write_atomically,
     )
+    from sosbox.cli.progress import ProgressDisplay, console, verbosity
     from sosbox.core.box import Box
     from sosbox.core.settings import Settings, load_toml
     from sosbox.errors import ConfigError
@@ -74,30 +82,53 @@ def run(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         raise ConfigError(f"--box: {exc}") from None
     theta = read_parameters(args.parameters, family.parameters)
-    result = search(family, theta, box, settings=settings, registry=registry)
+    level = verbosity(args)
+    logger = logging.getLogger("sosbox.search")
+    with (
+        console(level) as handler,
+        ProgressDisplay(logger, level, desc=family.name, handler=handler) as shown,
+    ):
+        result = search(
+            family, theta, box, settings=settings, registry=registry, progress=shown.level
+        )
+        logger.info(
+            "%s: stop %s, %d leaves, %d tests in %.2f s",
+            family.name, result.stop_reason, result.n_leaves, result.stats.tests, result.elapsed,
+        )  # fmt: skip
+        logger.debug("counters: %s; backend: %s", vars(result.stats), result.backend_info)
     if args.output:
         doc: dict[str, Any] = result.to_dict(include_leaves=args.leaves)
         doc["inputs"] = {"family": args.family, "parameters": args.parameters}
         write_atomically(args.output, json_bytes(doc, "-o"))
-    best = result.best
-    tolerated = result.outliers_tolerated
-    print(f"{family.name}: {result.n_measurements} measurements, {tolerated} tolerated as outliers")
-    kind = "empty"
-    if best is None:
-        print("no box is consistent with the measurements")
-    else:
-        kind = result.cluster_kind(best)
-        label = "best box" if kind == "resolved" else f"best box ({kind.replace('_', ' ')})"
-        print(f"{label}: lo={list(best.lo)} hi={list(best.hi)} size={best.size:.6g}")
-        kinds = Counter(result.cluster_kind(c) for c in result.clusters)
-        counted = ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in sorted(kinds.items()))
-        print(f"clusters: {len(result.clusters)} ({counted}), leaves: {result.n_leaves}")
-    print(f"stop: {result.stop_reason}; {result.stats.tests} tests in {result.elapsed:.3f} s")
+    kind = _summary(family.name, result, print if not args.quiet else _silent)
     hint = _HINTS.get(kind)
     if hint is not None:
         print(f"sosbox: hint: {hint}", file=sys.stderr)
         return 1
     return 0
+
+
+def _summary(name: str, result: SearchResult, say: Callable[[str], object]) -> str:
+    """Say the result in a few lines; return the best cluster's kind (``"empty"``: none)."""
+    best = result.best
+    tolerated = result.outliers_tolerated
+    say(f"{name}: {result.n_measurements} measurements, {tolerated} tolerated as outliers")
+    if best is None:
+        say("no box is consistent with the measurements")
+        kind = "empty"
+    else:
+        kind = result.cluster_kind(best)
+        label = "best box" if kind == "resolved" else f"best box ({kind.replace('_', ' ')})"
+        say(f"{label}: lo={list(best.lo)} hi={list(best.hi)} size={best.size:.6g}")
+        kinds = Counter(result.cluster_kind(c) for c in result.clusters)
+        counted = ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in sorted(kinds.items()))
+        say(f"clusters: {len(result.clusters)} ({counted}), leaves: {result.n_leaves}")
+    say(f"stop: {result.stop_reason}; {result.stats.tests} tests in {result.elapsed:.3f} s")
+    return kind
+
+
+def _silent(text: str) -> None:
+    """Say nothing (``-q``)."""
 
 
 #: What to try when the best cluster is not resolved (exit status 1).

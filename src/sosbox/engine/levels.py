@@ -17,7 +17,6 @@ turns the frontier of the level being processed into ``UNFINISHED`` leaves.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,19 +27,16 @@ from sosbox.engine.backend_call import StopSearch
 from sosbox.engine.context import SearchContext
 from sosbox.engine.frontier import BoolArray, Frontier, OpenSets
 from sosbox.engine.leaves import LeafKind, LeafSet
+from sosbox.engine.progress import LevelTally, ProgressCallback
 from sosbox.splitting.strategies import SplitStrategy
 
 __all__ = [
     "LevelOutcome",
-    "ProgressCallback",
     "leaves_of",
     "next_level",
     "run_levels",
     "split_boxes",
 ]
-
-#: ``callback(level, frontier_size)``, called once per level.
-ProgressCallback = Callable[[int, int], None]
 
 
 @dataclass(frozen=True)
@@ -64,8 +60,13 @@ def run_levels(
     fallback: SplitStrategy | None,
     progress: ProgressCallback | None,
 ) -> LevelOutcome:
-    """Levels from the root until the frontier is empty or a guard stops the search."""
+    """Levels from the root until the frontier is empty or a guard stops the search.
+
+    ``progress`` receives a :class:`~sosbox.engine.progress.LevelReport` after
+    each level (the one a guard stops included).
+    """
     settings = ctx.settings
+    tally = None if progress is None else LevelTally(progress, ctx.stats)
     leaves: list[LeafSet] = []
     explored: list[tuple[FloatArray, FloatArray]] = []
     stop_reason = "exhausted"
@@ -75,8 +76,6 @@ def run_levels(
         frontier = root.take(ctx.survives(root.counts))
         while len(frontier):
             ctx.stats.levels += 1
-            if progress is not None:
-                progress(ctx.stats.levels, len(frontier))
             if settings.record_explored:
                 explored.append((frontier.lo.copy(), frontier.hi.copy()))
             axes = ctx.resolution.splittable(frontier.lo, frontier.hi)
@@ -89,13 +88,16 @@ def run_levels(
                 if inside.any():
                     leaves.append(leaves_of(frontier.take(inside), LeafKind.INSIDE))
                     frontier, axes = frontier.take(~inside), axes[~inside]
-            if not len(frontier):
-                break
-            frontier, ended = next_level(ctx, frontier, split, fallback, axes)
-            leaves.append(ended)
+            if len(frontier):
+                frontier, ended = next_level(ctx, frontier, split, fallback, axes)
+                leaves.append(ended)
+            if tally is not None:
+                tally.report(leaves, len(frontier))
     except StopSearch as stop:
         stop_reason = stop.reason
         leaves.append(leaves_of(frontier, LeafKind.UNFINISHED))
+        if tally is not None and ctx.stats.levels:
+            tally.report(leaves, 0)
     return LevelOutcome(LeafSet.concatenate(leaves, ctx.family.dim), explored, stop_reason)
 
 

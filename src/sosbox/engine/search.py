@@ -34,7 +34,8 @@ from sosbox.core.settings import Settings
 from sosbox.core.template import FamilyTemplate
 from sosbox.engine.context import SearchContext
 from sosbox.engine.leaves import LeafSet
-from sosbox.engine.levels import ProgressCallback, run_levels
+from sosbox.engine.levels import run_levels
+from sosbox.engine.progress import ProgressCallback
 from sosbox.engine.ranking import cluster_labels, cluster_tol, rank_clusters
 from sosbox.engine.result import SearchResult
 from sosbox.engine.tighten import tighten
@@ -72,7 +73,9 @@ def branch_and_prune(
         Budget, resolution (``min_size``, ``min_width``), verification mode
         and guards.
     progress
-        Optional ``callback(level, frontier_size)`` called once per level.
+        Optional ``callback(report)`` called after each level with a
+        :class:`~sosbox.engine.progress.LevelReport` (level, boxes alive,
+        leaves by kind, tests, solves, elapsed).
     """
     started = time.perf_counter()
     theta = family.check_parameters(parameters)

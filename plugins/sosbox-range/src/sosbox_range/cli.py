@@ -9,13 +9,13 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any
+from typing import IO, TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from sosbox.plugin_api import CliCommand, Writer
+    from sosbox.plugin_api import CliCommand, LevelReport, Writer
     from sosbox_range.mapping import BeaconOutcome, MappingResult
 
-__all__ = ["check_outputs", "command", "configure", "run"]
+__all__ = ["check_outputs", "command", "configure", "describe_outcome", "run"]
 
 HELP = "map range-only beacons: a guaranteed box per beacon from range measurements"
 
@@ -79,7 +79,7 @@ def _add_model_flags(g: argparse._ArgumentGroup) -> None:
 
 def configure(p: argparse.ArgumentParser) -> None:
     """Add the arguments of ``sosbox map``."""
-    from sosbox.plugin_api import add_search_flags
+    from sosbox.plugin_api import add_search_flags, add_verbosity_flags
 
     p.add_argument("measurements", metavar="MEASUREMENTS.csv", help="range measurement CSV")
     p.add_argument("-o", "--output", metavar="RESULT.json", help="write the JSON result here")
@@ -127,31 +127,15 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help="beacons searched in parallel processes; 0: one per core (default: 1)",
     )
-    r.add_argument("--quiet", action="store_true", help="no progress bar and no table")
+    add_verbosity_flags(r, "no progress bar and no table")
 
 
-class _NoBar:
-    """Stands in for the progress bar when none is shown (tqdm is not even imported)."""
-
-    def set_postfix_str(self, text: str) -> None:
-        """Ignore the beacon's name."""
-
-    def update(self, n: int = 1) -> None:
-        """Ignore the progress."""
-
-    def close(self) -> None:
-        """Nothing to close."""
-
-
-def _progress(total: int, quiet: bool) -> Any:
-    """A tqdm bar on stderr when it is a terminal and not ``quiet``, else a :class:`_NoBar`."""
-    stream: IO[str] = sys.stderr
-    if quiet or not stream.isatty():
-        return _NoBar()
-    from tqdm import tqdm
-
-    tqdm.monitor_interval = 0  # no monitor thread: worker processes are forked
-    return tqdm(total=total, desc="mapping", unit="beacon", file=stream, leave=False)
+def describe_outcome(res: BeaconOutcome) -> str:
+    """The ``-v`` line of a mapped beacon: status, box size, tests, time."""
+    size = "" if res.size is None else f", box size {res.size:.4g}"
+    tests = getattr(res, "stats", {}).get("tests")  # a baseline estimate runs no tests
+    counted = "" if tests is None else f", {tests} tests"
+    return f"beacon {res.id}: {res.status}{size}{counted}, {res.elapsed:.2f} s"
 
 
 def check_outputs(args: argparse.Namespace) -> None:
@@ -210,7 +194,16 @@ def unresolved_hint(result: MappingResult) -> str | None:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``sosbox map``; returns the exit status (errors raise SosboxError)."""
-    from sosbox.plugin_api import ConfigError, json_bytes, settings_overrides
+    import logging
+
+    from sosbox.plugin_api import (
+        ConfigError,
+        ProgressDisplay,
+        console,
+        json_bytes,
+        settings_overrides,
+        verbosity,
+    )
     from sosbox_range import output
     from sosbox_range.config import ModelFlags, parse_outliers, resolve
     from sosbox_range.data import load_measurements, load_trajectory, load_truth
@@ -255,13 +248,22 @@ def run(args: argparse.Namespace) -> int:
     selected = data.select(cfg.beacons)
     cfg.options.model.template(data.dim)  # built once, before any worker: forked ones inherit it
 
-    bar = _progress(len(selected.beacons), args.quiet)
+    level = verbosity(args)
+    log = logging.getLogger("sosbox.range")
+    with (
+        console(level) as handler,
+        ProgressDisplay(
+            log, level, total=len(selected.beacons), desc="mapping", unit="beacon", handler=handler
+        ) as shown,
+    ):
 
-    def advance(res: BeaconOutcome) -> None:
-        bar.set_postfix_str(f"beacon {res.id}")
-        bar.update(1)
+        def advance(res: BeaconOutcome) -> None:
+            shown.advance(describe_outcome(res))
+            log.debug("beacon %s: counters %s", res.id, getattr(res, "stats", {}))
 
-    try:
+        def on_level(beacon_id: str, report: LevelReport) -> None:
+            shown.level(report, f"beacon {beacon_id}")
+
         result = map_beacons(
             data,
             cfg.options,
@@ -270,9 +272,8 @@ def run(args: argparse.Namespace) -> int:
             jobs=cfg.jobs,
             on_result=advance,
             keep_search=bool(args.plot),  # the figure draws the explored boxes
+            on_level=on_level,
         )
-    finally:
-        bar.close()
 
     inputs = {
         "truth": args.truth,

@@ -21,7 +21,8 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import BrokenExecutor, Executor, Future, as_completed
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any
+from functools import partial
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -49,6 +50,9 @@ from sosbox_range.data import BeaconData, Measurements
 from sosbox_range.estimators import ESTIMATORS, EstimateResult, Start, get_estimator
 from sosbox_range.models import Corners, RangeModel, model_for
 from sosbox_range.workers import ProcessPerTask, WorkerError, WorkerLostError, resolve_jobs
+
+if TYPE_CHECKING:
+    from sosbox.plugin_api import LevelReport, ProgressCallback
 
 __all__ = [
     "METHODS",
@@ -307,6 +311,8 @@ class BeaconResult:
 #: The result of one beacon: a sosbox search or a baseline estimate.
 BeaconOutcome = BeaconResult | EstimateResult
 BeaconCallback = Callable[[BeaconOutcome], None]
+#: ``on_level(beacon_id, report)``: a level of a beacon's search is done.
+LevelCallback = Callable[[str, "LevelReport"], None]
 
 
 def _inside(point: Sequence[float], corners: Corners) -> bool:
@@ -433,13 +439,15 @@ def search_beacon(
     beacon: BeaconData,
     options: MapOptions | None = None,
     truth: Sequence[float] | None = None,
+    progress: ProgressCallback | None = None,
 ) -> BeaconResult:
     """Search one beacon's box with ``options.model`` (whatever ``options.method``).
 
     The model's resolution (:meth:`~sosbox_range.models.RangeModel.min_width`)
     applies unless the settings set ``min_width``; the ranges are multiplied
     by ``options.range_scale`` if given; with ``options.auto_outliers`` the
-    budget is tuned on the data first (:func:`tuned_budget`).
+    budget is tuned on the data first (:func:`tuned_budget`).  ``progress``
+    receives every search's level reports (:func:`sosbox.search`).
 
     Raises
     ------
@@ -452,8 +460,8 @@ def search_beacon(
     data = _scaled(beacon, opts.range_scale)
     settings = with_model_resolution(opts.settings, opts.model, data.dim)
     if opts.auto_outliers is None:
-        return _search(data, opts, settings, truth)
-    return _search_tuned(data, opts, settings, truth)
+        return _search(data, opts, settings, truth, progress)
+    return _search_tuned(data, opts, settings, truth, progress)
 
 
 def with_model_resolution(settings: Settings, model: RangeModel, dim: int) -> Settings:
@@ -512,7 +520,10 @@ def first_pass_budgets(n: int, dim: int) -> list[int]:
 
 
 def tuned_budget(
-    beacon: BeaconData, options: MapOptions, settings: Settings
+    beacon: BeaconData,
+    options: MapOptions,
+    settings: Settings,
+    progress: ProgressCallback | None = None,
 ) -> tuple[dict[str, Any], BeaconResult]:
     """The data-tuned outlier budget of ``beacon`` and the first pass that chose it.
 
@@ -536,7 +547,7 @@ def tuned_budget(
         first_settings = replace(
             settings, outlier_fraction=fraction_for(count, n), inner_boxes=False
         )
-        first = _search(beacon, options, first_settings, None)
+        first = _search(beacon, options, first_settings, None, progress)
         assert first.search is not None
         c_min = _fewest_outliers(first.search)
         if c_min is not None:
@@ -553,14 +564,18 @@ def _fewest_outliers(result: SearchResult) -> int | None:
 
 
 def _search_tuned(
-    beacon: BeaconData, options: MapOptions, settings: Settings, truth: Sequence[float] | None
+    beacon: BeaconData,
+    options: MapOptions,
+    settings: Settings,
+    truth: Sequence[float] | None,
+    progress: ProgressCallback | None = None,
 ) -> BeaconResult:
     """:func:`_search` with the budget of :func:`tuned_budget` (the first pass if empty)."""
-    info, first = tuned_budget(beacon, options, settings)
+    info, first = tuned_budget(beacon, options, settings, progress)
     if info["tolerated"] is None:
         return replace(first, truth=_truth(truth), budget=info)
     fraction = fraction_for(info["tolerated"], len(beacon))
-    final = _search(beacon, options, replace(settings, outlier_fraction=fraction), truth)
+    final = _search(beacon, options, replace(settings, outlier_fraction=fraction), truth, progress)
     return replace(final, budget=info, elapsed=first.elapsed + final.elapsed)
 
 
@@ -569,7 +584,11 @@ def _truth(truth: Sequence[float] | None) -> tuple[float, ...] | None:
 
 
 def _search(
-    beacon: BeaconData, opts: MapOptions, settings: Settings, truth: Sequence[float] | None
+    beacon: BeaconData,
+    opts: MapOptions,
+    settings: Settings,
+    truth: Sequence[float] | None,
+    progress: ProgressCallback | None = None,
 ) -> BeaconResult:
     """One search of ``beacon`` with ``opts.model`` and ``settings`` as given."""
     model = opts.model
@@ -582,7 +601,13 @@ def _search(
     theta = model.parameters(beacon.positions, beacon.ranges)
     local = recentre(theta, model.axes(dim, theta.shape[1]), lo[:dim], hi[:dim])
     local_lo, local_hi = model.with_unknowns(local.lo, local.hi)
-    result = search(model.template(dim), local.parameters, (local_lo, local_hi), settings=settings)
+    result = search(
+        model.template(dim),
+        local.parameters,
+        (local_lo, local_hi),
+        settings=settings,
+        progress=progress,
+    )
     if local.moved:
         result = result.translated(np.concatenate([local.origin, np.zeros(len(lo) - dim)]))
     clusters = _position_clusters(result, dim) if model.extra_unknowns else result.clusters
@@ -654,9 +679,15 @@ def _certified_unknowns(
     return out
 
 
-def _search_start(beacon: BeaconData, options: MapOptions, truth: Sequence[float] | None) -> Start:
+def _search_start(
+    beacon: BeaconData,
+    options: MapOptions,
+    truth: Sequence[float] | None,
+    progress: ProgressCallback | None = None,
+) -> Start:
     """The start of a refining estimator: the centre of the sosbox box, else Trilat."""
-    first = search_beacon(beacon, replace(options, method="sosbox", method_options={}), truth)
+    sosbox_options = replace(options, method="sosbox", method_options={})
+    first = search_beacon(beacon, sosbox_options, truth, progress)
     if first.estimate is not None:
         point, origin = first.estimate, "sosbox box centre"
     else:
@@ -674,11 +705,13 @@ def map_beacon(
     beacon: BeaconData,
     options: MapOptions | None = None,
     truth: Sequence[float] | None = None,
+    progress: ProgressCallback | None = None,
 ) -> BeaconOutcome:
     """Map one beacon: :func:`search_beacon`, or the estimator of ``options.method``.
 
     A refining estimator (``robust-lm``) without ``method_options["x0"]`` starts
     from the centre of the sosbox box (Trilat's estimate when there is none).
+    ``progress`` receives the level reports of the sosbox searches.
 
     Raises
     ------
@@ -687,11 +720,11 @@ def map_beacon(
     """
     opts = options or MapOptions()
     if opts.method == "sosbox":
-        return search_beacon(beacon, opts, truth)
+        return search_beacon(beacon, opts, truth, progress)
     estimator = get_estimator(opts.method)
     start = None
     if estimator.refines and "x0" not in opts.method_options:
-        start = _search_start(beacon, opts, truth)
+        start = _search_start(beacon, opts, truth, progress)
     return estimator.estimate(_scaled(beacon, opts.range_scale), opts.method_options, truth, start)
 
 
@@ -728,6 +761,7 @@ def map_beacons(
     executor: Executor | None = None,
     on_result: BeaconCallback | None = None,
     keep_search: bool | None = None,
+    on_level: LevelCallback | None = None,
     **overrides: Any,
 ) -> MappingResult:
     """Map every beacon (or those in ``beacons``) of ``data``.
@@ -764,6 +798,10 @@ def map_beacons(
         dropped by workers (``jobs > 1`` or an ``executor``), which send back
         only the :func:`summary` (box, clusters, counts, timing): about 1 kB
         per Plaza1 beacon instead of 40-90 kB.
+    on_level
+        Called as ``on_level(beacon_id, report)`` after each level of each
+        search (a :class:`~sosbox.engine.progress.LevelReport`), for beacons
+        mapped in this process only: a worker's searches report nothing.
     """
     jobs = resolve_jobs(jobs)
     opts = options or MapOptions()
@@ -799,7 +837,8 @@ def map_beacons(
     elif in_process:
         done = []
         for b in chosen.beacons:
-            done.append(_map_task(b, opts, truths[b.id], keep))
+            progress = None if on_level is None else partial(on_level, b.id)
+            done.append(_map_task(b, opts, truths[b.id], keep, progress))
             if on_result is not None:
                 on_result(done[-1])
     else:
@@ -868,9 +907,17 @@ def _map_task(
     options: MapOptions,
     truth: Sequence[float] | None,
     keep_search: bool,
+    progress: ProgressCallback | None = None,
 ) -> BeaconOutcome:
-    """One beacon's task: :func:`map_beacon`, then :func:`summary` unless ``keep_search``."""
-    result = map_beacon(beacon, options, truth)
+    """One beacon's task: :func:`map_beacon`, then :func:`summary` unless ``keep_search``.
+
+    ``progress`` is given in this process only; a worker's task calls
+    :func:`map_beacon` with the three arguments it always had.
+    """
+    if progress is None:
+        result = map_beacon(beacon, options, truth)
+    else:
+        result = map_beacon(beacon, options, truth, progress)
     return result if keep_search else summary(result)
 
 
