@@ -96,12 +96,18 @@ def test_default_off_a_terminal_prints_only_the_table(
 
 
 def test_jobs_keep_the_beacon_lines_but_not_the_levels(
-    data2d: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    data2d: tuple[Path, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    monkeypatch.setenv("NO_COLOR", "1")
+    terminal = Terminal()
+    monkeypatch.setattr("sys.stderr", terminal)
     assert _map(data2d[0], tmp_path / "r.json", "--jobs", "2", "-v") == 0
-    lines = capsys.readouterr().err.splitlines()
+    text = terminal.getvalue()
+    # Log lines end in a newline; the bar is redrawn after each, behind a carriage return.
+    lines = [line.rpartition("\r")[2] for line in text.split("\n")]
     assert sorted(m[1] for m in map(BEACON_LINE.match, lines) if m) == sorted(BEACONS_2D)
     assert not any(map(LEVEL_LINE.match, lines))  # the workers' searches do not report
+    assert " level " not in text and re.search(r"beacon [ABC] done", text)  # nor in the bar
 
 
 @pytest.mark.parametrize("no_color", [None, "1"])

@@ -198,9 +198,13 @@ class ProgressDisplay:
             prefix = f"{label}: " if label else ""
             self.logger.info("%s%s", prefix, report.describe())
 
-    def advance(self, text: str | None = None) -> None:
-        """One item done (the bar counts it); ``text`` is logged as an ``INFO`` line."""
+    def advance(self, text: str | None = None, postfix: str | None = None) -> None:
+        """One item done: the bar counts it (``postfix`` replaces the bar's postfix, if
+        given); ``text`` is logged as an ``INFO`` line.
+        """
         if self.bar is not None:
+            if postfix is not None:
+                self.bar.set_postfix_str(postfix, refresh=False)
             self.bar.update(1)
         if text is not None:
             self.logger.info("%s", text)

@@ -258,7 +258,7 @@ def run(args: argparse.Namespace) -> int:
     ):
 
         def advance(res: BeaconOutcome) -> None:
-            shown.advance(describe_outcome(res))
+            shown.advance(describe_outcome(res), postfix=f"beacon {res.id} done")
             log.debug("beacon %s: counters %s", res.id, getattr(res, "stats", {}))
 
         def on_level(beacon_id: str, report: LevelReport) -> None:
