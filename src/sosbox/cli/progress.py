@@ -53,7 +53,9 @@ def use_colour(stream: IO[str], environ: Mapping[str, str] | None = None) -> boo
     return bool(callable(isatty) and isatty() and not env.get("NO_COLOR"))
 
 
-def add_verbosity_flags(parser: argparse.ArgumentParser | Any, quiet_help: str) -> None:
+def add_verbosity_flags(
+    parser: argparse.ArgumentParser | argparse._ArgumentGroup, quiet_help: str
+) -> None:
     """Add ``-q/--quiet`` (help ``quiet_help``) and ``-v/--verbose`` (repeatable), exclusive."""
     group = parser.add_mutually_exclusive_group()
     group.add_argument("-q", "--quiet", action="store_true", help=quiet_help)

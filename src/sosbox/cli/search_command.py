@@ -41,7 +41,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", metavar="FILE.toml", help="settings file")
     add_search_flags(parser.add_argument_group("search settings"))
     parser.add_argument("--leaves", action="store_true", help="include every leaf in the JSON")
-    add_verbosity_flags(parser, "no progress line and no summary on stdout (exit status only)")
+    add_verbosity_flags(parser, "no progress line and no summary (-o and the exit status remain)")
 
 
 def run(args: argparse.Namespace) -> int:
