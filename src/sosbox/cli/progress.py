@@ -94,7 +94,7 @@ class LogFormatter(logging.Formatter):
         return tag + message
 
 
-class ConsoleHandler(logging.StreamHandler):  # type: ignore[type-arg]
+class ConsoleHandler(logging.StreamHandler[IO[str]]):
     """A stream handler that clears a tqdm bar while it writes a line (the bar is redrawn)."""
 
     def __init__(self, stream: IO[str]) -> None:
