@@ -13,6 +13,7 @@ from typing import IO, TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from sosbox.plugin_api import CliCommand, Writer
+    from sosbox_range.data import Measurements
     from sosbox_range.mapping import BeaconOutcome, MappingResult
 
 __all__ = ["check_outputs", "command", "configure", "run"]
@@ -77,15 +78,48 @@ def _add_model_flags(g: argparse._ArgumentGroup) -> None:
     )
 
 
+def _add_output_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--format",
+        choices=("json", "jsonl", "csv", "geojson"),
+        help="format of -o (default: the one its suffix .json/.jsonl/.csv/.geojson names, "
+        "else json); jsonl streams one beacon per line as beacons finish",
+    )
+    p.add_argument(
+        "--crs",
+        metavar="EPSG:CODE",
+        help="--format geojson: declare the coordinates' reference system (e.g. EPSG:32633)",
+    )
+    p.add_argument(
+        "--leaves",
+        action="store_true",
+        help="json/jsonl: write every leaf of each beacon's search (its box and kind)",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="jsonl: keep the beacons already in -o FILE.jsonl (of a killed run), map the rest",
+    )
+
+
 def configure(p: argparse.ArgumentParser) -> None:
     """Add the arguments of ``sosbox map``."""
     from sosbox.plugin_api import add_search_flags
 
     p.add_argument("measurements", metavar="MEASUREMENTS.csv", help="range measurement CSV")
-    p.add_argument("-o", "--output", metavar="RESULT.json", help="write the JSON result here")
+    p.add_argument(
+        "-o",
+        "--output",
+        metavar="RESULT.json",
+        help="write the result here ('-': standard output, the table then goes to stderr)",
+    )
+    _add_output_flags(p)
     p.add_argument("--truth", metavar="BEACONS.csv", help="true beacon positions, to evaluate")
     p.add_argument(
-        "--trajectory", metavar="FILE.csv", help="robot path (t,x,y[,z]) drawn in the figure"
+        "--trajectory",
+        metavar="FILE.csv",
+        help="robot path (t,x,y[,z]): drawn in the figure; for a ranges file without robot "
+        "positions (t,beacon_id,range) the positions are interpolated from it at each range's t",
     )
     p.add_argument("--plot", metavar="FILE.png", help="draw the result into a PNG figure")
     g = p.add_argument_group("search")
@@ -158,8 +192,9 @@ def check_outputs(args: argparse.Namespace) -> None:
     """Refuse, before any work, outputs that cannot be written or would overwrite an input."""
     from sosbox.plugin_api import ConfigError, check_distinct, check_writable
 
+    output = None if args.output == "-" else args.output  # "-": standard output
     check_distinct(
-        {"-o": args.output, "--plot": args.plot},
+        {"-o": output, "--plot": args.plot},
         {
             "MEASUREMENTS.csv": args.measurements,
             "--truth": args.truth,
@@ -168,11 +203,23 @@ def check_outputs(args: argparse.Namespace) -> None:
             "--calibration": args.calibration,
         },
     )
-    for flag, target in (("-o", args.output), ("--plot", args.plot)):
+    for flag, target in (("-o", output), ("--plot", args.plot)):
         if target:
             check_writable(target, flag)
     if args.plot and Path(args.plot).suffix.lower() != ".png":
         raise ConfigError(f"--plot: {args.plot} must end in .png (the figure is a PNG)")
+
+
+def _warn_outside_span(data: Measurements, trajectory: str | None) -> None:
+    """One warning line for the ranges refused outside the trajectory's time span."""
+    if data.outside_span and data.span is not None:
+        kept = data.n_measurements
+        total = kept + data.outside_span
+        print(
+            f"sosbox: warning: {data.outside_span} of {total} ranges lie outside the time span "
+            f"of {trajectory} (t = {data.span[0]:g} to {data.span[1]:g} s) and are not used",
+            file=sys.stderr,
+        )
 
 
 def _warn_failed(result: MappingResult) -> None:
@@ -197,26 +244,33 @@ def unresolved_hint(result: MappingResult) -> str | None:
     Exit status 1 goes with it: the results are written, but some beacon has
     no answer (``empty``, ``dead_end``, ``unfinished`` or ``failed``).
     """
+    return statuses_hint([(b.id, b.status) for b in result.beacons])
+
+
+def statuses_hint(statuses: list[tuple[str, str]]) -> str | None:
+    """:func:`unresolved_hint` from ``(id, status)`` pairs (resumed beacons included)."""
     parts = []
     for status, advice in _UNRESOLVED.items():
-        ids = [b.id for b in result.beacons if b.status == status]
+        ids = [i for i, s in statuses if s == status]
         if ids:
             parts.append(f"{status}: beacon{'s' * (len(ids) > 1)} {', '.join(ids)}: {advice}")
     if not parts:
         return None
-    n = sum(b.status in _UNRESOLVED for b in result.beacons)
-    return f"{n} of {len(result.beacons)} beacons have no resolved box; " + "; ".join(parts)
+    n = sum(s in _UNRESOLVED for _, s in statuses)
+    return f"{n} of {len(statuses)} beacons have no resolved box; " + "; ".join(parts)
 
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``sosbox map``; returns the exit status (errors raise SosboxError)."""
-    from sosbox.plugin_api import ConfigError, json_bytes, settings_overrides
+    from sosbox.plugin_api import ConfigError, settings_overrides
     from sosbox_range import output
     from sosbox_range.config import ModelFlags, parse_outliers, resolve
     from sosbox_range.data import load_measurements, load_trajectory, load_truth
+    from sosbox_range.map_output import OutputPlan
     from sosbox_range.mapping import check_names, map_beacons
 
     check_outputs(args)
+    plan = OutputPlan.from_args(args)
     fraction, auto_k = (
         (None, None) if args.outliers_spec is None else parse_outliers(args.outliers_spec)
     )
@@ -228,7 +282,8 @@ def run(args: argparse.Namespace) -> int:
         "outlier_fraction": fraction,
         "record_explored": True if args.plot else None,
     }
-    data = load_measurements(args.measurements)
+    data = load_measurements(args.measurements, trajectory=args.trajectory)
+    _warn_outside_span(data, args.trajectory)
     cfg = resolve(
         settings_flags,
         args.config,
@@ -253,26 +308,32 @@ def run(args: argparse.Namespace) -> int:
     truth = load_truth(args.truth, data.dim) if args.truth else None
     trajectory = load_trajectory(args.trajectory) if args.trajectory else None
     selected = data.select(cfg.beacons)
+    todo = plan.remaining(selected.ids)  # all of them unless --resume found some
     cfg.options.model.template(data.dim)  # built once, before any worker: forked ones inherit it
 
-    bar = _progress(len(selected.beacons), args.quiet)
+    bar = _progress(len(todo), args.quiet)
 
     def advance(res: BeaconOutcome) -> None:
+        plan.on_result(res)
         bar.set_postfix_str(f"beacon {res.id}")
         bar.update(1)
 
+    result = None
     try:
-        result = map_beacons(
-            data,
-            cfg.options,
-            truth=truth,
-            beacons=cfg.beacons,
-            jobs=cfg.jobs,
-            on_result=advance,
-            keep_search=bool(args.plot),  # the figure draws the explored boxes
-        )
+        if todo:
+            result = map_beacons(
+                data,
+                cfg.options,
+                truth=truth,
+                beacons=todo if plan.resumed.beacons else cfg.beacons,
+                jobs=cfg.jobs,
+                on_result=advance,
+                # the figure draws the explored boxes; --leaves writes the leaves
+                keep_search=bool(args.plot) or plan.leaves,
+            )
     finally:
         bar.close()
+        plan.close()
 
     inputs = {
         "truth": args.truth,
@@ -280,15 +341,8 @@ def run(args: argparse.Namespace) -> int:
         "beacons": None if cfg.beacons is None else list(cfg.beacons),
         "jobs": cfg.jobs,
     }
-    files: list[tuple[str, Writer]] = []
-    if args.output:
-        text = json_bytes(output.to_dict(result, inputs), "-o")
-
-        def dump(fh: IO[bytes]) -> None:
-            fh.write(text)
-
-        files.append((args.output, dump))
-    if args.plot:
+    files: list[tuple[str, Writer]] = plan.files(result, inputs, selected.ids)
+    if args.plot and result is not None:
         from sosbox_range.plot import save_figure
 
         positions = selected.robot_positions
@@ -298,10 +352,15 @@ def run(args: argparse.Namespace) -> int:
 
         files.append((args.plot, draw))
     output.write_together(files)
-    _warn_failed(result)
-    if not args.quiet:
-        print(output.format_table(result))
-    hint = unresolved_hint(result)
+    plan.emit(result, inputs)
+    table = sys.stderr if plan.to_stdout else sys.stdout
+    if result is not None:
+        _warn_failed(result)
+        if not args.quiet:
+            print(output.format_table(result), file=table)
+    if plan.resumed.beacons and not args.quiet:
+        print(f"{len(plan.resumed.beacons)} beacons resumed from {args.output}", file=table)
+    hint = statuses_hint(plan.statuses(result))
     if hint is not None:
         print(f"sosbox: hint: {hint}", file=sys.stderr)
         return 1

@@ -1,9 +1,12 @@
 """Reading and validating range-only data (formats: docs/range-mapping.md).
 
 Measurement CSV: a header row with ``beacon_id``, ``robot_x``, ``robot_y``,
-optional ``robot_z`` and ``range``; other columns are ignored.  Truth CSV:
-``beacon_id``, ``x``, ``y``, optional ``z``.  Trajectory CSV (for figures):
-``x``, ``y``, optional ``z`` (``t`` and others ignored).
+optional ``robot_z`` and ``range``; other columns are ignored.  Without the
+robot columns (``t``, ``beacon_id``, ``range``) the robot positions are
+interpolated from a timed trajectory (:func:`interpolate_positions`).  Truth
+CSV: ``beacon_id``, ``x``, ``y``, optional ``z``.  Trajectory CSV: ``x``,
+``y``, optional ``z`` for figures (:func:`load_trajectory`), with a strictly
+increasing ``t`` to interpolate (:func:`load_timed_trajectory`).
 
 Every problem raises :class:`sosbox.errors.DataError` with one line naming the
 file and the line (the header is line 1).
@@ -12,7 +15,7 @@ file and the line (the header is line 1).
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
@@ -25,8 +28,11 @@ __all__ = [
     "BeaconData",
     "Dataset",
     "Measurements",
+    "Trajectory",
     "bundled_dataset",
+    "interpolate_positions",
     "load_measurements",
+    "load_timed_trajectory",
     "load_trajectory",
     "load_truth",
     "plaza1",
@@ -65,11 +71,19 @@ class BeaconData:
 
 @dataclass(frozen=True)
 class Measurements:
-    """All range measurements of a file, grouped by beacon (in order of first appearance)."""
+    """All range measurements of a file, grouped by beacon (in order of first appearance).
+
+    ``outside_span`` counts the ranges refused because their time lies
+    outside the trajectory their robot positions were interpolated from
+    (``span``, that trajectory's first and last time; None when the file has
+    robot positions).
+    """
 
     source: str
     dim: int
     beacons: tuple[BeaconData, ...]
+    outside_span: int = 0
+    span: tuple[float, float] | None = None
 
     @property
     def ids(self) -> list[str]:
@@ -90,7 +104,8 @@ class Measurements:
         """Only the beacons ``ids`` (all when None), in the given order."""
         if ids is None:
             return self
-        return Measurements(self.source, self.dim, tuple(self.beacon(str(i)) for i in ids))
+        chosen = tuple(self.beacon(str(i)) for i in ids)
+        return replace(self, beacons=chosen)
 
     @property
     def robot_positions(self) -> FloatArray:
@@ -133,44 +148,191 @@ def _number(path: Path, line: int, column: str, text: str) -> float:
     return value
 
 
-def load_measurements(path: str | Path) -> Measurements:
+def load_measurements(
+    path: str | Path, trajectory: Trajectory | str | Path | None = None
+) -> Measurements:
     """Read a measurement CSV: 2D without a ``robot_z`` column, 3D with one.
+
+    A file without robot positions (columns ``t``, ``beacon_id``, ``range``)
+    needs ``trajectory`` (a :class:`Trajectory` or the path of a timed
+    trajectory CSV): each range's robot position is interpolated linearly at
+    its time ``t`` (:func:`interpolate_positions`), and the dimension is the
+    trajectory's.  Ranges outside the trajectory's time span are dropped and
+    counted in ``Measurements.outside_span``.  A file with robot positions
+    ignores ``trajectory``.
 
     Raises
     ------
     DataError
         Unreadable or empty file, missing column, empty beacon id, a value that
         is not a finite number, a negative range, a row without ``robot_z`` in a
-        3D file, or a file without measurements.
+        3D file, a file without measurements, or (interpolating) every range
+        outside the trajectory's time span.
     """
     p = Path(path)
-    header, rows = _rows(p, ("beacon_id", "robot_x", "robot_y", "range"))
+    header, rows = _rows(p, ())
+    if trajectory is not None and not {"robot_x", "robot_y"} & set(header):
+        traj = (
+            trajectory if isinstance(trajectory, Trajectory) else load_timed_trajectory(trajectory)
+        )
+        return _interpolated(p, header, rows, traj)
+    note = (
+        ""
+        if {"robot_x", "robot_y"} & set(header)
+        else "a file without robot positions needs --trajectory; "
+    )
+    _require(p, header, ("beacon_id", "robot_x", "robot_y", "range"), note)
     dim = 3 if "robot_z" in header else 2
     coords = [f"robot_{a}" for a in _AXES[:dim]]
     groups: dict[str, tuple[list[list[float]], list[float]]] = {}
     for line, row in rows:
-        beacon = row["beacon_id"]
-        if beacon == "":
-            raise DataError(f"{p}, line {line}: beacon_id is empty")
+        beacon, r = _beacon_range(p, line, row)
         if dim == 3 and row["robot_z"] == "":
             raise DataError(
                 f"{p}, line {line}: robot_z is empty; mixed 2D and 3D rows "
                 "(a file with a robot_z column needs it on every row)"
             )
         pos = [_number(p, line, c, row[c]) for c in coords]
-        r = _number(p, line, "range", row["range"])
-        if r < 0:
-            raise DataError(f"{p}, line {line}: range {r:g} is negative")
         positions, ranges = groups.setdefault(beacon, ([], []))
         positions.append(pos)
         ranges.append(r)
     if not groups:
         raise DataError(f"{p}: no measurements (only a header row)")
-    beacons = tuple(
+    return Measurements(str(p), dim, _grouped(groups))
+
+
+def _require(path: Path, header: Sequence[str], required: Sequence[str], note: str = "") -> None:
+    """Refuse a header without the ``required`` columns (named, with those found)."""
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise DataError(
+            f"{path}: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
+            f"({note}found: {', '.join(header) or 'none'})"
+        )
+
+
+def _beacon_range(path: Path, line: int, row: dict[str, str]) -> tuple[str, float]:
+    """The beacon id and the range of a row, checked."""
+    beacon = row["beacon_id"]
+    if beacon == "":
+        raise DataError(f"{path}, line {line}: beacon_id is empty")
+    r = _number(path, line, "range", row["range"])
+    if r < 0:
+        raise DataError(f"{path}, line {line}: range {r:g} is negative")
+    return beacon, r
+
+
+def _grouped(groups: dict[str, tuple[list[list[float]], list[float]]]) -> tuple[BeaconData, ...]:
+    return tuple(
         BeaconData(b, np.asarray(pos, dtype=np.float64), np.asarray(r, dtype=np.float64))
         for b, (pos, r) in groups.items()
     )
-    return Measurements(str(p), dim, beacons)
+
+
+def _interpolated(
+    path: Path,
+    header: Sequence[str],
+    rows: Iterator[tuple[int, dict[str, str]]],
+    trajectory: Trajectory,
+) -> Measurements:
+    """The measurements of a ``t,beacon_id,range`` file, positions from ``trajectory``."""
+    _require(path, header, ("t", "beacon_id", "range"), "robot positions from --trajectory; ")
+    read = [
+        (line, *_beacon_range(path, line, row), _number(path, line, "t", row["t"]))
+        for line, row in rows
+    ]
+    if not read:
+        raise DataError(f"{path}: no measurements (only a header row)")
+    times = np.array([t for *_, t in read], dtype=np.float64)
+    positions, inside = interpolate_positions(trajectory, times)
+    t0, t1 = trajectory.span
+    if not inside.any():
+        raise DataError(
+            f"{path}: all {len(read)} ranges lie outside the time span of {trajectory.source} "
+            f"(t = {t0:g} to {t1:g} s; ranges from t = {times.min():g} to {times.max():g} s)"
+        )
+    groups: dict[str, tuple[list[list[float]], list[float]]] = {}
+    for (_, beacon, r, _), pos, keep in zip(read, positions.tolist(), inside, strict=True):
+        if keep:
+            pos_list, ranges = groups.setdefault(beacon, ([], []))
+            pos_list.append(pos)
+            ranges.append(r)
+    dropped = int(np.count_nonzero(~inside))
+    return Measurements(str(path), trajectory.dim, _grouped(groups), dropped, (t0, t1))
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A timed robot path: positions ``points[k]`` at strictly increasing times ``t[k]``.
+
+    Attributes
+    ----------
+    t
+        ``(K,)`` times in seconds, strictly increasing, ``K >= 2``.
+    points
+        ``(K, n)`` robot positions (``n`` = 2 or 3).
+    source
+        Where it was read from.
+    """
+
+    t: FloatArray
+    points: FloatArray
+    source: str = "trajectory"
+
+    def __post_init__(self) -> None:
+        t, points = np.asarray(self.t, dtype=np.float64), np.asarray(self.points, dtype=np.float64)
+        if t.ndim != 1 or points.ndim != 2 or points.shape[0] != t.shape[0]:
+            raise DataError(
+                f"{self.source}: t must be (K,) and points (K, n), got {t.shape} and {points.shape}"
+            )
+        if points.shape[1] not in (2, 3):
+            raise DataError(f"{self.source}: points have {points.shape[1]} coordinates, not 2 or 3")
+        if t.shape[0] < 2:
+            raise DataError(f"{self.source}: {t.shape[0]} point(s); interpolating needs at least 2")
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(points))):
+            raise DataError(f"{self.source}: times and positions must be finite")
+        bad = np.flatnonzero(np.diff(t) <= 0)
+        if bad.size:
+            k = int(bad[0])
+            raise DataError(
+                f"{self.source}: t is not strictly increasing (point {k + 2}: "
+                f"t = {t[k + 1]!r} after {t[k]!r})"
+            )
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "points", points)
+
+    @property
+    def dim(self) -> int:
+        """Number of coordinates (2 or 3)."""
+        return int(self.points.shape[1])
+
+    @property
+    def span(self) -> tuple[float, float]:
+        """The first and the last time."""
+        return float(self.t[0]), float(self.t[-1])
+
+
+def interpolate_positions(
+    trajectory: Trajectory, times: Sequence[float] | FloatArray
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Robot positions at ``times``, linear between the trajectory's points.
+
+    For ``t[k] <= tau <= t[k+1]`` the position is
+    ``p[k] + (tau - t[k]) / (t[k+1] - t[k]) * (p[k+1] - p[k])`` (each axis by
+    :func:`numpy.interp`); at a trajectory time it is that point exactly.
+
+    Returns
+    -------
+    positions, inside
+        ``(M, n)`` positions and the ``(M,)`` mask of the times within
+        ``[t[0], t[-1]]``; positions outside the span are NaN (refuse them).
+    """
+    tau = np.asarray(times, dtype=np.float64).reshape(-1)
+    inside = (tau >= trajectory.t[0]) & (tau <= trajectory.t[-1])
+    positions = np.full((tau.shape[0], trajectory.dim), np.nan)
+    for a in range(trajectory.dim):
+        positions[inside, a] = np.interp(tau[inside], trajectory.t, trajectory.points[:, a])
+    return positions, inside
 
 
 def load_truth(path: str | Path, dim: int | None = None) -> dict[str, tuple[float, ...]]:
@@ -209,6 +371,34 @@ def load_trajectory(path: str | Path) -> FloatArray:
     if not points:
         raise DataError(f"{p}: no trajectory points (only a header row)")
     return np.asarray(points, dtype=np.float64)
+
+
+def load_timed_trajectory(path: str | Path) -> Trajectory:
+    """Read a trajectory CSV with times (``t``, ``x``, ``y``, optional ``z``) to interpolate.
+
+    Raises
+    ------
+    DataError
+        A missing ``t`` column, a value that is not a finite number, fewer
+        than 2 points, or times that do not strictly increase (the line named).
+    """
+    p = Path(path)
+    header, rows = _rows(p, ("t", "x", "y"))
+    axes = _AXES[: 3 if "z" in header else 2]
+    times: list[float] = []
+    points: list[list[float]] = []
+    for line, row in rows:
+        t = _number(p, line, "t", row["t"])
+        if times and t <= times[-1]:
+            raise DataError(
+                f"{p}, line {line}: t = {row['t']} does not increase (the previous point has "
+                f"t = {times[-1]!r}); a trajectory to interpolate needs strictly increasing times"
+            )
+        times.append(t)
+        points.append([_number(p, line, a, row[a]) for a in axes])
+    if len(times) < 2:
+        raise DataError(f"{p}: {len(times)} trajectory point(s); interpolating needs at least 2")
+    return Trajectory(np.asarray(times), np.asarray(points), str(p))
 
 
 @dataclass(frozen=True)

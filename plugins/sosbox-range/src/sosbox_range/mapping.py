@@ -230,7 +230,9 @@ class BeaconResult:
     surviving leaf (:meth:`~sosbox.engine.result.SearchResult.surviving_interval`),
     which holds every value consistent with all but ``outliers_tolerated``
     ranges.  ``budget`` records the data-tuned outlier budget
-    (``c_min``, ``K``, ``tolerated``; None for a fixed fraction).  With a truth
+    (``c_min``, ``K``, ``tolerated``; None for a fixed fraction).
+    ``cluster_kinds`` holds each cluster's kind (``resolved``, ``dead_end``,
+    ``unfinished``: :meth:`~sosbox.engine.result.SearchResult.cluster_kind`).  With a truth
     position, ``contains_truth`` says whether the box contains it and
     ``error`` is ``|estimate - truth|`` in metres.
     """
@@ -256,6 +258,7 @@ class BeaconResult:
     extras: dict[str, tuple[float, float]] = field(default_factory=dict)
     unknowns: dict[str, tuple[float, float]] = field(default_factory=dict)
     budget: dict[str, Any] | None = None
+    cluster_kinds: tuple[str, ...] = ()
 
     @property
     def scale(self) -> tuple[float, float] | None:
@@ -612,6 +615,7 @@ def _search(
         search=result,
         extras=extras,
         unknowns=_certified_unknowns(result, model, dim),
+        cluster_kinds=tuple(result.cluster_kind(c) for c in clusters),
     )
 
 

@@ -1,6 +1,8 @@
 """The JSON result of ``sosbox map``, its summary table, and atomic writes.
 
-The JSON format is described in docs/range-mapping.md.  Files are written
+The JSON format is described in docs/range-mapping.md and by the JSON Schema
+docs/schema/sosbox-range-map.schema.json; the other formats (CSV, GeoJSON,
+JSON Lines) are made from it (:mod:`sosbox_range.formats`).  Files are written
 with sosbox's atomic writer (:mod:`sosbox.plugin_api`): ``prepare`` each file
 of a group, then ``commit`` them (or :func:`write_together`).  A baseline's
 result (:class:`~sosbox_range.estimators.EstimateResult`) has no search: its
@@ -12,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from sosbox.plugin_api import commit, discard, dumps, prepare, write_together
+from sosbox.plugin_api import LEAF_KINDS, commit, discard, dumps, prepare, write_together
 from sosbox.plugin_api import write_atomically as atomic_write
 from sosbox_range.estimators import EstimateResult
 from sosbox_range.mapping import BeaconOutcome, BeaconResult, MappingResult
@@ -23,17 +25,25 @@ __all__ = [
     "commit",
     "discard",
     "format_table",
+    "leaf_boxes",
     "prepare",
+    "software",
     "to_dict",
     "to_json",
+    "units",
     "write_together",
 ]
 
 FORMAT_VERSION = 1
 
 
-def beacon_to_dict(b: BeaconOutcome) -> dict[str, Any]:
-    """One entry of the ``beacons`` list."""
+def beacon_to_dict(b: BeaconOutcome, leaves: bool = False) -> dict[str, Any]:
+    """One entry of the ``beacons`` list (and one line of JSON Lines output).
+
+    With ``leaves`` it holds ``leaf_boxes``, every leaf of the search
+    (:func:`leaf_boxes`); a result without its search (a worker's summary, an
+    estimate) has none.
+    """
     out: dict[str, Any] = {
         "id": b.id,
         "method": b.method,
@@ -53,7 +63,27 @@ def beacon_to_dict(b: BeaconOutcome) -> dict[str, Any]:
         out["contains_truth"] = b.contains_truth
         out["error"] = b.error
         out["truth_cluster"] = b.truth_cluster if isinstance(b, BeaconResult) else None
+    if leaves:
+        out["leaf_boxes"] = leaf_boxes(b)
     return out
+
+
+def leaf_boxes(b: BeaconOutcome) -> list[dict[str, Any]]:
+    """The leaves of a beacon's search: ``lo``, ``hi``, ``outliers`` and ``kind`` each.
+
+    Leaves span every searched axis (the position, then extra unknowns such
+    as the scale ``s``); ``outliers`` is the leaf's certified count of
+    inconsistent ranges.  Empty without a kept search.
+    """
+    search = b.search if isinstance(b, BeaconResult) else None
+    if search is None:
+        return []
+    return [
+        {"lo": lo.tolist(), "hi": hi.tolist(), "outliers": int(k), "kind": LEAF_KINDS[int(kind)]}
+        for lo, hi, k, kind in zip(
+            search.leaves_lo, search.leaves_hi, search.leaf_outliers, search.leaf_kinds, strict=True
+        )
+    ]
 
 
 def _unknown_entries(b: BeaconResult) -> dict[str, Any]:
@@ -73,6 +103,7 @@ def _corners(corners: Sequence[Sequence[float]] | None) -> dict[str, list[float]
 
 
 def _search_entries(b: BeaconResult) -> dict[str, Any]:
+    kinds = list(b.cluster_kinds) + [None] * (len(b.clusters) - len(b.cluster_kinds))
     return {
         "outliers": b.outliers,
         "leaves": b.leaves,
@@ -83,8 +114,9 @@ def _search_entries(b: BeaconResult) -> dict[str, Any]:
                 "support": c.support,
                 "size": c.size,
                 "outliers": c.outliers,
+                "kind": kind,
             }
-            for c in b.clusters
+            for c, kind in zip(b.clusters, kinds, strict=True)
         ],
         "status": b.status,
         "message": b.message,
@@ -114,10 +146,27 @@ def _estimate_entries(b: EstimateResult) -> dict[str, Any]:
     }
 
 
-def to_dict(result: MappingResult, inputs: dict[str, Any] | None = None) -> dict[str, Any]:
+def software() -> dict[str, str]:
+    """The versions of the software that made a result."""
+    import sosbox
+    import sosbox_range
+
+    return {"sosbox": sosbox.__version__, "sosbox-range": sosbox_range.__version__}
+
+
+def units(dim: int) -> dict[str, str]:
+    """The units of a result: coordinates and errors in metres, sizes in m^2 (2D) or m^3 (3D)."""
+    return {"length": "m", "size": "m^2" if dim == 2 else "m^3", "time": "s"}
+
+
+def to_dict(
+    result: MappingResult, inputs: dict[str, Any] | None = None, leaves: bool = False
+) -> dict[str, Any]:
     """The whole JSON result: ``beacons``, ``settings`` (enough to rerun) and ``timing``.
 
-    ``inputs`` (file paths the command read) are added under ``settings``.
+    ``inputs`` (file paths the command read) are added under ``settings``;
+    ``software`` and ``units`` say what made the result and in which units;
+    ``leaves`` adds each beacon's ``leaf_boxes``.
     """
     settings = result.options.to_dict()
     settings["dim"] = result.dim
@@ -126,7 +175,9 @@ def to_dict(result: MappingResult, inputs: dict[str, Any] | None = None) -> dict
     return {
         "format": "sosbox-range-map",
         "format_version": FORMAT_VERSION,
-        "beacons": [beacon_to_dict(b) for b in result.beacons],
+        "software": software(),
+        "units": units(result.dim),
+        "beacons": [beacon_to_dict(b, leaves) for b in result.beacons],
         "settings": settings,
         "timing": {
             "total": result.total,
@@ -137,9 +188,11 @@ def to_dict(result: MappingResult, inputs: dict[str, Any] | None = None) -> dict
     }
 
 
-def to_json(result: MappingResult, inputs: dict[str, Any] | None = None) -> str:
+def to_json(
+    result: MappingResult, inputs: dict[str, Any] | None = None, leaves: bool = False
+) -> str:
     """:func:`to_dict` as indented JSON (non-finite numbers are refused)."""
-    return dumps(to_dict(result, inputs)) + "\n"
+    return dumps(to_dict(result, inputs, leaves)) + "\n"
 
 
 def _fmt(values: Sequence[float] | None, digits: int = 2) -> str:

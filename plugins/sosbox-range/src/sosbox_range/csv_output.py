@@ -1,0 +1,85 @@
+"""``sosbox map --format csv``: one row per beacon, made from the JSON document.
+
+Columns: ``id``, ``method``, ``status``, the box ``lo_x``, ``lo_y`` [``lo_z``],
+``hi_x`` ... , ``size`` (m^2 or m^3), the centre ``centre_x`` ... (the
+estimate), the counts ``n_measurements``, ``outliers_tolerated``, ``outliers``
+(certified in the box), ``leaves`` and ``clusters``; ``scale_lo``,
+``scale_hi`` when a beacon has a certified scale interval; ``elapsed`` (s);
+with a truth file ``truth_x`` ..., ``error`` (m) and ``contains_truth``;
+``message`` last.  A value that does not exist (no box) is an empty cell;
+numbers are written with all their digits (Python's shortest round-trip form).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Sequence
+from typing import Any
+
+__all__ = ["columns", "csv_text", "row"]
+
+_AXES = ("x", "y", "z")
+
+
+def columns(dim: int, with_scale: bool, with_truth: bool) -> list[str]:
+    """The header of a CSV result of ``dim`` coordinates."""
+    axes = _AXES[:dim]
+    head = ["id", "method", "status"]
+    head += [f"lo_{a}" for a in axes] + [f"hi_{a}" for a in axes] + ["size"]
+    head += [f"centre_{a}" for a in axes]
+    head += ["n_measurements", "outliers_tolerated", "outliers", "leaves", "clusters"]
+    if with_scale:
+        head += ["scale_lo", "scale_hi"]
+    head.append("elapsed")
+    if with_truth:
+        head += [f"truth_{a}" for a in axes] + ["error", "contains_truth"]
+    return [*head, "message"]
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def _values(values: Sequence[Any] | None, dim: int) -> list[Any]:
+    return [None] * dim if values is None else list(values)
+
+
+def row(beacon: dict[str, Any], dim: int, with_scale: bool, with_truth: bool) -> list[str]:
+    """The cells of one ``beacons[]`` entry, in the order of :func:`columns`."""
+    box = beacon.get("box")
+    cells: list[Any] = [beacon["id"], beacon["method"], beacon["status"]]
+    cells += _values(None if box is None else box["lo"], dim)
+    cells += _values(None if box is None else box["hi"], dim)
+    cells += [beacon["size"], *_values(beacon["estimate"], dim)]
+    cells += [beacon["n_measurements"], beacon["outliers_tolerated"], beacon["outliers"]]
+    cells += [beacon["leaves"], len(beacon["clusters"])]
+    if with_scale:
+        scale = beacon.get("scale")
+        cells += [None, None] if scale is None else [scale["lo"], scale["hi"]]
+    cells.append(beacon["elapsed"])
+    if with_truth:
+        cells += _values(beacon.get("truth"), dim)
+        cells += [beacon.get("error"), beacon.get("contains_truth")]
+    cells.append(beacon["message"])
+    return [_cell(v) for v in cells]
+
+
+def csv_text(doc: dict[str, Any]) -> str:
+    """The CSV form of a ``sosbox map`` JSON document (header row first)."""
+    dim = int(doc["settings"]["dim"])
+    beacons = doc["beacons"]
+    with_scale = any("scale" in b for b in beacons)
+    with_truth = any("truth" in b for b in beacons)
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(columns(dim, with_scale, with_truth))
+    for b in beacons:
+        writer.writerow(row(b, dim, with_scale, with_truth))
+    return out.getvalue()

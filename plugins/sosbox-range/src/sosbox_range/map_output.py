@@ -1,0 +1,159 @@
+"""Where and how ``sosbox map`` writes its result: format, standard output, streaming, resume.
+
+:meth:`OutputPlan.from_args` checks the output flags before any work (and
+reads the file to resume); :meth:`OutputPlan.on_result` streams a JSON Lines
+file as beacons finish; :meth:`OutputPlan.files` and :meth:`OutputPlan.emit`
+write the result at the end.  A JSON Lines file written in place holds the
+lines in completion order while the run goes on; at the end it is replaced
+(atomically) by the same lines in beacon order, those of a resumed run
+included, so it does not depend on the order the beacons finished in.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import IO, Any
+
+from sosbox.plugin_api import ConfigError, Writer
+from sosbox_range.formats import STDOUT, check_crs, choose_format, render
+from sosbox_range.jsonl_stream import JsonlStream, Resumed, read_stream
+from sosbox_range.mapping import BeaconOutcome, MappingResult
+from sosbox_range.output import beacon_to_dict, to_dict
+
+__all__ = ["OutputPlan"]
+
+
+@dataclass
+class OutputPlan:
+    """The checked output flags of one ``sosbox map`` run.
+
+    Attributes
+    ----------
+    path
+        ``-o``: a file, ``"-"`` (standard output) or None (no result written).
+    fmt
+        One of :data:`~sosbox_range.formats.FORMATS`.
+    crs
+        The declared ``EPSG:CODE`` (GeoJSON only).
+    leaves
+        Whether every beacon's leaves are written (``leaf_boxes``).
+    resumed
+        The beacons of the file resumed (empty without ``--resume``).
+    """
+
+    path: str | None
+    fmt: str
+    crs: str | None = None
+    leaves: bool = False
+    resumed: Resumed = field(default_factory=Resumed)
+    stream: JsonlStream | None = None
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> OutputPlan:
+        """The plan of ``-o``, ``--format``, ``--crs``, ``--leaves`` and ``--resume``.
+
+        Raises
+        ------
+        ConfigError
+            Contradicting flags (see :func:`~sosbox_range.formats.choose_format`),
+            ``--leaves`` with csv or geojson, ``--resume`` without a JSON Lines
+            file (or with ``--plot``).
+        DataError
+            The file to resume is not a JSON Lines result.
+        """
+        path = args.output
+        fmt = choose_format(args.format, path)
+        crs = check_crs(args.crs, fmt)
+        if args.leaves and fmt not in ("json", "jsonl"):
+            raise ConfigError(f"--leaves: leaves are written in json and jsonl only, not {fmt}")
+        plan = cls(path, fmt, crs, bool(args.leaves))
+        if args.resume:
+            if fmt != "jsonl" or path in (None, STDOUT):
+                given = "no -o" if path is None else f"-o {path} ({fmt})"
+                raise ConfigError(
+                    f"--resume continues a JSON Lines file: use -o FILE.jsonl "
+                    f"(or --format jsonl -o FILE); {given} given"
+                )
+            if args.plot:
+                raise ConfigError(
+                    "--resume draws no figure (the resumed beacons' searches are not kept); "
+                    "drop --plot"
+                )
+            plan.resumed = read_stream(path)
+        if fmt == "jsonl" and path is not None:
+            target: Any = sys.stdout.buffer if path == STDOUT else path
+            plan.stream = JsonlStream(target, plan.resumed.kept)
+        return plan
+
+    @property
+    def to_stdout(self) -> bool:
+        """Whether the result goes to standard output (the table then goes to stderr)."""
+        return self.path == STDOUT
+
+    def remaining(self, ids: Sequence[str]) -> list[str]:
+        """The beacons of ``ids`` still to map; refuse a resumed file of other beacons.
+
+        Raises
+        ------
+        ConfigError
+            The resumed file holds a beacon that is not among ``ids`` (it was
+            written by another run).
+        """
+        foreign = [i for i in self.resumed.beacons if i not in ids]
+        if foreign:
+            raise ConfigError(
+                f"--resume: {self.path} holds beacon {foreign[0]!r}, which this run does not "
+                f"map (beacons: {', '.join(ids)}); was it written by another run?"
+            )
+        return [i for i in ids if i not in self.resumed.beacons]
+
+    def on_result(self, result: BeaconOutcome) -> None:
+        """Stream ``result``'s line (JSON Lines output only)."""
+        if self.stream is not None:
+            self.stream.write(beacon_to_dict(result, self.leaves))
+
+    def close(self) -> None:
+        """Close the stream (after the run, or when it fails)."""
+        if self.stream is not None:
+            self.stream.close()
+
+    def statuses(self, result: MappingResult | None) -> list[tuple[str, str]]:
+        """``(id, status)`` of every beacon of the run, the resumed ones first."""
+        old = [(i, str(b.get("status"))) for i, b in self.resumed.beacons.items()]
+        return old + ([] if result is None else [(b.id, b.status) for b in result.beacons])
+
+    def files(
+        self, result: MappingResult | None, inputs: dict[str, Any], order: Sequence[str]
+    ) -> list[tuple[str, Writer]]:
+        """The output file to write atomically at the end (none for ``-o -`` or no ``-o``).
+
+        A JSON Lines file gets its lines in the beacon ``order``.
+        """
+        if self.path is None or self.to_stdout:
+            return []
+        data = self._content(result, inputs, order)
+
+        def dump(fh: IO[bytes]) -> None:
+            fh.write(data)
+
+        return [(self.path, dump)]
+
+    def emit(self, result: MappingResult | None, inputs: dict[str, Any]) -> None:
+        """Write the result to standard output with ``-o -`` (JSON Lines were streamed)."""
+        if self.to_stdout and self.fmt != "jsonl" and result is not None:
+            out = sys.stdout.buffer
+            out.write(self._content(result, inputs, ()))
+            out.flush()
+
+    def _content(
+        self, result: MappingResult | None, inputs: dict[str, Any], order: Sequence[str]
+    ) -> bytes:
+        if self.fmt == "jsonl":
+            assert self.stream is not None
+            lines = {**self.resumed.lines, **self.stream.lines}
+            return b"".join(lines[i] for i in order if i in lines)
+        assert result is not None
+        return render(to_dict(result, inputs, self.leaves), self.fmt, self.crs)
