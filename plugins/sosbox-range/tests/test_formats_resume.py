@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import signal
@@ -15,8 +16,11 @@ from typing import Any
 import pytest
 from cli_support import BEACONS_2D, Run
 
-from sosbox_range.data import plaza1
+from sosbox_range.data import load_measurements, plaza1
 from sosbox_range.jsonl_stream import read_lines, read_stream
+from sosbox_range.map_output import OutputPlan
+from sosbox_range.mapping import map_beacons
+from sosbox_range.output import beacon_to_dict, write_together
 
 Cli = Callable[..., Run]
 #: Plaza1 settings under which each beacon takes a good fraction of a second.
@@ -189,3 +193,22 @@ def test_jsonl_to_standard_output_streams_one_line_per_beacon(
     beacons = _untimed([json.loads(line) for line in run.stdout.splitlines()])
     assert beacons == _untimed(json.loads(js.read_text())["beacons"])
     assert "3 beacons, searched in" in run.stderr  # the table goes to stderr
+
+
+def test_lines_stream_in_completion_order_and_end_in_beacon_order(
+    data2d: tuple[Path, Path], tmp_path: Path
+) -> None:
+    ranges, _ = data2d
+    result = map_beacons(load_measurements(ranges), min_size=0.01)
+    out = tmp_path / "r.jsonl"
+    args = argparse.Namespace(
+        output=str(out), format=None, crs=None, leaves=False, resume=False, plot=None
+    )
+    plan = OutputPlan.from_args(args)
+    assert plan.fmt == "jsonl" and not out.exists()
+    for k, b in enumerate(reversed(result.beacons), start=1):  # as if the last finished first
+        plan.on_result(b)
+        assert [x["id"] for x in read_lines(out)] == [x.id for x in result.beacons][::-1][:k]
+    plan.close()
+    write_together(plan.files(result, {}, [b.id for b in result.beacons]))
+    assert read_lines(out) == [beacon_to_dict(b) for b in result.beacons]

@@ -183,3 +183,20 @@ def test_map_refuses_a_bare_ranges_file_without_a_usable_trajectory(
     run = sosbox_cli("map", bare, "--trajectory", late, "--quiet")
     assert run.returncode == 2 and len(run.stderr.splitlines()) == 1
     assert "all 108 ranges lie outside the time span" in run.stderr
+
+
+@pytest.mark.parametrize(
+    ("t", "points", "message"),
+    [
+        ([0.0, 1.0, 1.0], [[0, 0], [1, 1], [2, 2]], r"not strictly increasing \(point 3"),
+        ([0.0], [[0, 0]], r"1 point\(s\)"),
+        ([0.0, 1.0], [[0, 0, 0, 0], [1, 1, 1, 1]], "4 coordinates, not 2 or 3"),
+        ([0.0, 1.0], [[0, 0], [np.inf, 1]], "must be finite"),
+        ([0.0, 1.0], [[0, 0]], r"t must be \(K,\) and points \(K, n\)"),
+    ],
+)
+def test_a_trajectory_built_in_python_is_checked(
+    t: list[float], points: list[list[float]], message: str
+) -> None:
+    with pytest.raises(DataError, match=message):
+        Trajectory(np.array(t), np.array(points, dtype=float))
