@@ -108,6 +108,14 @@ def test_unusable_trajectories_are_refused(
         load_timed_trajectory(path)
 
 
+def test_unix_times_stay_readable_in_messages(tmp_path: Path) -> None:
+    t0 = 1702649123.25
+    traj = _write(tmp_path / "traj.csv", ["t", "x", "y"], [[t0, 0, 0], [t0 + 6, 4, 10]])
+    late = _write(tmp_path / "late.csv", ["t", "beacon_id", "range"], [[t0 + 7.5, "a", 1.0]])
+    with pytest.raises(DataError, match=r"\(t = 1702649123.25 to 1702649129.25 s; ranges from "):
+        load_measurements(late, trajectory=traj)
+
+
 def test_a_file_with_robot_positions_ignores_the_trajectory(tmp_path: Path) -> None:
     far = _write(tmp_path / "traj.csv", ["t", "x", "y"], [[1e6, 0, 0], [2e6, 1, 1]])
     with_positions = load_measurements(plaza1().ranges, trajectory=far)

@@ -212,12 +212,14 @@ def check_outputs(args: argparse.Namespace) -> None:
 
 def _warn_outside_span(data: Measurements, trajectory: str | None) -> None:
     """One warning line for the ranges refused outside the trajectory's time span."""
+    from sosbox_range.data import seconds
+
     if data.outside_span and data.span is not None:
-        kept = data.n_measurements
-        total = kept + data.outside_span
+        total = data.n_measurements + data.outside_span
         print(
             f"sosbox: warning: {data.outside_span} of {total} ranges lie outside the time span "
-            f"of {trajectory} (t = {data.span[0]:g} to {data.span[1]:g} s) and are not used",
+            f"of {trajectory} (t = {seconds(data.span[0])} to {seconds(data.span[1])} s) "
+            "and are not used",
             file=sys.stderr,
         )
 

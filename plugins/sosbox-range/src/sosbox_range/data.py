@@ -36,6 +36,7 @@ __all__ = [
     "load_trajectory",
     "load_truth",
     "plaza1",
+    "seconds",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -249,7 +250,8 @@ def _interpolated(
     if not inside.any():
         raise DataError(
             f"{path}: all {len(read)} ranges lie outside the time span of {trajectory.source} "
-            f"(t = {t0:g} to {t1:g} s; ranges from t = {times.min():g} to {times.max():g} s)"
+            f"(t = {seconds(t0)} to {seconds(t1)} s; ranges from t = {seconds(times.min())} "
+            f"to {seconds(times.max())} s)"
         )
     groups: dict[str, tuple[list[list[float]], list[float]]] = {}
     for (_, beacon, r, _), pos, keep in zip(read, positions.tolist(), inside, strict=True):
@@ -259,6 +261,11 @@ def _interpolated(
             ranges.append(r)
     dropped = int(np.count_nonzero(~inside))
     return Measurements(str(path), trajectory.dim, _grouped(groups), dropped, (t0, t1))
+
+
+def seconds(t: float) -> str:
+    """A time for messages, to the millisecond without trailing zeros (Unix times stay readable)."""
+    return f"{t:.3f}".rstrip("0").rstrip(".")
 
 
 @dataclass(frozen=True)
