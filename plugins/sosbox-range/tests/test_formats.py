@@ -334,3 +334,22 @@ def test_a_failed_run_keeps_an_existing_csv(
     out.write_text("old\n")
     run = sosbox_cli("map", ranges, "-o", out, "--box", "1", "2", "3")
     assert run.returncode == 2 and out.read_text() == "old\n"
+
+
+def test_geojson_of_3d_data_has_footprints_with_heights(sosbox_cli: Cli, tmp_path: Path) -> None:
+    beacons = {"P": np.array([1.5, -2.25, 0.75])}
+    pos = synthetic.circle(30, dim=3)
+    ranges = synthetic.write_measurements(
+        tmp_path / "r3.csv", pos, beacons, {"P": synthetic.ranges(pos, beacons["P"])}
+    )
+    js = tmp_path / "r.json"
+    _map(sosbox_cli, ranges, "--min-size", "0.5", "-o", js, "--quiet")
+    (b,) = json.loads(js.read_text())["beacons"]
+    run = _map(sosbox_cli, ranges, "--min-size", "0.5", "-o", "-", "--format", "geojson")
+    box, centre = json.loads(run.stdout)["features"]
+    assert box["properties"]["z_lo"] == b["box"]["lo"][2]
+    assert box["properties"]["z_hi"] == b["box"]["hi"][2]
+    assert _signed_area(box["geometry"]["coordinates"][0]) == pytest.approx(
+        b["size"] / (b["box"]["hi"][2] - b["box"]["lo"][2])
+    )
+    assert centre["geometry"]["coordinates"] == b["estimate"] and len(b["estimate"]) == 3
