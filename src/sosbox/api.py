@@ -1,8 +1,15 @@
-"""The Python entry point: ``sosbox.search(family, parameters, box, **settings)``."""
+"""The Python entry point: ``sosbox.search(family, parameters, box, **settings)``.
+
+A search split into subtrees for several processes: :func:`split_search`,
+:func:`search_piece` per piece, :func:`finish_split`; or :func:`search_split`
+with an executor.
+"""
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
+from concurrent.futures import Executor
 from typing import Any
 
 import numpy as np
@@ -11,13 +18,23 @@ from sosbox.backends.base import Backend, build_backend
 from sosbox.core.box import Box
 from sosbox.core.settings import Settings
 from sosbox.core.template import FamilyTemplate
+from sosbox.engine import subtree
 from sosbox.engine.result import SearchResult
 from sosbox.engine.search import ProgressCallback, branch_and_prune
+from sosbox.engine.subtree import BOXES_PER_PIECE, SubtreePiece, SubtreeSplit
 from sosbox.errors import ConfigError
 from sosbox.plugins.manager import Registry, get_registry
 from sosbox.splitting.strategies import SplitStrategy
 
-__all__ = ["as_box", "resolve_family", "search"]
+__all__ = [
+    "as_box",
+    "finish_split",
+    "resolve_family",
+    "search",
+    "search_piece",
+    "search_split",
+    "split_search",
+]
 
 
 def resolve_family(family: Any, registry: Registry | None = None) -> FamilyTemplate:
@@ -80,19 +97,183 @@ def search(
     SearchResult
         Leaves, clusters (best first), counters and the settings used.
     """
+    template, resolved, reg = _prepared(family, settings, registry, overrides, "search()")
+    backend = make_backend(template, resolved, reg)
+    split, fallback = _strategies(resolved, reg)
+    return branch_and_prune(
+        template, parameters, as_box(box), backend, split, fallback, resolved, progress=progress
+    )
+
+
+def split_search(
+    family: Any,
+    parameters: Any,
+    box: Any,
+    pieces: int,
+    *,
+    boxes_per_piece: int = BOXES_PER_PIECE,
+    settings: Settings | None = None,
+    registry: Registry | None = None,
+    progress: ProgressCallback | None = None,
+    **overrides: Any,
+) -> SubtreeSplit:
+    """The first levels of :func:`search`, and its open boxes dealt out to ``pieces`` subtrees.
+
+    The levels run until the frontier holds ``pieces * boxes_per_piece``
+    boxes (see :mod:`sosbox.engine.subtree`).  Each
+    :class:`~sosbox.engine.subtree.SubtreePiece` pickles with the standard
+    library and can be searched in another process by :func:`search_piece`;
+    :func:`finish_split` merges the results into the result of
+    :func:`search`.  Arguments are those of :func:`search`.
+    """
+    template, resolved, reg = _prepared(family, settings, registry, overrides, "split_search()")
+    backend = make_backend(template, resolved, reg)
+    split, fallback = _strategies(resolved, reg)
+    return subtree.split_search(
+        template,
+        parameters,
+        as_box(box),
+        backend,
+        split,
+        fallback,
+        resolved,
+        pieces,
+        boxes_per_piece,
+        progress,
+    )
+
+
+def search_piece(
+    piece: SubtreePiece,
+    family: Any,
+    parameters: Any,
+    *,
+    settings: Settings | None = None,
+    registry: Registry | None = None,
+    progress: ProgressCallback | None = None,
+    **overrides: Any,
+) -> SearchResult:
+    """Search one piece of :func:`split_search` to the end, for :func:`finish_split`.
+
+    ``family``, ``parameters`` and the settings must be those of the split;
+    the backend is built here (a fresh one per piece).
+    """
+    template, resolved, reg = _prepared(family, settings, registry, overrides, "search_piece()")
+    backend = make_backend(template, resolved, reg)
+    split, fallback = _strategies(resolved, reg)
+    return subtree.search_piece(
+        template, parameters, piece, backend, split, fallback, resolved, progress
+    )
+
+
+def finish_split(
+    done: SubtreeSplit,
+    results: Sequence[SearchResult],
+    family: Any,
+    parameters: Any,
+    *,
+    settings: Settings | None = None,
+    registry: Registry | None = None,
+    **overrides: Any,
+) -> SearchResult:
+    """Merge the prefix of ``done`` with the ``results`` of its pieces, then tighten once.
+
+    With every piece searched to the end this is the result :func:`search`
+    gives (:func:`sosbox.engine.subtree.finish`).  ``ValueError`` unless
+    there is one result per piece.
+    """
+    if len(results) != len(done.pieces):
+        raise ValueError(f"{len(done.pieces)} pieces but {len(results)} results")
+    template, resolved, reg = _prepared(family, settings, registry, overrides, "finish_split()")
+    backend = make_backend(template, resolved, reg)
+    split, fallback = _strategies(resolved, reg)
+    deadline = done.pieces[0].deadline if done.pieces else None
+    return subtree.finish(
+        [done.prefix, *results],
+        template,
+        parameters,
+        backend,
+        split,
+        fallback,
+        resolved,
+        deadline,
+    )
+
+
+def search_split(
+    family: Any,
+    parameters: Any,
+    box: Any,
+    pieces: int,
+    *,
+    executor: Executor | None = None,
+    boxes_per_piece: int = BOXES_PER_PIECE,
+    settings: Settings | None = None,
+    registry: Registry | None = None,
+    **overrides: Any,
+) -> SearchResult:
+    """:func:`search`, with its subtrees searched on ``executor`` (in this process if None).
+
+    The same result as :func:`search` when no guard fires, apart from
+    ``elapsed``: here the wall time of the whole call.  The pieces go to
+    ``executor.submit(search_piece, piece, family, parameters, settings=...)``
+    with ``family`` as given: for a process pool it must pickle, as a
+    registered family's name does (templates hold compiled closures and do
+    not).  Workers look families, backends and strategies up in their own
+    plugins, not in ``registry``.
+    """
+    started = time.perf_counter()
+    template, resolved, reg = _prepared(family, settings, registry, overrides, "search_split()")
+    done = split_search(
+        template,
+        parameters,
+        box,
+        pieces,
+        boxes_per_piece=boxes_per_piece,
+        settings=resolved,
+        registry=reg,
+    )
+    if executor is None:
+        results = [
+            search_piece(p, template, parameters, settings=resolved, registry=reg)
+            for p in done.pieces
+        ]
+    else:
+        theta = np.asarray(parameters, dtype=np.float64)
+        futures = [
+            executor.submit(search_piece, p, family, theta, settings=resolved) for p in done.pieces
+        ]
+        results = [f.result() for f in futures]
+    result = finish_split(done, results, template, parameters, settings=resolved, registry=reg)
+    result.elapsed = time.perf_counter() - started
+    return result
+
+
+def _prepared(
+    family: Any,
+    settings: Settings | None,
+    registry: Registry | None,
+    overrides: dict[str, Any],
+    source: str,
+) -> tuple[FamilyTemplate, Settings, Registry]:
+    """The template, the settings with ``overrides`` applied and the registry of one search."""
     reg = registry or get_registry()
-    resolved = (settings or Settings()).updated(overrides, source="search()")
+    resolved = (settings or Settings()).updated(overrides, source=source)
     template = resolve_family(family, reg)
     if resolved.verify == "exact" and not template.exact_available:
         raise ConfigError(
             f"verify = 'exact' needs family {template.name!r} to be polynomial in its parameters"
         )
-    backend = make_backend(template, resolved, reg)
-    split = reg.splits.get(resolved.split)
-    fallback = reg.splits.get(resolved.fallback_split) if resolved.fallback_split else None
-    return branch_and_prune(
-        template, parameters, as_box(box), backend, split, fallback, resolved, progress=progress
-    )
+    return template, resolved, reg
+
+
+def _strategies(
+    settings: Settings, registry: Registry
+) -> tuple[SplitStrategy, SplitStrategy | None]:
+    """The primary and fallback split strategies ``settings`` name."""
+    split = registry.splits.get(settings.split)
+    fallback = registry.splits.get(settings.fallback_split) if settings.fallback_split else None
+    return split, fallback
 
 
 def make_backend(

@@ -60,6 +60,9 @@ class SearchContext:
     ----------
     budget
         ``b``: a box survives while at most ``b`` measurements are ``OUT``.
+    max_boxes
+        The ``max_boxes`` guard: ``settings.max_boxes``, or a subtree's
+        share of it (:mod:`~sosbox.engine.subtree`).
     resolution
         When a box is resolved and which axes may be split
         (:class:`~sosbox.engine.resolution.Resolution`).
@@ -82,6 +85,7 @@ class SearchContext:
         self.family = family
         self.N = parameters.shape[0]
         self.settings = settings
+        self.max_boxes = settings.max_boxes
         self.call = BackendCall(backend, family.dim, settings)
         self.budget = settings.budget(self.N)
         self.stats = SearchStats()
@@ -108,7 +112,7 @@ class SearchContext:
 
     def reserve(self, boxes: int) -> None:
         """The ``max_boxes`` guard: raise :class:`StopSearch` unless ``boxes`` more fit."""
-        if self.stats.boxes_evaluated + boxes > self.settings.max_boxes:
+        if self.stats.boxes_evaluated + boxes > self.max_boxes:
             raise StopSearch("max_boxes")
 
     def evaluate(self, lo: FloatArray, hi: FloatArray, known: OpenSets) -> Frontier:

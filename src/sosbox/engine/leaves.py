@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 
 from sosbox.core.box import FloatArray
 
-__all__ = ["LEAF_KINDS", "LeafKind", "LeafSet"]
+__all__ = ["LEAF_KINDS", "LeafKind", "LeafSet", "corner_order"]
 
 
 class LeafKind(IntEnum):
@@ -45,6 +45,18 @@ class LeafKind(IntEnum):
 
 #: Leaf kind names indexed by :class:`LeafKind` value.
 LEAF_KINDS = tuple(kind.label for kind in LeafKind)
+
+
+def corner_order(lo: FloatArray, hi: FloatArray, *ties: NDArray[np.integer]) -> NDArray[np.intp]:
+    """The canonical order of boxes: lower corner (first axis first), upper corner, ``ties``.
+
+    Only equal rows keep their relative order, so the order does not depend
+    on the order the boxes came in: a search split into subtrees, once
+    merged, lists its boxes as the serial search does.
+    """
+    n = lo.shape[1]
+    keys = (*reversed(ties), *(hi[:, k] for k in reversed(range(n))))
+    return np.lexsort((*keys, *(lo[:, k] for k in reversed(range(n)))))
 
 
 @dataclass(frozen=True)
@@ -102,9 +114,9 @@ class LeafSet:
         return self.select(np.argsort(self.kind, kind="stable"))
 
     def sorted_by_corner(self) -> LeafSet:
-        """The same leaves sorted by lower corner (first axis first; stable)."""
-        n = self.lo.shape[1]
-        return self.select(np.lexsort(tuple(self.lo[:, k] for k in reversed(range(n)))))
+        """The same leaves in the canonical order (:func:`corner_order`: lower corner first,
+        then upper corner, kind and outlier count)."""
+        return self.select(corner_order(self.lo, self.hi, self.kind, self.outliers))
 
     def __len__(self) -> int:
         return int(self.lo.shape[0])

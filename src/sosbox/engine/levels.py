@@ -45,11 +45,16 @@ ProgressCallback = Callable[[int, int], None]
 
 @dataclass(frozen=True)
 class LevelOutcome:
-    """The leaves of the level loop, the boxes it explored and why it stopped."""
+    """The leaves of the level loop, the boxes it explored and why it stopped.
+
+    ``frontier`` holds the open boxes when the loop paused (``pause``) with
+    work left, else ``None``.
+    """
 
     leaves: LeafSet
     explored: list[tuple[FloatArray, FloatArray]]
     stop_reason: str
+    frontier: Frontier | None = None
 
 
 def leaves_of(frontier: Frontier, kind: LeafKind) -> LeafSet:
@@ -63,17 +68,29 @@ def run_levels(
     split: SplitStrategy,
     fallback: SplitStrategy | None,
     progress: ProgressCallback | None,
+    start: Frontier | None = None,
+    pause: int | None = None,
 ) -> LevelOutcome:
-    """Levels from the root until the frontier is empty or a guard stops the search."""
+    """Levels until the frontier is empty or a guard stops the search.
+
+    The loop starts from the root ``box``, or from ``start``: evaluated
+    boxes that survived, as a paused loop returned them (``box`` is then
+    unused).  With ``pause``, it returns before a level whose frontier holds
+    at least ``pause`` boxes, that frontier in :attr:`LevelOutcome.frontier`.
+    """
     settings = ctx.settings
     leaves: list[LeafSet] = []
     explored: list[tuple[FloatArray, FloatArray]] = []
     stop_reason = "exhausted"
-    frontier = Frontier.root(box, ctx.N)
+    frontier = Frontier.root(box, ctx.N) if start is None else start
     try:
-        root = ctx.evaluate(frontier.lo, frontier.hi, frontier.open)
-        frontier = root.take(ctx.survives(root.counts))
+        if start is None:
+            root = ctx.evaluate(frontier.lo, frontier.hi, frontier.open)
+            frontier = root.take(ctx.survives(root.counts))
         while len(frontier):
+            if pause is not None and len(frontier) >= pause:
+                paused = LeafSet.concatenate(leaves, ctx.family.dim)
+                return LevelOutcome(paused, explored, stop_reason, frontier)
             ctx.stats.levels += 1
             if progress is not None:
                 progress(ctx.stats.levels, len(frontier))

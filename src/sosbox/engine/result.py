@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from sosbox.core.box import Box, FloatArray, box_sizes, points_in_boxes
 from sosbox.core.recentre import shift_outward
-from sosbox.engine.leaves import LEAF_KINDS, LeafKind, LeafSet
+from sosbox.engine.leaves import LEAF_KINDS, LeafKind, LeafSet, corner_order
 from sosbox.engine.ranking import Cluster, cluster_labels, cluster_tol, rank_clusters
 
 __all__ = [
@@ -24,6 +24,8 @@ __all__ = [
     "ProjectedResult",
     "SearchResult",
     "SearchStats",
+    "merged_backend_info",
+    "merged_explored",
 ]
 
 STOP_REASONS = ("exhausted", "max_boxes", "time_budget")
@@ -147,6 +149,64 @@ class SearchResult:
                 )
             ]
         return out
+
+    @classmethod
+    def merge(cls, parts: Sequence[SearchResult]) -> SearchResult:
+        """One result from the results of disjoint parts of one search (its subtrees).
+
+        The parts (at least one) must share family, initial box, number of
+        measurements, tolerated outliers and settings (``ValueError``
+        otherwise); :mod:`~sosbox.engine.subtree` makes such parts.
+
+        * Leaves: every part's, in the canonical order
+          (:func:`~sosbox.engine.leaves.corner_order`) that the serial search
+          uses too; clusters are recomputed over all of them and ranked.
+        * ``stats``: sums, except ``levels``, the deepest part's (parts count
+          levels from the root, so levels are a depth, not work).
+        * ``explored``: level by level, the boxes of every part, canonically
+          ordered.
+        * ``stop_reason``: ``"time_budget"`` if a part stopped on it, else
+          ``"max_boxes"`` if one did, else ``"exhausted"``.
+        * ``elapsed``: the sum over the parts, the time spent searching (not
+          the wall time when parts ran in parallel).
+        * ``backend_info``: numeric counts summed; other entries (``chosen``)
+          from the first part that has them.
+
+        Global passes over the whole paving (tightening small loose
+        clusters) are not done here: the merged result equals the serial one
+        exactly when the serial search tightened nothing
+        (``stats.tightened == 0``); :func:`~sosbox.engine.subtree.finish`
+        merges and then tightens, which gives the serial result in general.
+        """
+        if not parts:
+            raise ValueError("merge needs at least one part")
+        first = parts[0]
+        for part in parts[1:]:
+            for name in ("family", "initial_box", "n_measurements", "outliers_tolerated"):
+                if getattr(part, name) != getattr(first, name):
+                    raise ValueError(f"parts of different searches: their {name} differ")
+            if part.settings != first.settings:
+                raise ValueError("parts of different searches: their settings differ")
+        leaves = LeafSet.concatenate(
+            [LeafSet(p.leaves_lo, p.leaves_hi, p.leaf_outliers, p.leaf_kinds) for p in parts],
+            first.dim,
+        ).sorted_by_corner()
+        labels = cluster_labels(leaves, cluster_tol(first.initial_box))
+        reasons = {p.stop_reason for p in parts}
+        stop = next((r for r in ("time_budget", "max_boxes") if r in reasons), "exhausted")
+        return replace(
+            first,
+            leaves_lo=leaves.lo,
+            leaves_hi=leaves.hi,
+            leaf_outliers=leaves.outliers,
+            leaf_kinds=leaves.kind,
+            clusters=rank_clusters(leaves, labels) if len(leaves) else [],
+            stop_reason=stop,
+            stats=_merged_stats([p.stats for p in parts]),
+            elapsed=float(sum(p.elapsed for p in parts)),
+            explored=merged_explored([p.explored for p in parts]),
+            backend_info=merged_backend_info([p.backend_info for p in parts]),
+        )
 
     def cluster_kind(self, cluster: Cluster) -> str:
         """``"resolved"`` if a leaf of ``cluster`` reached the resolution or was proven
@@ -285,6 +345,43 @@ class ProjectedResult(SearchResult):
 
     def _source_axes(self) -> tuple[int, ...]:
         return self.axes
+
+
+def merged_explored(
+    parts: Sequence[Sequence[tuple[FloatArray, FloatArray]]],
+) -> list[tuple[FloatArray, FloatArray]]:
+    """Per level, the explored boxes of all ``parts`` (lists by level), in canonical order."""
+    merged = []
+    for level in range(max((len(p) for p in parts), default=0)):
+        boxes = [p[level] for p in parts if level < len(p)]
+        lo = np.concatenate([b[0] for b in boxes])
+        hi = np.concatenate([b[1] for b in boxes])
+        order = corner_order(lo, hi)
+        merged.append((lo[order], hi[order]))
+    return merged
+
+
+def _merged_stats(parts: Sequence[SearchStats]) -> SearchStats:
+    """Counters summed, ``levels`` (a depth) the largest."""
+    values = {f.name: sum(getattr(p, f.name) for p in parts) for f in fields(SearchStats)}
+    values["levels"] = max(p.levels for p in parts)
+    return SearchStats(**values)
+
+
+def merged_backend_info(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Numbers summed over the parts; any other entry from the first part that has it."""
+    merged: dict[str, Any] = {}
+    for info in parts:
+        for key, value in info.items():
+            if key not in merged:
+                merged[key] = value
+            elif _is_count(value) and _is_count(merged[key]):
+                merged[key] += value
+    return merged
+
+
+def _is_count(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 def _axis_index(axis: object, dim: int) -> int:

@@ -19,7 +19,9 @@ leaf, the smallest consistent box along its branch.  The parts:
 * :mod:`~sosbox.engine.levels`: the level loop, split and fallback;
 * :mod:`~sosbox.engine.tighten`: more levels for small loose clusters;
 * :mod:`~sosbox.engine.ranking`: clusters of the leaves and their ranking,
-  assembled here into the :class:`~sosbox.engine.result.SearchResult`.
+  assembled here into the :class:`~sosbox.engine.result.SearchResult`;
+* :mod:`~sosbox.engine.subtree`: the same search split into subtrees
+  searched apart, and merged.
 """
 
 from __future__ import annotations
@@ -36,12 +38,12 @@ from sosbox.engine.context import SearchContext
 from sosbox.engine.leaves import LeafSet
 from sosbox.engine.levels import ProgressCallback, run_levels
 from sosbox.engine.ranking import cluster_labels, cluster_tol, rank_clusters
-from sosbox.engine.result import SearchResult
+from sosbox.engine.result import SearchResult, merged_explored
 from sosbox.engine.tighten import tighten
 from sosbox.errors import ConfigError
 from sosbox.splitting.strategies import SplitStrategy
 
-__all__ = ["ProgressCallback", "branch_and_prune"]
+__all__ = ["ProgressCallback", "branch_and_prune", "build_result", "checked_context"]
 
 
 def branch_and_prune(
@@ -76,12 +78,7 @@ def branch_and_prune(
     """
     started = time.perf_counter()
     theta = family.check_parameters(parameters)
-    if box.dim != family.dim:
-        raise ConfigError(
-            f"initial box has {box.dim} axes, family {family.name!r} has {family.dim} unknowns"
-        )
-    family.check_scale(theta, np.asarray(box.lo), np.asarray(box.hi))
-    ctx = SearchContext(family, theta, backend, settings)
+    ctx = checked_context(family, theta, box, backend, settings)
     try:
         result = _run(ctx, box, split, fallback, progress)
     finally:
@@ -89,6 +86,26 @@ def branch_and_prune(
     result.elapsed = time.perf_counter() - started
     result.backend_info = run_description(backend)
     return result
+
+
+def checked_context(
+    family: FamilyTemplate,
+    theta: FloatArray,
+    box: Box,
+    backend: Backend,
+    settings: Settings,
+) -> SearchContext:
+    """The context of a search of ``box`` with checked parameters ``theta``.
+
+    Raises :class:`~sosbox.errors.ConfigError` when the box's dimension is
+    not the family's, or the data are too large for the box.
+    """
+    if box.dim != family.dim:
+        raise ConfigError(
+            f"initial box has {box.dim} axes, family {family.name!r} has {family.dim} unknowns"
+        )
+    family.check_scale(theta, np.asarray(box.lo), np.asarray(box.hi))
+    return SearchContext(family, theta, backend, settings)
 
 
 def _run(
@@ -104,19 +121,22 @@ def _run(
     if outcome.stop_reason == "exhausted" and len(leaves):
         leaves = tighten(ctx, leaves, split, fallback, cluster_tol(box))
     ctx.stats.solver_errors = ctx.call.solver_errors()
-    return _build_result(ctx, box, leaves, outcome.explored, outcome.stop_reason)
+    return build_result(ctx, box, leaves, outcome.explored, outcome.stop_reason)
 
 
-def _build_result(
+def build_result(
     ctx: SearchContext,
     box: Box,
     leaves: LeafSet,
     explored: list[tuple[FloatArray, FloatArray]],
     stop_reason: str,
 ) -> SearchResult:
-    """The :class:`SearchResult`: leaves sorted by lower corner, ranked clusters, counters.
+    """The :class:`SearchResult`: leaves and explored boxes in canonical order, ranked clusters.
 
-    ``elapsed`` and ``backend_info`` are left for the caller to fill in.
+    The order (:func:`~sosbox.engine.leaves.corner_order`) does not depend on
+    the order the boxes were found in, so a search split into subtrees
+    merges into the same result.  ``elapsed`` and ``backend_info`` are left
+    for the caller to fill in.
     """
     leaves = leaves.sorted_by_corner()
     clusters = rank_clusters(leaves, cluster_labels(leaves, cluster_tol(box)))
@@ -134,5 +154,5 @@ def _build_result(
         stats=ctx.stats,
         settings=ctx.settings.to_dict(),
         elapsed=0.0,
-        explored=explored,
+        explored=merged_explored([explored]),
     )

@@ -64,7 +64,7 @@ def tighten(
                 for s in (split, fallback)
                 if s is not None
             )
-            if ctx.stats.boxes_evaluated + parents.size * per_parent > ctx.settings.max_boxes:
+            if ctx.stats.boxes_evaluated + parents.size * per_parent > ctx.max_boxes:
                 break
             ctx.stats.tightened += parents.size
             # Leaves keep no measurement states: the parents are evaluated afresh.
