@@ -33,6 +33,14 @@ EXPECTED: dict[str, list[str]] = {
         "diagonal-dominance certificates rejected by the core: 0",
         "bad option -> ConfigError: backend 'diagonal-dominance': unknown option 'tolerance'",
     ],
+    "subtree_search.py": [
+        "split after ",
+        "same leaves as the serial search: True",
+        "same clusters and best box: True",
+        "same counters: True",
+        "best box: (",
+        "capped search: stop reason max_boxes, truth covered: True",
+    ],
 }
 
 
