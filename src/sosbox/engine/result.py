@@ -151,7 +151,7 @@ class SearchResult:
         return out
 
     @classmethod
-    def merge(cls, parts: Sequence[SearchResult]) -> SearchResult:
+    def merge(cls, parts: Sequence[SearchResult], clusters: bool = True) -> SearchResult:
         """One result from the results of disjoint parts of one search (its subtrees).
 
         The parts (at least one) must share family, initial box, number of
@@ -160,7 +160,9 @@ class SearchResult:
 
         * Leaves: every part's, in the canonical order
           (:func:`~sosbox.engine.leaves.corner_order`) that the serial search
-          uses too; clusters are recomputed over all of them and ranked.
+          uses too; clusters are computed over all of them and ranked (the
+          parts' own are not used; ``clusters=False`` leaves them empty, for
+          a caller that changes the leaves next).
         * ``stats``: sums, except ``levels``, the deepest part's (parts count
           levels from the root, so levels are a depth, not work).
         * ``explored``: level by level, the boxes of every part, canonically
@@ -191,7 +193,9 @@ class SearchResult:
             [LeafSet(p.leaves_lo, p.leaves_hi, p.leaf_outliers, p.leaf_kinds) for p in parts],
             first.dim,
         ).sorted_by_corner()
-        labels = cluster_labels(leaves, cluster_tol(first.initial_box))
+        ranked: list[Cluster] = []
+        if clusters and len(leaves):
+            ranked = rank_clusters(leaves, cluster_labels(leaves, cluster_tol(first.initial_box)))
         reasons = {p.stop_reason for p in parts}
         stop = next((r for r in ("time_budget", "max_boxes") if r in reasons), "exhausted")
         return replace(
@@ -200,7 +204,7 @@ class SearchResult:
             leaves_hi=leaves.hi,
             leaf_outliers=leaves.outliers,
             leaf_kinds=leaves.kind,
-            clusters=rank_clusters(leaves, labels) if len(leaves) else [],
+            clusters=ranked,
             stop_reason=stop,
             stats=_merged_stats([p.stats for p in parts]),
             elapsed=float(sum(p.elapsed for p in parts)),

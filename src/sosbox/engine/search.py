@@ -130,16 +130,18 @@ def build_result(
     leaves: LeafSet,
     explored: list[tuple[FloatArray, FloatArray]],
     stop_reason: str,
+    clusters: bool = True,
 ) -> SearchResult:
     """The :class:`SearchResult`: leaves and explored boxes in canonical order, ranked clusters.
 
     The order (:func:`~sosbox.engine.leaves.corner_order`) does not depend on
     the order the boxes were found in, so a search split into subtrees
-    merges into the same result.  ``elapsed`` and ``backend_info`` are left
-    for the caller to fill in.
+    merges into the same result.  ``clusters=False`` leaves the clusters
+    empty (a subtree's result: clusters belong to the whole paving).
+    ``elapsed`` and ``backend_info`` are left for the caller to fill in.
     """
     leaves = leaves.sorted_by_corner()
-    clusters = rank_clusters(leaves, cluster_labels(leaves, cluster_tol(box)))
+    ranked = rank_clusters(leaves, cluster_labels(leaves, cluster_tol(box))) if clusters else []
     return SearchResult(
         family=ctx.family.name,
         initial_box=box,
@@ -149,7 +151,7 @@ def build_result(
         leaves_hi=leaves.hi,
         leaf_outliers=leaves.outliers,
         leaf_kinds=leaves.kind,
-        clusters=clusters,
+        clusters=ranked,
         stop_reason=stop_reason,
         stats=ctx.stats,
         settings=ctx.settings.to_dict(),

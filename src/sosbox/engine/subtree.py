@@ -180,11 +180,12 @@ def search_piece(
     settings: Settings,
     progress: ProgressCallback | None = None,
 ) -> SearchResult:
-    """Search a piece's boxes to the end (no tightening): a partial result for :func:`finish`.
+    """Search a piece's boxes to the end: a partial result for :func:`finish`.
 
-    ``settings`` must be those of the split.  Its counters count this
-    piece's work, ``levels`` from the root; ``progress`` gets the level from
-    the root too.
+    ``settings`` must be those of the split.  Neither tightening nor
+    clusters (they belong to the whole paving): ``clusters`` is empty.  The
+    counters count this piece's work, ``levels`` from the root;
+    ``progress`` gets the level from the root too.
     """
     started = time.perf_counter()
     theta = family.check_parameters(parameters)
@@ -209,7 +210,7 @@ def search_piece(
     # Explored lists are indexed by level from the root: the split's levels are not this piece's.
     empty = (np.zeros((0, n)), np.zeros((0, n)))
     explored = [empty] * piece.level + outcome_explored if settings.record_explored else []
-    result = build_result(ctx, box, leaves, explored, stop_reason)
+    result = build_result(ctx, box, leaves, explored, stop_reason, clusters=False)
     result.settings = settings.to_dict()
     result.elapsed = time.perf_counter() - started
     result.backend_info = run_description(backend)
@@ -236,12 +237,12 @@ def finish(
     ``max_boxes`` and of the time; ``elapsed`` is the parts' plus its own.
     """
     started = time.perf_counter()
-    merged = SearchResult.merge(parts)
+    merged = SearchResult.merge(parts, clusters=False)
     if not merged.complete or merged.n_leaves == 0:
-        return merged
+        return SearchResult.merge(parts)
     left = _time_left(deadline)
     if left is not None and left <= 0.0:
-        return merged
+        return SearchResult.merge(parts)
     theta = family.check_parameters(parameters)
     box = merged.initial_box
     ctx = checked_context(family, theta, box, backend, _with_time(settings, left))
