@@ -255,3 +255,19 @@ def test_the_canonical_leaf_order_does_not_depend_on_the_input_order() -> None:
     ordered = tied.sorted_by_corner()
     np.testing.assert_array_equal(ordered.hi[:, 0], [1.0, 1.0, 2.0])
     np.testing.assert_array_equal(ordered.outliers, [1, 2, 0])
+
+
+def test_a_piece_searched_with_other_data_is_a_config_error() -> None:
+    done = split_of("range2d-outliers", 2)
+    c = case("range2d-outliers")
+    with pytest.raises(ConfigError, match="search of 80 measurements, got 79"):
+        api.search_piece(done.pieces[0], c.family, c.theta[:79], **c.settings)
+
+
+def test_the_deadline_is_the_split_searchs_even_without_pieces() -> None:
+    """Tightening after a split that never split still keeps to the time budget."""
+    before = time.time()
+    done = split_of("range2d-outliers", 2, boxes_per_piece=10_000, time_budget=600.0)
+    assert done.pieces == () and done.deadline is not None
+    assert before + 600.0 <= done.deadline <= time.time() + 600.0
+    assert split_of("range2d-outliers", 2).deadline is None

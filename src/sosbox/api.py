@@ -187,7 +187,6 @@ def finish_split(
     template, resolved, reg = _prepared(family, settings, registry, overrides, "finish_split()")
     backend = make_backend(template, resolved, reg)
     split, fallback = _strategies(resolved, reg)
-    deadline = done.pieces[0].deadline if done.pieces else None
     return subtree.finish(
         [done.prefix, *results],
         template,
@@ -196,7 +195,7 @@ def finish_split(
         split,
         fallback,
         resolved,
-        deadline,
+        done.deadline,
     )
 
 

@@ -110,10 +110,13 @@ class SubtreeSplit:
     to be merged with the pieces' results by :func:`finish`.  With no pieces
     (the search ended, or a guard fired, before the frontier grew large
     enough), :func:`finish` of the prefix alone is the serial result.
+    ``deadline`` is the wall-clock end of the ``time_budget`` (None
+    without one), for the pieces and the tightening.
     """
 
     prefix: SearchResult
     pieces: tuple[SubtreePiece, ...]
+    deadline: float | None = None
 
 
 def split_search(
@@ -157,9 +160,9 @@ def split_search(
     prefix.elapsed = time.perf_counter() - started
     prefix.backend_info = run_description(backend)
     frontier = outcome.frontier
-    if frontier is None:
-        return SubtreeSplit(prefix, ())
     deadline = None if settings.time_budget is None else wall + settings.time_budget
+    if frontier is None:
+        return SubtreeSplit(prefix, (), deadline)
     rows = [np.arange(i, len(frontier), pieces) for i in range(pieces)]
     shares = _shares(settings.max_boxes - ctx.stats.boxes_evaluated, [r.size for r in rows])
     level = ctx.stats.levels
@@ -167,7 +170,7 @@ def split_search(
         SubtreePiece(box, frontier.take(r), level, share, deadline, i, pieces)
         for i, (r, share) in enumerate(zip(rows, shares, strict=True))
     )
-    return SubtreeSplit(prefix, parts)
+    return SubtreeSplit(prefix, parts, deadline)
 
 
 def search_piece(
@@ -189,6 +192,11 @@ def search_piece(
     """
     started = time.perf_counter()
     theta = family.check_parameters(parameters)
+    expected = piece.frontier.open.n_measurements
+    if theta.shape[0] != expected:
+        raise ConfigError(
+            f"the piece comes from a search of {expected} measurements, got {theta.shape[0]}"
+        )
     box = piece.initial_box
     left = _time_left(piece.deadline)
     ctx = checked_context(family, theta, box, backend, _with_time(settings, left))
@@ -232,17 +240,15 @@ def finish(
     ``parts`` are the :attr:`SubtreeSplit.prefix` and the result of every
     piece (:meth:`SearchResult.merge`); ``backend`` is used for the
     tightening only, and its counts are added.  ``deadline`` is the split's
-    wall-clock deadline (:attr:`SubtreePiece.deadline`), if any.  The
+    wall-clock deadline (:attr:`SubtreeSplit.deadline`), if any.  The
     tightening runs when every part ran to the end, within what is left of
     ``max_boxes`` and of the time; ``elapsed`` is the parts' plus its own.
     """
     started = time.perf_counter()
     merged = SearchResult.merge(parts, clusters=False)
-    if not merged.complete or merged.n_leaves == 0:
-        return SearchResult.merge(parts)
     left = _time_left(deadline)
-    if left is not None and left <= 0.0:
-        return SearchResult.merge(parts)
+    if not merged.complete or merged.n_leaves == 0 or (left is not None and left <= 0.0):
+        return SearchResult.merge([merged])  # the clusters, nothing to tighten
     theta = family.check_parameters(parameters)
     box = merged.initial_box
     ctx = checked_context(family, theta, box, backend, _with_time(settings, left))
