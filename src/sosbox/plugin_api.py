@@ -10,7 +10,8 @@ plugin needs is re-exported here, from where it lives::
   :class:`ConstraintFamilySpec`, :class:`BackendSpec`, :class:`SplitStrategy`;
 * families: :class:`QuadraticConstraint`, :class:`ConstraintFamily`,
   :class:`FamilyTemplate`, :class:`GramTemplate`;
-* searching: :func:`search`, :func:`get_registry`, :class:`Settings`,
+* searching: :func:`search`, :func:`search_split` (one search split into
+  subtrees on an executor), :func:`get_registry`, :class:`Settings`,
   :func:`load_toml`, :class:`SearchResult`, :class:`Cluster`,
   :data:`LEAF_KINDS`, :class:`Box`, :func:`points_in_boxes`;
 * re-centring far from the origin: :func:`recentre` (giving a
@@ -47,7 +48,7 @@ from sosbox.errors import (
 from sosbox.lazy import lazy_exports
 
 if TYPE_CHECKING:
-    from sosbox.api import search
+    from sosbox.api import search, search_split
     from sosbox.backends.base import BackendSpec
     from sosbox.cli.files import (
         Writer,
@@ -104,6 +105,7 @@ _LAZY = {
     "Cluster": "sosbox.engine.result",
     "LEAF_KINDS": "sosbox.engine.result",
     "search": "sosbox.api",
+    "search_split": "sosbox.api",
     "get_registry": "sosbox.plugins.manager",
     "Box": "sosbox.core.box",
     "points_in_boxes": "sosbox.core.box",
@@ -177,6 +179,7 @@ __all__ = [
     "read_table",
     "recentre",
     "search",
+    "search_split",
     "settings_overrides",
     "shift_outward",
     "shift_parameters",

@@ -42,6 +42,7 @@ if TYPE_CHECKING:
         map_beacon,
         map_beacons,
         search_beacon,
+        search_beacon_split,
     )
     from sosbox_range.models import BoundedError, ExactRange, RangeModel
     from sosbox_range.workers import ProcessPerTask
@@ -70,6 +71,7 @@ _LAZY = {
     "map_beacon": "sosbox_range.mapping",
     "map_beacons": "sosbox_range.mapping",
     "search_beacon": "sosbox_range.mapping",
+    "search_beacon_split": "sosbox_range.mapping",
     "BeaconOutcome": "sosbox_range.mapping",
     "BoundedError": "sosbox_range.models",
     "ExactRange": "sosbox_range.models",
@@ -105,6 +107,7 @@ __all__ = [
     "map_beacons",
     "plaza1",
     "search_beacon",
+    "search_beacon_split",
 ]
 
 __getattr__, __dir__ = lazy_exports(__name__, _LAZY, __all__)

@@ -39,6 +39,7 @@ from sosbox.plugin_api import (
     points_in_boxes,
     recentre,
     search,
+    search_split,
 )
 from sosbox_range.bounds import (
     check_distinct_positions,
@@ -60,6 +61,7 @@ __all__ = [
     "map_beacon",
     "map_beacons",
     "search_beacon",
+    "search_beacon_split",
     "summary",
 ]
 
@@ -456,6 +458,38 @@ def search_beacon(
     return _search_tuned(data, opts, settings, truth)
 
 
+def search_beacon_split(
+    beacon: BeaconData,
+    options: MapOptions | None = None,
+    truth: Sequence[float] | None = None,
+    *,
+    pieces: int = 2,
+    executor: Executor | None = None,
+) -> BeaconResult:
+    """:func:`search_beacon` with every search split into ``pieces`` subtrees on ``executor``.
+
+    For one large search (a fine ``min_size``): the first levels and the
+    merge run here, the subtrees as ``pieces`` tasks of ``executor`` (in
+    this process if None), through :func:`sosbox.plugin_api.search_split`;
+    the family travels by its registered name.  The result is that of
+    :func:`search_beacon` (the same leaves, clusters, box and status) unless
+    a guard fires; with ``options.auto_outliers`` each pass is split, one
+    after the other, since the second pass's budget depends on the whole of
+    the first.  ``elapsed`` is wall time.
+    """
+    opts = options or MapOptions()
+    data = _scaled(beacon, opts.range_scale)
+    settings = with_model_resolution(opts.settings, opts.model, data.dim)
+
+    def run(family: Any, parameters: Any, box: Any, *, settings: Settings) -> SearchResult:
+        name = family.name if executor is not None else family
+        return search_split(name, parameters, box, pieces, executor=executor, settings=settings)
+
+    if opts.auto_outliers is None:
+        return _search(data, opts, settings, truth, run)
+    return _search_tuned(data, opts, settings, truth, run)
+
+
 def with_model_resolution(settings: Settings, model: RangeModel, dim: int) -> Settings:
     """``settings`` with ``min_width`` from ``model`` unless it is set already."""
     widths = model.min_width(dim)
@@ -512,7 +546,10 @@ def first_pass_budgets(n: int, dim: int) -> list[int]:
 
 
 def tuned_budget(
-    beacon: BeaconData, options: MapOptions, settings: Settings
+    beacon: BeaconData,
+    options: MapOptions,
+    settings: Settings,
+    run: Callable[..., SearchResult] = search,
 ) -> tuple[dict[str, Any], BeaconResult]:
     """The data-tuned outlier budget of ``beacon`` and the first pass that chose it.
 
@@ -536,7 +573,7 @@ def tuned_budget(
         first_settings = replace(
             settings, outlier_fraction=fraction_for(count, n), inner_boxes=False
         )
-        first = _search(beacon, options, first_settings, None)
+        first = _search(beacon, options, first_settings, None, run)
         assert first.search is not None
         c_min = _fewest_outliers(first.search)
         if c_min is not None:
@@ -553,14 +590,18 @@ def _fewest_outliers(result: SearchResult) -> int | None:
 
 
 def _search_tuned(
-    beacon: BeaconData, options: MapOptions, settings: Settings, truth: Sequence[float] | None
+    beacon: BeaconData,
+    options: MapOptions,
+    settings: Settings,
+    truth: Sequence[float] | None,
+    run: Callable[..., SearchResult] = search,
 ) -> BeaconResult:
     """:func:`_search` with the budget of :func:`tuned_budget` (the first pass if empty)."""
-    info, first = tuned_budget(beacon, options, settings)
+    info, first = tuned_budget(beacon, options, settings, run)
     if info["tolerated"] is None:
         return replace(first, truth=_truth(truth), budget=info)
     fraction = fraction_for(info["tolerated"], len(beacon))
-    final = _search(beacon, options, replace(settings, outlier_fraction=fraction), truth)
+    final = _search(beacon, options, replace(settings, outlier_fraction=fraction), truth, run)
     return replace(final, budget=info, elapsed=first.elapsed + final.elapsed)
 
 
@@ -569,9 +610,13 @@ def _truth(truth: Sequence[float] | None) -> tuple[float, ...] | None:
 
 
 def _search(
-    beacon: BeaconData, opts: MapOptions, settings: Settings, truth: Sequence[float] | None
+    beacon: BeaconData,
+    opts: MapOptions,
+    settings: Settings,
+    truth: Sequence[float] | None,
+    run: Callable[..., SearchResult] = search,
 ) -> BeaconResult:
-    """One search of ``beacon`` with ``opts.model`` and ``settings`` as given."""
+    """One search of ``beacon`` with ``opts.model`` and ``settings`` as given, by ``run``."""
     model = opts.model
     n, dim = len(beacon), beacon.dim
     budget = settings.budget(n)
@@ -582,7 +627,7 @@ def _search(
     theta = model.parameters(beacon.positions, beacon.ranges)
     local = recentre(theta, model.axes(dim, theta.shape[1]), lo[:dim], hi[:dim])
     local_lo, local_hi = model.with_unknowns(local.lo, local.hi)
-    result = search(model.template(dim), local.parameters, (local_lo, local_hi), settings=settings)
+    result = run(model.template(dim), local.parameters, (local_lo, local_hi), settings=settings)
     if local.moved:
         result = result.translated(np.concatenate([local.origin, np.zeros(len(lo) - dim)]))
     clusters = _position_clusters(result, dim) if model.extra_unknowns else result.clusters
