@@ -77,6 +77,7 @@ def test_pieces_searched_one_after_the_other_merge_into_the_serial_result(
     done = split_of(name, pieces)
     results = [support.search_piece(name, p, {}) for p in done.pieces]
     assert_really_split(done, pieces, results)
+    assert all(r.clusters == [] for r in results)  # clusters belong to the whole paving
     assert_same(finish(name, done, results), expected)
     assert expected.contains(case(name).truth)
 
@@ -271,3 +272,27 @@ def test_the_deadline_is_the_split_searchs_even_without_pieces() -> None:
     assert done.pieces == () and done.deadline is not None
     assert before + 600.0 <= done.deadline <= time.time() + 600.0
     assert split_of("range2d-outliers", 2).deadline is None
+
+
+class Recorder(list[tuple[int, int]]):
+    """A progress callback that keeps its calls."""
+
+    def __call__(self, level: int, size: int) -> None:
+        self.append((level, size))
+
+
+def test_progress_counts_levels_from_the_root_in_every_piece() -> None:
+    name = "range3d"
+    c = case(name)
+    serial_levels, prefix_levels = Recorder(), Recorder()
+    api.search(c.family, c.theta, c.box, progress=serial_levels, **c.settings)
+    done = api.split_search(c.family, c.theta, c.box, 2, progress=prefix_levels, **c.settings)
+    per_level: dict[int, int] = {}
+    for piece in done.pieces:
+        seen = Recorder()
+        api.search_piece(piece, c.family, c.theta, progress=seen, **c.settings)
+        assert seen[0] == (piece.level + 1, len(piece))
+        for level, size in seen:
+            per_level[level] = per_level.get(level, 0) + size
+    # The prefix's levels, then each level's frontier shared out among the pieces.
+    assert prefix_levels + sorted(per_level.items()) == serial_levels
