@@ -40,6 +40,7 @@ from sosbox.plugin_api import (
     points_in_boxes,
     recentre,
     search,
+    search_split,
 )
 from sosbox_range.bounds import (
     check_distinct_positions,
@@ -64,6 +65,7 @@ __all__ = [
     "map_beacon",
     "map_beacons",
     "search_beacon",
+    "search_beacon_split",
     "summary",
 ]
 
@@ -467,6 +469,41 @@ def search_beacon(
     return _search_tuned(data, opts, settings, truth, progress)
 
 
+def search_beacon_split(
+    beacon: BeaconData,
+    options: MapOptions | None = None,
+    truth: Sequence[float] | None = None,
+    *,
+    pieces: int = 2,
+    executor: Executor | None = None,
+) -> BeaconResult:
+    """:func:`search_beacon` with every search split into ``pieces`` subtrees on ``executor``.
+
+    For one large search (a fine ``min_size``): the first levels and the
+    merge run here, the subtrees as ``pieces`` tasks of ``executor`` (in
+    this process if None), through :func:`sosbox.plugin_api.search_split`;
+    the family travels by its registered name.  The result is that of
+    :func:`search_beacon` (the same leaves, clusters, box and status) unless
+    a guard fires; with ``options.auto_outliers`` each pass is split, one
+    after the other, since the second pass's budget depends on the whole of
+    the first.  ``elapsed`` is wall time.
+    """
+    opts = options or MapOptions()
+    data = _scaled(beacon, opts.range_scale)
+    settings = with_model_resolution(opts.settings, opts.model, data.dim)
+
+    def run(
+        family: Any, parameters: Any, box: Any, *, settings: Settings, progress: Any = None
+    ) -> SearchResult:
+        # A split search reports no levels: its pieces may run anywhere.
+        name = family.name if executor is not None else family
+        return search_split(name, parameters, box, pieces, executor=executor, settings=settings)
+
+    if opts.auto_outliers is None:
+        return _search(data, opts, settings, truth, run=run)
+    return _search_tuned(data, opts, settings, truth, run=run)
+
+
 def with_model_resolution(settings: Settings, model: RangeModel, dim: int) -> Settings:
     """``settings`` with ``min_width`` from ``model`` unless it is set already."""
     widths = model.min_width(dim)
@@ -527,6 +564,7 @@ def tuned_budget(
     options: MapOptions,
     settings: Settings,
     progress: ProgressCallback | None = None,
+    run: Callable[..., SearchResult] = search,
 ) -> tuple[dict[str, Any], BeaconResult]:
     """The data-tuned outlier budget of ``beacon`` and the first pass that chose it.
 
@@ -550,7 +588,7 @@ def tuned_budget(
         first_settings = replace(
             settings, outlier_fraction=fraction_for(count, n), inner_boxes=False
         )
-        first = _search(beacon, options, first_settings, None, progress)
+        first = _search(beacon, options, first_settings, None, progress, run)
         assert first.search is not None
         c_min = _fewest_outliers(first.search)
         if c_min is not None:
@@ -572,13 +610,16 @@ def _search_tuned(
     settings: Settings,
     truth: Sequence[float] | None,
     progress: ProgressCallback | None = None,
+    run: Callable[..., SearchResult] = search,
 ) -> BeaconResult:
     """:func:`_search` with the budget of :func:`tuned_budget` (the first pass if empty)."""
-    info, first = tuned_budget(beacon, options, settings, progress)
+    info, first = tuned_budget(beacon, options, settings, progress, run)
     if info["tolerated"] is None:
         return replace(first, truth=_truth(truth), budget=info)
     fraction = fraction_for(info["tolerated"], len(beacon))
-    final = _search(beacon, options, replace(settings, outlier_fraction=fraction), truth, progress)
+    final = _search(
+        beacon, options, replace(settings, outlier_fraction=fraction), truth, progress, run
+    )
     return replace(final, budget=info, elapsed=first.elapsed + final.elapsed)
 
 
@@ -592,8 +633,9 @@ def _search(
     settings: Settings,
     truth: Sequence[float] | None,
     progress: ProgressCallback | None = None,
+    run: Callable[..., SearchResult] = search,
 ) -> BeaconResult:
-    """One search of ``beacon`` with ``opts.model`` and ``settings`` as given."""
+    """One search of ``beacon`` with ``opts.model`` and ``settings`` as given, by ``run``."""
     model = opts.model
     n, dim = len(beacon), beacon.dim
     budget = settings.budget(n)
@@ -604,7 +646,7 @@ def _search(
     theta = model.parameters(beacon.positions, beacon.ranges)
     local = recentre(theta, model.axes(dim, theta.shape[1]), lo[:dim], hi[:dim])
     local_lo, local_hi = model.with_unknowns(local.lo, local.hi)
-    result = search(
+    result = run(
         model.template(dim),
         local.parameters,
         (local_lo, local_hi),
