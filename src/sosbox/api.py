@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from sosbox.backends.base import Backend, build_backend
+from sosbox.backends.options import options_for
 from sosbox.core.box import Box
 from sosbox.core.settings import Settings
 from sosbox.core.template import FamilyTemplate
@@ -101,13 +102,17 @@ def make_backend(
     """Build the backend named in ``settings`` for ``template``.
 
     Backends it builds by name (``batched``'s fallback) are looked up in the
-    same ``registry``.  A factory that raises anything but a
+    same ``registry``.  The options are those of ``settings.backend`` in
+    ``settings.backend_options`` (one table per backend, or the backend's own
+    options: :func:`~sosbox.backends.options.options_for`).  A factory that raises anything but a
     :class:`~sosbox.errors.SosboxError`, or returns an object without a
     ``decide`` method, is a :class:`~sosbox.errors.BackendError` naming the
     backend (see :func:`~sosbox.backends.base.build_backend`).
     """
-    lookup = (registry or get_registry()).backends.get
-    return build_backend(lookup(settings.backend), template, settings.backend_options, lookup)
+    backends = (registry or get_registry()).backends
+    spec = backends.get(settings.backend)
+    options = options_for(settings.backend, settings.backend_options, backends.records)
+    return build_backend(spec, template, options, backends.get)
 
 
 def split_strategy(name: str, registry: Registry | None = None) -> SplitStrategy:

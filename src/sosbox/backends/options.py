@@ -6,6 +6,11 @@ factory calls :func:`validate_options`: unknown keys are refused with the
 list of valid ones, wrong types and out-of-range numbers with the option's
 name.  A backend that forwards other keys to its solver (which checks them
 itself) passes ``passthrough=True`` and gets them back separately.
+
+:func:`options_for` picks the options of the chosen backend out of the
+``backend_options`` setting, which holds either one table per backend
+(``[backend_options.clarabel]``, ``[backend_options.scs]``, ...) or, the
+earlier form, the chosen backend's options themselves.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ import numpy as np
 
 from sosbox.errors import ConfigError
 
-__all__ = ["OptionSpec", "validate_options"]
+__all__ = ["DELEGATES", "OptionSpec", "options_for", "validate_options"]
 
 _TYPE_WORDS: dict[type, str] = {
     bool: "a boolean",
@@ -170,3 +175,97 @@ def _unknown_message(backend: str, unknown: list[Any], valid: list[str]) -> str:
     if not valid:
         return f"backend {backend!r} takes no options, got {', '.join(map(str, unknown))}"
     return f"backend {backend!r}: unknown option {unknown[0]!r}; valid options: {', '.join(valid)}"
+
+
+#: Backend -> the backend whose options it takes as its own (its table applies on top).
+DELEGATES: dict[str, str] = {"auto": "batched"}
+
+
+def options_for(
+    chosen: str, options: Mapping[str, Any], specs: Mapping[str, Any]
+) -> dict[str, Any]:
+    """The options to pass to the factory of backend ``chosen``.
+
+    ``options`` is the ``backend_options`` setting in one of two forms:
+
+    * *per backend*: every key names a registered backend and holds its table.
+      ``chosen`` gets its own table (``auto`` gets ``batched``'s table with its
+      own on top, see :data:`DELEGATES`), and a backend with ``fallback`` and
+      ``fallback_options`` options gets its fallback's table as
+      ``fallback_options`` unless it sets them itself.  Every table of a backend
+      that declares its options (and forwards none to a solver) is validated,
+      chosen or not, so a typo never waits for the day it is used;
+    * *flat* (no key names a registered backend): the options of ``chosen``,
+      passed unchanged.
+
+    Parameters
+    ----------
+    chosen
+        The backend being built.
+    options
+        The ``backend_options`` setting.
+    specs
+        Registered backend name -> its record (``options`` and ``passthrough``
+        attributes as on :class:`~sosbox.backends.base.BackendSpec`).
+
+    Raises
+    ------
+    ConfigError
+        A table for a backend that is not registered, a mix of both forms, or
+        an invalid option in a validated table.
+    """
+    tables = {key: value for key, value in options.items() if key in specs}
+    if not tables:
+        _refuse_unregistered(chosen, options, specs)
+        return dict(options)
+    flat = sorted(str(key) for key in options if key not in specs)
+    if flat:
+        stray = [k for k in flat if isinstance(options[k], Mapping)]
+        if stray:
+            raise ConfigError(_unregistered_message(stray, specs))
+        raise ConfigError(
+            f"backend_options: {', '.join(flat)} must go in a backend's table "
+            f"([backend_options.{chosen}]) next to the tables of {', '.join(sorted(tables))}"
+        )
+    for name, table in tables.items():
+        if not isinstance(table, Mapping):
+            raise ConfigError(f"backend_options.{name} must be a table of option = value")
+        spec = specs[name]
+        declared = getattr(spec, "options", None)
+        if declared is not None and not getattr(spec, "passthrough", ""):
+            validate_options(name, declared, table)
+    delegate = DELEGATES.get(chosen)
+    values = {**(tables.get(delegate, {}) if delegate else {}), **tables.get(chosen, {})}
+    return _with_fallback_table(chosen, values, tables, specs)
+
+
+def _with_fallback_table(
+    chosen: str, values: dict[str, Any], tables: Mapping[str, Any], specs: Mapping[str, Any]
+) -> dict[str, Any]:
+    """``values`` with the fallback's own table as ``fallback_options`` (when not set)."""
+    declared = {spec.name: spec for spec in getattr(specs[chosen], "options", None) or ()}
+    if "fallback" not in declared or "fallback_options" not in declared:
+        return values
+    fallback = values.get("fallback", declared["fallback"].default)
+    if isinstance(fallback, str) and fallback in tables and "fallback_options" not in values:
+        values["fallback_options"] = dict(tables[fallback])
+    return values
+
+
+def _refuse_unregistered(chosen: str, options: Mapping[str, Any], specs: Mapping[str, Any]) -> None:
+    """Flat options: a table that is no table-valued option of ``chosen`` names a backend."""
+    declared = getattr(specs.get(chosen), "options", None)
+    if declared is None:
+        return  # undeclared options: the factory decides
+    tables = {spec.name for spec in declared if spec.type is Mapping}
+    stray = sorted(str(k) for k, v in options.items() if isinstance(v, Mapping) and k not in tables)
+    if stray:
+        raise ConfigError(_unregistered_message(stray, specs))
+
+
+def _unregistered_message(names: list[str], specs: Mapping[str, Any]) -> str:
+    listed = ", ".join(f"[backend_options.{n}]" for n in names)
+    return (
+        f"backend_options: {listed}: no backend of that name is registered; "
+        f"registered backends: {', '.join(sorted(specs))}"
+    )
