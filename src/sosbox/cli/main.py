@@ -57,6 +57,15 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
+#: The examples ending ``sosbox plugins --help``.
+PLUGINS_EXAMPLES = """\
+examples:
+  sosbox plugins                     # one line per registered name, with its origin
+  sosbox plugins -v                  # and each backend's options, for [backend_options.NAME]
+  sosbox --disable-plugin range plugins   # without the entry-point plugin 'range'
+"""
+
+
 def command_registry() -> Registry:
     """The registry with the command line's own commands added (see :mod:`sosbox.cli.commands`)."""
     from sosbox.cli import commands
@@ -78,11 +87,32 @@ def _run_plugins(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The examples ending ``sosbox --help``.
+EXAMPLES = """\
+examples:
+  sosbox plugins -v                  # families, backends (with their options), commands
+  sosbox search --help               # any registered family over a box, from a CSV
+  sosbox --disable-plugin range plugins   # as if the range plugin were not installed
+
+Each command's --help ends with examples of its own.  Exit status: 0 success,
+1 a result without an answer (a hint line says what to try), 2 bad input.
+"""
+
+#: Help output that keeps the line breaks of descriptions and examples.
+HelpFormatter = argparse.RawDescriptionHelpFormatter
+
+
 def build_parser() -> OneLineParser:
-    """The full parser, plugin subcommands included."""
+    """The full parser, plugin subcommands included.
+
+    Every subcommand's parser keeps the line breaks of its epilog (the
+    ``examples:`` a command's ``configure`` sets as ``parser.epilog``).
+    """
     parser = OneLineParser(
         prog="sosbox",
         description="Guaranteed boxes from sum-of-squares certificates.",
+        epilog=EXAMPLES,
+        formatter_class=HelpFormatter,
         allow_abbrev=False,  # global options are read before this parser exists
     )
     parser.add_argument("--version", action="version", version=f"sosbox {__version__}")
@@ -90,12 +120,20 @@ def build_parser() -> OneLineParser:
         "--disable-plugin",
         action="append",
         metavar="NAME",
-        help="do not load this entry-point plugin (entry-point or distribution name); repeatable",
+        help="do not load this entry-point plugin (entry-point or distribution name); "
+        "repeatable, before the command (default: none; also the comma-separated "
+        "SOSBOX_DISABLE_PLUGINS)",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
     p = sub.add_parser(
-        "plugins", help="list registered families, backends, split strategies and commands"
+        "plugins",
+        help="list registered families, backends, split strategies and commands",
+        description="List every registered constraint family, backend, split strategy and "
+        "command, one line each: kind, name, origin (built-in or the distribution and entry "
+        "point that registered it), description.",
+        epilog=PLUGINS_EXAMPLES,
+        formatter_class=HelpFormatter,
     )
     p.add_argument(
         "-v",
@@ -107,7 +145,9 @@ def build_parser() -> OneLineParser:
     registry = command_registry()
     for name in registry.commands.names():
         command = registry.commands.get(name)
-        cp = sub.add_parser(name, help=command.help, description=command.help)
+        cp = sub.add_parser(
+            name, help=command.help, description=command.help, formatter_class=HelpFormatter
+        )
         command.configure(cp)
         cp.set_defaults(handler=command.run)
     return parser

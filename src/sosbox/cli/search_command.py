@@ -18,23 +18,56 @@ __all__ = ["command"]
 
 HELP = "search a registered constraint family over a box, from a CSV of measurement parameters"
 
+#: The examples ending ``sosbox search --help`` (range2d comes with the range plugin).
+EXAMPLES = """\
+examples:
+  # three ranges (metres) from robot positions px, py: the parameters of range2d
+  printf 'px,py,r\\n0,0,5\\n10,0,8.0623\\n5,8,4.4721\\n' > ranges.csv
+  sosbox search range2d ranges.csv --box -20 -20 20 20 --min-size 0.01
+  # tolerate one outlier in three, write the result with every leaf as JSON
+  sosbox search range2d ranges.csv --box -20 -20 20 20 --outliers 0.34 -o result.json --leaves
+  # settings from a file (top-level keys, [backend_options.NAME]), a flag on top
+  sosbox search range2d ranges.csv --box -20 -20 20 20 --config settings.toml --backend scs
+
+Exit status: 0 the best box is resolved; 1 it is a dead end or unfinished, or no box
+is consistent (a hint line says what to try); 2 bad input or configuration.
+"""
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the command's arguments."""
-    parser.add_argument("family", metavar="FAMILY", help="registered family (see `sosbox plugins`)")
+    parser.epilog = EXAMPLES
+    parser.add_argument(
+        "family", metavar="FAMILY", help="registered constraint family (see `sosbox plugins`)"
+    )
     parser.add_argument(
         "parameters",
         metavar="PARAMETERS.csv",
-        help="one row per measurement, one column per parameter",
+        help="header row naming the family's parameters (e.g. px,py,r for range2d), then one "
+        "row per measurement; other columns are ignored",
     )
     parser.add_argument(
         "--box", nargs="+", type=float, required=True, metavar="N",
-        help="initial box: the n lower corner coordinates, then the n upper ones",
+        help="initial box, in the units of the family's unknowns: the n lower corner "
+        "coordinates, then the n upper ones (required)",
     )  # fmt: skip
-    parser.add_argument("-o", "--output", metavar="RESULT.json", help="write the result here")
-    parser.add_argument("--config", metavar="FILE.toml", help="settings file")
+    parser.add_argument(
+        "-o",
+        "--output",
+        metavar="RESULT.json",
+        help="write the result (settings, clusters, counters) as JSON here "
+        "(default: none, the summary only)",
+    )
+    parser.add_argument(
+        "--config",
+        metavar="FILE.toml",
+        help="settings file: top-level settings and [backend_options.NAME] tables; "
+        "flags override it (default: none, the built-in defaults)",
+    )
     add_search_flags(parser.add_argument_group("search settings"))
-    parser.add_argument("--leaves", action="store_true", help="include every leaf in the JSON")
+    parser.add_argument(
+        "--leaves", action="store_true", help="include every leaf in the JSON (default: off)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:

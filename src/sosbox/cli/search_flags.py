@@ -64,7 +64,8 @@ SEARCH_FLAGS: tuple[SearchFlag, ...] = (
                "tolerated outlier share: a box survives while at most floor(FRACTION * N) "
                "of the N measurements are certified inconsistent with it",
                type=float, metavar="FRACTION"),
-    SearchFlag("min_size", "--min-size", "stop splitting boxes of this size (product of widths)",
+    SearchFlag("min_size", "--min-size", "stop splitting boxes of this size: the product of the "
+               "widths, in the unknowns' units (m^2 for a 2D position in metres)",
                type=float, metavar="SIZE"),
     SearchFlag("verify", "--verify", "certificate verification", choices=_VERIFY_MODES),
     SearchFlag("max_boxes", "--max-boxes", "guard: stop after evaluating N boxes",

@@ -56,18 +56,32 @@ def reproduce(
 # --------------------------------------------------------------------------- CLI
 
 
+#: The examples ending ``sosbox reproduce --help``.
+EXAMPLES = """\
+examples:
+  sosbox reproduce --quick --out /tmp/reproduction   # reduced run, a few seconds
+  sosbox reproduce                                   # the full run, into ./reproduction
+  sosbox reproduce --out docs/reproduction --quiet   # refresh the committed report
+"""
+
+
 def configure(p: argparse.ArgumentParser) -> None:
     """Add the arguments of ``sosbox reproduce``."""
+    p.epilog = EXAMPLES
     p.add_argument(
-        "--quick", action="store_true", help="reduced run for CI (under a minute): 0 and 10 %%"
+        "--quick",
+        action="store_true",
+        help="reduced run for CI (under a minute): outlier shares 0 and 10 %% only "
+        "(default: off, the full run)",
     )
     p.add_argument(
         "--out",
         metavar="DIR",
         default="reproduction",
-        help="directory for report.md, the figures and results.json (default: ./reproduction)",
+        help="directory for report.md, the figures and results.json "
+        "(default: reproduction, in the current directory)",
     )
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--quiet", action="store_true", help="no progress lines (default: off)")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -18,6 +18,20 @@ __all__ = ["command", "configure", "run"]
 
 HELP = "certify the range scale s from ranges to beacons whose positions are surveyed"
 
+#: The examples ending ``sosbox calibrate --help``.
+EXAMPLES = """\
+examples:
+  D=plugins/sosbox-range/src/sosbox_range/data/plaza1   # the bundled data, in a checkout
+  # certify s from two surveyed beacons, ranges within +-1 m, 8 % outliers tolerated
+  sosbox calibrate $D/ranges.csv --beacons $D/beacons.csv --error-bound 1 \\
+      --outliers 0.08 --beacon 5 --beacon 6 -o cal.json
+  # then map the other beacons with s confined to the certified interval
+  sosbox map $D/ranges.csv --beacon 0 --model scale --error-bound 1 --outliers auto \\
+      --calibration cal.json
+
+Exit status: 0 an interval for s was certified; 2 bad input.
+"""
+
 #: The shared search flags that make sense for the 1-D search on s.
 _FLAGS = ("backend", "outlier_fraction", "verify", "max_boxes", "time_budget", "on_backend_error")
 _SEARCH_HELP = {
@@ -31,21 +45,33 @@ def configure(p: argparse.ArgumentParser) -> None:
     from sosbox.plugin_api import add_search_flags
     from sosbox_range.calibration import DEFAULT_RESOLUTION
 
-    p.add_argument("measurements", metavar="RANGES.csv", help="range measurement CSV")
+    p.epilog = EXAMPLES
+    p.add_argument(
+        "measurements",
+        metavar="RANGES.csv",
+        help="range measurements, as for sosbox map: columns beacon_id, robot_x, robot_y, "
+        "[robot_z,] range (metres)",
+    )
     p.add_argument(
         "--beacons",
         required=True,
         metavar="SURVEYED.csv",
-        help="surveyed beacon positions (beacon_id,x,y[,z], as --truth of sosbox map)",
+        help="surveyed beacon positions, columns beacon_id, x, y[, z] in metres, as --truth of "
+        "sosbox map (required)",
     )
-    p.add_argument("-o", "--output", metavar="CAL.json", help="write the calibration here")
+    p.add_argument(
+        "-o",
+        "--output",
+        metavar="CAL.json",
+        help="write the calibration here, for sosbox map --calibration (default: none)",
+    )
     g = p.add_argument_group("calibration")
     g.add_argument(
         "--error-bound",
         type=float,
         required=True,
         metavar="E",
-        help="scaled ranges are within +-E of the true distance: |s r - d| <= E",
+        help="scaled ranges are within +-E metres of the true distance: |s r - d| <= E (required)",
     )
     g.add_argument(
         "--scale-interval",
@@ -69,7 +95,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="calibrate on this surveyed beacon (repeatable; default: every surveyed beacon)",
     )
     add_search_flags(g, include=_FLAGS, help=_SEARCH_HELP)
-    p.add_argument("--quiet", action="store_true", help="no table")
+    p.add_argument("--quiet", action="store_true", help="no table (default: off)")
 
 
 def _check_options(args: argparse.Namespace) -> None:

@@ -19,10 +19,27 @@ __all__ = ["check_outputs", "command", "configure", "run"]
 
 HELP = "map range-only beacons: a guaranteed box per beacon from range measurements"
 
+#: The examples ending ``sosbox map --help``.
+EXAMPLES = """\
+examples:
+  D=plugins/sosbox-range/src/sosbox_range/data/plaza1   # the bundled data, in a checkout
+  # one beacon, ranges within +-1 m, one range in ten may be an outlier
+  sosbox map $D/ranges.csv --beacon 5 --error-bound 1 --outliers 0.1
+  # every beacon, unknown range scale, evaluated against the truth; JSON and figure
+  sosbox map $D/ranges.csv --truth $D/beacons.csv --trajectory $D/trajectory.csv \\
+      --model scale --error-bound 1 --outliers auto -o out/plaza1.json --plot out/plaza1.png
+  # settings from a file (search settings at top level, map options under [map])
+  sosbox map $D/ranges.csv --config settings.toml --jobs 2
+
+Exit status: 0 every beacon resolved; 1 some beacon empty, dead-ended, unfinished or
+failed (results still written, a hint line says what to try); 2 bad input.
+"""
+
 #: Help of the shared search flags where ``sosbox map`` says more.
 _SEARCH_HELP = {
     "outlier_fraction": "tolerated outlier share",
-    "min_size": "stop splitting at this size (--model scale: position area / volume)",
+    "min_size": "stop splitting at this size: m^2 in 2D, m^3 in 3D (--model scale: the "
+    "position's area / volume)",
     "backend": "LMI backend (see `sosbox plugins`)",
     "fallback_split": "split for dead ends ('none': off)",
     "max_boxes": "guard: stop after N boxes",
@@ -48,8 +65,8 @@ def _add_model_flags(g: argparse._ArgumentGroup) -> None:
     g.add_argument(
         "--model",
         choices=("range", "scale"),
-        help="range (default: exact, or bounded with --error-bound) or scale: "
-        "an unknown range scale s searched with the position, |s r - d| <= E",
+        help="range: exact, or bounded with --error-bound; or scale: an unknown range "
+        "scale s searched with the position, |s r - d| <= E (default: range)",
     )
     g.add_argument(
         "--scale-interval",
@@ -62,7 +79,8 @@ def _add_model_flags(g: argparse._ArgumentGroup) -> None:
         "--scale",
         type=float,
         metavar="S",
-        help="a known scale: ranges multiplied by S, range model (guaranteed only if s = S)",
+        help="a known scale: ranges multiplied by S, range model (guaranteed only if s = S; "
+        "default: none, ranges as measured)",
     )
     g.add_argument(
         "--scale-resolution",
@@ -73,7 +91,8 @@ def _add_model_flags(g: argparse._ArgumentGroup) -> None:
     g.add_argument(
         "--calibration",
         metavar="CAL.json",
-        help="--model scale: confine s to the interval of a calibration file",
+        help="--model scale: confine s to the interval of a `sosbox calibrate` file "
+        "(default: none, --scale-interval)",
     )
 
 
@@ -81,35 +100,61 @@ def configure(p: argparse.ArgumentParser) -> None:
     """Add the arguments of ``sosbox map``."""
     from sosbox.plugin_api import add_search_flags
 
-    p.add_argument("measurements", metavar="MEASUREMENTS.csv", help="range measurement CSV")
-    p.add_argument("-o", "--output", metavar="RESULT.json", help="write the JSON result here")
-    p.add_argument("--truth", metavar="BEACONS.csv", help="true beacon positions, to evaluate")
+    p.epilog = EXAMPLES
     p.add_argument(
-        "--trajectory", metavar="FILE.csv", help="robot path (t,x,y[,z]) drawn in the figure"
+        "measurements",
+        metavar="MEASUREMENTS.csv",
+        help="range measurements: a header with the columns beacon_id, robot_x, robot_y, "
+        "[robot_z,] range (metres), then one row per range; other columns are ignored",
     )
-    p.add_argument("--plot", metavar="FILE.png", help="draw the result into a PNG figure")
+    p.add_argument(
+        "-o",
+        "--output",
+        metavar="RESULT.json",
+        help="write the JSON result here (default: none, the table only)",
+    )
+    p.add_argument(
+        "--truth",
+        metavar="BEACONS.csv",
+        help="true beacon positions, columns beacon_id, x, y[, z] (metres), to evaluate each "
+        "box (default: none)",
+    )
+    p.add_argument(
+        "--trajectory",
+        metavar="FILE.csv",
+        help="robot path, columns x, y[, z] (metres; t and others ignored), drawn in the "
+        "figure (default: none)",
+    )
+    p.add_argument(
+        "--plot", metavar="FILE.png", help="draw the result into a PNG figure (default: none)"
+    )
     g = p.add_argument_group("search")
     g.add_argument(
         "--method",
         metavar="NAME",
-        help="sosbox (default: guaranteed boxes) or a point-estimate baseline: "
-        "trilat, lm, occgrid, robust-lm (robust fit started from the sosbox box)",
+        help="sosbox (guaranteed boxes) or a point-estimate baseline: trilat, lm, occgrid, "
+        "robust-lm (robust fit started from the sosbox box) (default: sosbox)",
     )
     g.add_argument(
         "--error-bound",
         type=float,
         metavar="E",
-        help="ranges are within +-E of the true distance (default 0: exact model)",
+        help="ranges are within +-E metres of the true distance (default: 0, the exact model)",
     )
     g.add_argument(
         "--box",
         type=float,
         nargs="+",
         metavar="N",
-        help="initial box XMIN YMIN XMAX YMAX (3D: XMIN YMIN ZMIN XMAX YMAX ZMAX); "
-        "default: derived from each beacon's ranges",
+        help="initial box in metres, XMIN YMIN XMAX YMAX (3D: XMIN YMIN ZMIN XMAX YMAX ZMAX) "
+        "(default: derived from each beacon's ranges)",
     )
-    g.add_argument("--beacon", action="append", metavar="ID", help="map only this beacon")
+    g.add_argument(
+        "--beacon",
+        action="append",
+        metavar="ID",
+        help="map only this beacon (repeatable; default: every beacon of the file)",
+    )
     _add_model_flags(g)
     g.add_argument(
         "--outliers",
@@ -120,14 +165,21 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     add_search_flags(g, include=[f for f in _FIELDS if f != "outlier_fraction"], help=_SEARCH_HELP)
     r = p.add_argument_group("run")
-    r.add_argument("--config", metavar="FILE.toml", help="settings file ([map] for map options)")
+    r.add_argument(
+        "--config",
+        metavar="FILE.toml",
+        help="settings file: search settings at top level, [backend_options.NAME] tables, "
+        "map options under [map]; flags override it (default: none)",
+    )
     r.add_argument(
         "--jobs",
         type=int,
         metavar="N",
         help="beacons searched in parallel processes; 0: one per core (default: 1)",
     )
-    r.add_argument("--quiet", action="store_true", help="no progress bar and no table")
+    r.add_argument(
+        "--quiet", action="store_true", help="no progress bar and no table (default: off)"
+    )
 
 
 class _NoBar:
