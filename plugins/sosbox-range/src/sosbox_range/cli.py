@@ -23,8 +23,8 @@ HELP = "map range-only beacons: a guaranteed box per beacon from range measureme
 EXAMPLES = """\
 examples:
   D=plugins/sosbox-range/src/sosbox_range/data/plaza1   # the bundled data, in a checkout
-  # one beacon, ranges within +-1 m, one range in ten may be an outlier
-  sosbox map $D/ranges.csv --beacon 5 --error-bound 1 --outliers 0.1
+  # one beacon, ranges within +-4 m, one range in ten may be an outlier
+  sosbox map $D/ranges.csv --beacon 5 --error-bound 4 --outliers 0.1
   # every beacon, unknown range scale, evaluated against the truth; JSON and figure
   sosbox map $D/ranges.csv --truth $D/beacons.csv --trajectory $D/trajectory.csv \\
       --model scale --error-bound 1 --outliers auto -o out/plaza1.json --plot out/plaza1.png

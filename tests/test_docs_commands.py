@@ -1,0 +1,133 @@
+"""Every shell command in README.md and docs/*.md runs as printed.
+
+The convention the documents follow:
+
+* A fenced block tagged ``bash`` (or ``sh``) is shell; the other blocks
+  (``python``, ``toml``, ``text``, untagged output) are not run here.
+* The shell blocks of one document run in their order, each with
+  ``bash -e -o pipefail``, in one temporary directory, so a file an earlier
+  block creates (``cat > settings.toml <<'EOF'``) is there for the later ones.
+  The directory holds links to the repository's top-level files and folders
+  (``plugins/...`` paths work) and ``.venv`` links to the running environment,
+  so both ``sosbox`` and ``.venv/bin/sosbox`` are the installed command, as
+  after the README's installation.  Commands write only into the directory
+  (``-o out/...``), never through the links.
+* A block must exit with status 0, or with the status an HTML comment
+  ``<!-- docs-test: exit N -->`` on the line before it documents.
+* ``<!-- docs-test: skip REASON -->`` on the line before a block skips it
+  (installation, the whole test suite, benchmarks, the paper reproduction, a
+  plugin the reader writes himself): every skipped block is reported as a
+  skipped test case with its place and reason, none is left out silently.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCUMENTS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+SHELL = ("bash", "sh")
+_MARKER = re.compile(r"<!--\s*docs-test:\s*(skip|exit)\s*(.*?)\s*-->")
+_NOT_LINKED = {".git", ".venv", "out", ".venv-oldest"}
+
+
+@dataclass(frozen=True)
+class Block:
+    """One shell block: where it is, its text, and what the document says of it."""
+
+    document: Path
+    line: int
+    text: str
+    skip: str | None
+    status: int
+
+    @property
+    def where(self) -> str:
+        return f"{self.document.relative_to(ROOT)}:{self.line}"
+
+
+def shell_blocks(document: Path) -> list[Block]:
+    """The ``bash``/``sh`` blocks of ``document``, with their markers."""
+    lines = document.read_text(encoding="utf-8").splitlines()
+    blocks, k = [], 0
+    while k < len(lines):
+        fence = lines[k].strip()
+        if not fence.startswith("```"):
+            k += 1
+            continue
+        end = next(j for j in range(k + 1, len(lines)) if lines[j].strip().startswith("```"))
+        if fence[3:].strip() in SHELL:
+            marker = _MARKER.fullmatch(lines[k - 1].strip()) if k else None
+            skip = (marker[2] or "no reason") if marker and marker[1] == "skip" else None
+            status = int(marker[2]) if marker and marker[1] == "exit" else 0
+            text = "\n".join(lines[k + 1 : end]) + "\n"
+            blocks.append(Block(document, k + 1, text, skip, status))
+        k = end + 1
+    return blocks
+
+
+BLOCKS = [block for document in DOCUMENTS for block in shell_blocks(document)]
+
+
+@pytest.fixture(scope="module")
+def workdirs(tmp_path_factory: pytest.TempPathFactory) -> dict[Path, Path]:
+    """Document -> its working directory, a checkout after installation (see above)."""
+    out = {}
+    for document in DOCUMENTS:
+        work = tmp_path_factory.mktemp(document.stem)
+        for entry in ROOT.iterdir():
+            if entry.name not in _NOT_LINKED:
+                (work / entry.name).symlink_to(entry)
+        (work / ".venv").symlink_to(Path(sys.executable).parent.parent)
+        out[document] = work
+    return out
+
+
+def test_the_documents_have_shell_blocks_and_most_run() -> None:
+    run = [b for b in BLOCKS if b.skip is None]
+    assert len(run) >= 8
+    for document in ("README.md", "docs/tutorial.md", "docs/range-mapping.md"):
+        assert any(b.where.startswith(f"{document}:") for b in run), document
+
+
+def test_the_parser_reads_markers(tmp_path: Path) -> None:
+    doc = tmp_path / "doc.md"
+    doc.write_text(
+        "<!-- docs-test: skip needs pip -->\n```bash\npip x\n```\n"
+        "```python\nprint()\n```\n<!-- docs-test: exit 1 -->\n```sh\nfalse\n```\n",
+        encoding="utf-8",
+    )
+    assert [(b.line, b.text, b.skip, b.status) for b in shell_blocks(doc)] == [
+        (2, "pip x\n", "needs pip", 0),
+        (9, "false\n", None, 1),
+    ]
+
+
+@pytest.mark.parametrize("block", BLOCKS, ids=[b.where for b in BLOCKS])
+def test_the_block_runs_as_printed(block: Block, workdirs: dict[Path, Path]) -> None:
+    if block.skip is not None:
+        pytest.skip(f"{block.where}: {block.skip}")
+    env = {
+        **os.environ,
+        "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}",
+        "MPLBACKEND": "Agg",
+    }
+    proc = subprocess.run(
+        ["bash", "-e", "-o", "pipefail", "-c", block.text],
+        cwd=workdirs[block.document],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == block.status, (
+        f"{block.where} exited {proc.returncode}, expected {block.status}\n"
+        f"--- block\n{block.text}--- stdout\n{proc.stdout[-3000:]}--- stderr\n{proc.stderr[-3000:]}"
+    )
