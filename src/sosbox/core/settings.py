@@ -24,10 +24,13 @@ class Settings:
     Attributes
     ----------
     backend
-        Name of the backend deciding positivity problems (``auto``: closed form
-        for separable families, otherwise an SDP backend).
+        Name of the backend deciding positivity problems (``auto``: the closed
+        form ``separable`` for separable families, otherwise ``batched`` with
+        a Clarabel fallback).
     backend_options
-        Options passed to the backend's factory (solver tolerances, ...).
+        One table of options per backend name (``{"clarabel": {...}}``), or
+        the chosen backend's options themselves; see
+        :func:`sosbox.backends.options.options_for`.
     split, fallback_split
         Split strategy names; the fallback divides a box again when none of its
         primary children survives (``None`` or ``"none"`` disables it).
