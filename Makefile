@@ -1,5 +1,8 @@
 # Quick start:  make demo   (install, then map the bundled Plaza1 data set)
 #               make test   (install, then run the whole test suite)
+# The tests register their test plugin (tests/fixtures/sosbox-testplugin) for the
+# run only, from its prebuilt dist-info (see conftest.py): nothing is installed
+# for them, so `sosbox plugins` shows the same before and after.
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   ?= .venv
 BIN    := $(VENV)/bin
@@ -18,10 +21,6 @@ $(VENV)/.installed: $(BIN)/python pyproject.toml plugins/sosbox-range/pyproject.
 	$(BIN)/pip install -e ".[dev]" -e plugins/sosbox-range -e plugins/sosbox-paper
 	touch $@
 
-$(VENV)/.test-installed: $(VENV)/.installed tests/fixtures/sosbox-testplugin/pyproject.toml
-	$(BIN)/pip install -e tests/fixtures/sosbox-testplugin
-	touch $@
-
 install: $(VENV)/.installed
 
 # What the demo needs: the package with its plot extra and the range plugin, no dev tools.
@@ -36,7 +35,7 @@ $(OLDEST)/.installed: pyproject.toml plugins/sosbox-range/pyproject.toml \
 	$(PYTHON) -m venv $(OLDEST)
 	$(OLDEST)/bin/python -m pip install --upgrade pip
 	$(OLDEST)/bin/pip install -c constraints/oldest.txt -e ".[dev]" -e plugins/sosbox-range \
-	    -e plugins/sosbox-paper -e tests/fixtures/sosbox-testplugin
+	    -e plugins/sosbox-paper
 	touch $@
 
 demo: $(VENV)/.runtime-installed
@@ -46,7 +45,11 @@ demo: $(VENV)/.runtime-installed
 	    --model scale --error-bound 1 --outliers auto --min-size 0.01 \
 	    -o $(OUT)/plaza1.json --plot $(OUT)/plaza1.png
 
-test: $(VENV)/.test-installed
+# Earlier versions installed the test plugin into $(VENV) (stamp .test-installed):
+# that installation is removed once, the tests do not need it.
+test: $(VENV)/.installed
+	@if [ -e $(VENV)/.test-installed ]; then \
+	    $(BIN)/pip uninstall -q -y sosbox-testplugin && rm -f $(VENV)/.test-installed; fi
 	$(BIN)/python -m pytest
 
 test-oldest: $(OLDEST)/.installed

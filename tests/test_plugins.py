@@ -1,7 +1,8 @@
 """Plugins: the test distribution (found through its entry point), errors, ``sosbox plugins``.
 
-The test plugin lives in ``tests/fixtures/sosbox-testplugin`` and is installed
-with ``pip install -e`` (``make test`` does it).  It is never imported here:
+The test plugin lives in ``tests/fixtures/sosbox-testplugin``; the test
+configuration registers it from its prebuilt dist-info without installing it
+(conftest.py, tests/test_fixture_plugin.py).  It is never imported here:
 everything is looked up by name in the registry built from the ``sosbox``
 entry-point group.
 """
