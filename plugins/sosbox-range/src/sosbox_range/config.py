@@ -1,11 +1,14 @@
 """Option precedence for ``sosbox map``: defaults < ``--config`` TOML file < flags.
 
 The TOML file holds the search settings at top level (``backend``,
-``outlier_fraction``, ``min_size``, ..., a ``[backend_options]`` table) and the
-mapping options in a ``[map]`` table::
+``outlier_fraction``, ``min_size``, ..., one ``[backend_options.NAME]`` table
+per backend, of which the chosen backend gets its own) and the mapping options
+in a ``[map]`` table::
 
     outlier_fraction = 0.1
     min_size = 0.01
+    [backend_options.clarabel]        # used with --backend clarabel
+    max_iter = 50
     [map]
     error_bound = 4.0
     box = [[-80, -40], [60, 100]]     # [lo, hi]
