@@ -124,7 +124,8 @@ def test_a_config_file_with_tables_for_two_backends_runs_with_either(tmp_path: P
         "[backend_options.clarabel]\nmax_iter = 0\n"
         "[backend_options.scs]\nmax_iters = 20000\n"
     )
-    args = ["search", "testplugin-bilinear", csv, "--box", *map(str, [*BOX[0], *BOX[1]])]
+    args: list[str | Path] = ["search", "testplugin-bilinear", csv, "--box"]
+    args += [str(v) for v in [*BOX[0], *BOX[1]]]
     ok = run_sosbox(*args, "--config", config, "--backend", "scs")
     assert ok.returncode == 0, ok.stderr
     broken = run_sosbox(*args, "--config", config, "--backend", "clarabel")

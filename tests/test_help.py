@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import shlex
 from pathlib import Path
 from typing import Any
 
@@ -97,7 +98,6 @@ def test_every_option_has_help_with_its_default_and_the_help_ends_with_examples(
     command: str,
 ) -> None:
     parser = COMMANDS[command]
-    assert not same("0.01", 0.1) and same("0.0", 0) and same("0.8 1.2", (0.8, 1.2))
     assert problems(parser) == []
     text = parser.format_help()
     assert text.rstrip().endswith(parser.epilog.rstrip())  # type: ignore[union-attr]
@@ -110,6 +110,8 @@ def test_the_checker_finds_what_is_missing() -> None:
     parser.add_argument("--size", type=float, help="the size")
     parser.add_argument("--fast", action="store_true", help="go fast")
     assert not same("0.01", 0.1) and same("0.0", 0) and same("0.8 1.2", (0.8, 1.2))
+    joined = example_commands("examples:\n  # a comment\n  sosbox a --x 1 \\\n    --y 2  # why\n")
+    assert joined == [["a", "--x", "1", "--y", "2"]]
     assert problems(parser) == [
         "file: no help",
         "--size: the help does not state the default",
@@ -162,3 +164,24 @@ def test_the_search_examples_run_as_printed(tmp_path: Path) -> None:
         assert run.returncode == 0, (line, run.stderr)
         assert "best box: lo=" in run.stdout
     assert (tmp_path / "result.json").is_file()
+
+
+def example_commands(epilog: str) -> list[list[str]]:
+    """The ``sosbox ...`` commands of an epilog (continuation lines joined), split as by a shell."""
+    text = re.sub(r"\\\n\s*", " ", epilog)
+    commands = []
+    for line in text.splitlines():
+        if line.strip().startswith("sosbox "):
+            commands.append(shlex.split(line.strip(), comments=True)[1:])
+    return commands
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_every_example_parses_with_the_command_s_flags(command: str) -> None:
+    examples = example_commands(COMMANDS[command].epilog or "")
+    assert len(examples) >= 2
+    for args in examples:
+        if "--help" in args:
+            continue
+        parsed = build_parser().parse_args([a.replace("$D", "plaza1") for a in args])
+        assert callable(parsed.handler), args
