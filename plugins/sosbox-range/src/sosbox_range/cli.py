@@ -23,10 +23,27 @@ HELP = "map range-only beacons: a guaranteed box per beacon from range measureme
 #: The suffixes ``--plot`` accepts, each naming its format (sosbox_range.plot.FORMATS).
 PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 
+#: The examples ending ``sosbox map --help``.
+EXAMPLES = """\
+examples:
+  D=plugins/sosbox-range/src/sosbox_range/data/plaza1   # the bundled data, in a checkout
+  # one beacon, ranges within +-4 m, one range in ten may be an outlier
+  sosbox map $D/ranges.csv --beacon 5 --error-bound 4 --outliers 0.1
+  # every beacon, unknown range scale, evaluated against the truth; JSON and figure
+  sosbox map $D/ranges.csv --truth $D/beacons.csv --trajectory $D/trajectory.csv \\
+      --model scale --error-bound 1 --outliers auto -o out/plaza1.json --plot out/plaza1.png
+  # settings from a file (search settings at top level, map options under [map])
+  sosbox map $D/ranges.csv --config settings.toml --jobs 2
+
+Exit status: 0 every beacon resolved; 1 some beacon empty, dead-ended, unfinished or
+failed (results still written, a hint line says what to try); 2 bad input.
+"""
+
 #: Help of the shared search flags where ``sosbox map`` says more.
 _SEARCH_HELP = {
     "outlier_fraction": "tolerated outlier share",
-    "min_size": "stop splitting at this size (--model scale: position area / volume)",
+    "min_size": "stop splitting at this size: m^2 in 2D, m^3 in 3D (--model scale: the "
+    "position's area / volume)",
     "backend": "LMI backend (see `sosbox plugins`)",
     "fallback_split": "split for dead ends ('none': off)",
     "max_boxes": "guard: stop after N boxes",
@@ -52,8 +69,8 @@ def _add_model_flags(g: argparse._ArgumentGroup) -> None:
     g.add_argument(
         "--model",
         choices=("range", "scale"),
-        help="range (default: exact, or bounded with --error-bound) or scale: "
-        "an unknown range scale s searched with the position, |s r - d| <= E",
+        help="range: exact, or bounded with --error-bound; or scale: an unknown range "
+        "scale s searched with the position, |s r - d| <= E (default: range)",
     )
     g.add_argument(
         "--scale-interval",
@@ -66,7 +83,8 @@ def _add_model_flags(g: argparse._ArgumentGroup) -> None:
         "--scale",
         type=float,
         metavar="S",
-        help="a known scale: ranges multiplied by S, range model (guaranteed only if s = S)",
+        help="a known scale: ranges multiplied by S, range model (guaranteed only if s = S; "
+        "default: none, ranges as measured)",
     )
     g.add_argument(
         "--scale-resolution",
@@ -77,7 +95,8 @@ def _add_model_flags(g: argparse._ArgumentGroup) -> None:
     g.add_argument(
         "--calibration",
         metavar="CAL.json",
-        help="--model scale: confine s to the interval of a calibration file",
+        help="--model scale: confine s to the interval of a `sosbox calibrate` file "
+        "(default: none, --scale-interval)",
     )
 
 
@@ -91,17 +110,20 @@ def _add_output_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--crs",
         metavar="EPSG:CODE",
-        help="--format geojson: declare the coordinates' reference system (e.g. EPSG:32633)",
+        help="--format geojson: declare the coordinates' reference system (e.g. EPSG:32633) "
+        "(default: none declared)",
     )
     p.add_argument(
         "--leaves",
         action="store_true",
-        help="json/jsonl: write every leaf of each beacon's search (its box and kind)",
+        help="json/jsonl: write every leaf of each beacon's search (its box and kind) "
+        "(default: off)",
     )
     p.add_argument(
         "--resume",
         action="store_true",
-        help="jsonl: keep the beacons already in -o FILE.jsonl (of a killed run), map the rest",
+        help="jsonl: keep the beacons already in -o FILE.jsonl (of a killed run), map the rest "
+        "(default: off)",
     )
 
 
@@ -109,54 +131,74 @@ def configure(p: argparse.ArgumentParser) -> None:
     """Add the arguments of ``sosbox map``."""
     from sosbox.plugin_api import add_search_flags, add_verbosity_flags
 
-    p.add_argument("measurements", metavar="MEASUREMENTS.csv", help="range measurement CSV")
+    p.epilog = EXAMPLES
+    p.add_argument(
+        "measurements",
+        metavar="MEASUREMENTS.csv",
+        help="range measurements: a header with the columns beacon_id, robot_x, robot_y, "
+        "[robot_z,] range (metres), then one row per range; other columns are ignored; "
+        "or t, beacon_id, range with --trajectory",
+    )
     p.add_argument(
         "-o",
         "--output",
         metavar="RESULT.json",
-        help="write the result here ('-': standard output, the table then goes to stderr)",
+        help="write the result here; '-': standard output, the table then goes to stderr "
+        "(default: none, the table only)",
     )
     _add_output_flags(p)
-    p.add_argument("--truth", metavar="BEACONS.csv", help="true beacon positions, to evaluate")
+    p.add_argument(
+        "--truth",
+        metavar="BEACONS.csv",
+        help="true beacon positions, columns beacon_id, x, y[, z] (metres), to evaluate each "
+        "box (default: none)",
+    )
     p.add_argument(
         "--trajectory",
         metavar="FILE.csv",
-        help="robot path (t,x,y[,z]): drawn in the figure; for a ranges file without robot "
-        "positions (t,beacon_id,range) the positions are interpolated from it at each range's t",
+        help="robot path, columns t, x, y[, z] (seconds, metres): drawn in the figure; for a "
+        "ranges file without robot positions (t, beacon_id, range) the positions are "
+        "interpolated from it at each range's t (default: none)",
     )
     p.add_argument(
         "--plot",
         metavar="FILE.png",
         help="draw the map (overview and a zoom per beacon) into a figure: "
-        f"{', '.join(PLOT_SUFFIXES)} by the suffix",
+        f"{', '.join(PLOT_SUFFIXES)} by the suffix (default: none)",
     )
     p.add_argument(
         "--show-explored",
         action="store_true",
-        help="--plot: also draw every box the searches evaluated (records them: slower)",
+        help="--plot: also draw every box the searches evaluated (records them: slower) "
+        "(default: off)",
     )
     g = p.add_argument_group("search")
     g.add_argument(
         "--method",
         metavar="NAME",
-        help="sosbox (default: guaranteed boxes) or a point-estimate baseline: "
-        "trilat, lm, occgrid, robust-lm (robust fit started from the sosbox box)",
+        help="sosbox (guaranteed boxes) or a point-estimate baseline: trilat, lm, occgrid, "
+        "robust-lm (robust fit started from the sosbox box) (default: sosbox)",
     )
     g.add_argument(
         "--error-bound",
         type=float,
         metavar="E",
-        help="ranges are within +-E of the true distance (default 0: exact model)",
+        help="ranges are within +-E metres of the true distance (default: 0, the exact model)",
     )
     g.add_argument(
         "--box",
         type=float,
         nargs="+",
         metavar="N",
-        help="initial box XMIN YMIN XMAX YMAX (3D: XMIN YMIN ZMIN XMAX YMAX ZMAX); "
-        "default: derived from each beacon's ranges",
+        help="initial box in metres, XMIN YMIN XMAX YMAX (3D: XMIN YMIN ZMIN XMAX YMAX ZMAX) "
+        "(default: derived from each beacon's ranges)",
     )
-    g.add_argument("--beacon", action="append", metavar="ID", help="map only this beacon")
+    g.add_argument(
+        "--beacon",
+        action="append",
+        metavar="ID",
+        help="map only this beacon (repeatable; default: every beacon of the file)",
+    )
     _add_model_flags(g)
     g.add_argument(
         "--outliers",
@@ -167,7 +209,12 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     add_search_flags(g, include=[f for f in _FIELDS if f != "outlier_fraction"], help=_SEARCH_HELP)
     r = p.add_argument_group("run")
-    r.add_argument("--config", metavar="FILE.toml", help="settings file ([map] for map options)")
+    r.add_argument(
+        "--config",
+        metavar="FILE.toml",
+        help="settings file: search settings at top level, [backend_options.NAME] tables, "
+        "map options under [map]; flags override it (default: none)",
+    )
     r.add_argument(
         "--jobs",
         type=int,
