@@ -27,6 +27,10 @@ EXPECTED: dict[str, list[str]] = {
         "contains truth: True",
         "exact verification gives the same leaves: True",
     ],
+    "map_in_parallel.py": [
+        "beacon 0: ok, box [[",
+        "the same boxes as jobs=1: True",
+    ],
     "custom_backend.py": [
         "backends: auto, ",
         "one certificate: sign -1, eps",

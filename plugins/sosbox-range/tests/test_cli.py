@@ -346,12 +346,20 @@ def test_unicode_line_breaks_and_quoted_newlines_stay_in_their_field(
     assert f"{bad}, line 18: robot_y 'x' is not a number" in capsys.readouterr().err
 
 
+def _fork_workers(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Fork the built-in pool's workers from this process, so that a patch here reaches them."""
+    import sosbox_range.workers as workers
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        pytest.skip("the patch reaches the worker processes through fork")
+    monkeypatch.setattr(workers, "pool_context", lambda: multiprocessing.get_context("fork"))
+
+
 def _oom_for(beacon_id: str, monkeypatch: pytest.MonkeyPatch) -> None:
     """Make the worker that maps ``beacon_id`` die as the out-of-memory killer would kill it."""
     import sosbox_range.mapping as mapping
 
-    if multiprocessing.get_start_method() != "fork":
-        pytest.skip("the patch reaches the worker processes through fork")
+    _fork_workers(monkeypatch)
     real = mapping.map_beacon
 
     def killed(beacon: Any, options: Any, truth: Any) -> Any:
@@ -394,8 +402,6 @@ def test_an_interrupt_stops_the_workers_at_once(data2d: tuple[Path, Path]) -> No
     import sosbox_range.mapping as mapping
     from sosbox_range.data import load_measurements
 
-    if multiprocessing.get_start_method() != "fork":
-        pytest.skip("the patch reaches the worker processes through fork")
     real = mapping.map_beacon
 
     def slow(beacon: Any, options: Any, truth: Any) -> Any:
@@ -409,6 +415,7 @@ def test_an_interrupt_stops_the_workers_at_once(data2d: tuple[Path, Path]) -> No
     data = load_measurements(data2d[0])
     started = time.monotonic()
     with pytest.MonkeyPatch.context() as mp:
+        _fork_workers(mp)
         mp.setattr(mapping, "map_beacon", slow)
         with pytest.raises(KeyboardInterrupt):
             mapping.map_beacons(data, jobs=3, on_result=interrupt, min_size=0.5)
@@ -434,7 +441,7 @@ def test_a_rerun_removes_the_temporaries_of_a_killed_run(
     assert sorted(p.name for p in out.parent.iterdir()) == ["f.png", "r.json"]
 
 
-def test_a_worker_error_is_one_line_and_stops_the_other_workers(
+def test_with_fail_fast_a_worker_error_is_one_line_and_stops_the_other_workers(
     data2d: tuple[Path, Path],
     tmp_path: Path,
     monkeypatch: pytest.MonkeyPatch,
@@ -444,8 +451,7 @@ def test_a_worker_error_is_one_line_and_stops_the_other_workers(
     from sosbox.cli.main import main
     from sosbox.errors import DataError
 
-    if multiprocessing.get_start_method() != "fork":
-        pytest.skip("the patch reaches the worker processes through fork")
+    _fork_workers(monkeypatch)
 
     def fails_or_hangs(beacon: Any, options: Any, truth: Any) -> Any:
         if beacon.id == "A":
@@ -455,7 +461,8 @@ def test_a_worker_error_is_one_line_and_stops_the_other_workers(
     monkeypatch.setattr(mapping, "map_beacon", fails_or_hangs)
     started = time.monotonic()
     out = tmp_path / "r.json"
-    assert main(["map", str(data2d[0]), "--jobs", "3", "-o", str(out), "--quiet"]) == 2
+    argv = ["map", str(data2d[0]), "--jobs", "3", "--fail-fast", "-o", str(out), "--quiet"]
+    assert main(argv) == 2
     assert time.monotonic() - started < 60 and multiprocessing.active_children() == []
     assert capsys.readouterr().err.splitlines() == ["sosbox: error: beacon 'A': broken"]
     assert not out.exists()

@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from fractions import Fraction
+from functools import partial
 from typing import TypeAlias
 
 import numpy as np
@@ -249,4 +250,12 @@ def polynomial_family(
         parameters=tuple(parameters),
         constraints=tuple(templates),
         description=description,
+        recipe=partial(
+            polynomial_family,
+            name,
+            tuple(variables),
+            tuple(parameters),
+            tuple(constraints),
+            description,
+        ),
     )

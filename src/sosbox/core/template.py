@@ -10,9 +10,9 @@ form ``f = Q^T F(theta) Q`` with ``Q = (x_1, ..., x_n, 1)``.  A template turns a
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -72,6 +72,11 @@ class FamilyTemplate:
 
     A measurement is certified inconsistent with a box when *any* of its
     constraints is.  All constraints share the unknowns and the parameters.
+
+    The compiled callables do not pickle; a template with a ``recipe`` (a
+    picklable callable that builds it again, as sympy families and coefficient
+    tables set) pickles as that recipe and is rebuilt when unpickled, so it
+    reaches worker processes with the standard library's :mod:`pickle`.
     """
 
     name: str
@@ -79,6 +84,13 @@ class FamilyTemplate:
     parameters: tuple[str, ...]
     constraints: tuple[GramTemplate, ...]
     description: str = ""
+    recipe: Callable[[], FamilyTemplate] | None = field(default=None, repr=False, compare=False)
+
+    def __reduce_ex__(self, protocol: Any) -> Any:
+        """Pickle as :attr:`recipe` when there is one (the callables are closures)."""
+        if self.recipe is None:
+            return super().__reduce_ex__(protocol)
+        return (_rebuild, (self.recipe,))
 
     def __post_init__(self) -> None:
         if not self.constraints:
@@ -156,3 +168,8 @@ class FamilyTemplate:
                 f"on the initial box (a coefficient reaches {peak[row]:.3g}; the limit is "
                 f"{MAX_MAGNITUDE:.3g}): rescale the data to smaller units"
             )
+
+
+def _rebuild(recipe: Callable[[], FamilyTemplate]) -> FamilyTemplate:
+    """Unpickle a :class:`FamilyTemplate`: build it with its recipe."""
+    return recipe()

@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from functools import lru_cache, partial
 from typing import Any
 
 import numpy as np
@@ -189,6 +190,10 @@ class ConstraintFamily:
         (``expr >= 0``); each ``expr`` must be quadratic in the variables.
     description
         One line shown by ``sosbox plugins``.
+
+    A family pickles with the standard library as its declaration (name,
+    symbols, expressions); unpickling derives it again, once per process for
+    equal declarations.  So does its :attr:`template` on its own.
     """
 
     def __init__(
@@ -229,7 +234,17 @@ class ConstraintFamily:
                 compile_template(c.gram, self.parameters, c.kind) for c in self._components
             ),
             description=description,
+            recipe=partial(_template_of, *self._declaration()),
         )
+
+    def _declaration(self) -> tuple[Any, ...]:
+        """What defines the family: name, symbols, ``(expr, kind)`` pairs, description."""
+        pairs = tuple((c.expr, c.kind) for c in self._components)
+        return self.name, self.variables, self.parameters, pairs, self.description
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickle as the declaration; :func:`_family_of` derives the family again."""
+        return (_family_of, (type(self), *self._declaration()))
 
     @property
     def template(self) -> FamilyTemplate:
@@ -301,3 +316,27 @@ class QuadraticConstraint(ConstraintFamily):
     def kind(self) -> str:
         """``"eq"`` or ``"ge"``."""
         return self._template.constraints[0].kind
+
+
+@lru_cache(maxsize=64)
+def _declared(
+    name: str,
+    variables: tuple[sympy.Symbol, ...],
+    parameters: tuple[sympy.Symbol, ...],
+    constraints: tuple[tuple[sympy.Expr, str], ...],
+    description: str,
+) -> ConstraintFamily:
+    """The family of a declaration, derived once per process."""
+    return ConstraintFamily(name, variables, parameters, constraints, description)
+
+
+def _template_of(*declaration: Any) -> FamilyTemplate:
+    """Unpickle a family's template: the template of its declaration."""
+    return _declared(*declaration).template
+
+
+def _family_of(cls: type[ConstraintFamily], *declaration: Any) -> ConstraintFamily:
+    """Unpickle a family as an instance of ``cls`` sharing the derived declaration's state."""
+    family = cls.__new__(cls)
+    family.__dict__.update(_declared(*declaration).__dict__)
+    return family

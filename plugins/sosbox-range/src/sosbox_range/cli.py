@@ -127,6 +127,23 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help="beacons searched in parallel processes; 0: one per core (default: 1)",
     )
+    r.add_argument(
+        "--executor",
+        choices=("process", "dask"),
+        help="process (default: --jobs processes on this machine) or dask: a Dask "
+        "LocalCluster of --jobs workers (default: one per core), or the cluster of --scheduler",
+    )
+    r.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="--executor dask: the address of a running Dask scheduler (tcp://host:8786)",
+    )
+    r.add_argument(
+        "--fail-fast",
+        action="store_true",
+        help="stop at the first beacon whose search raises (default: record it as "
+        "status error and map the others)",
+    )
     r.add_argument("--quiet", action="store_true", help="no progress bar and no table")
 
 
@@ -179,6 +196,8 @@ def _warn_failed(result: MappingResult) -> None:
     for b in result.beacons:
         if b.status == "failed":
             print(f"sosbox: warning: beacon {b.id!r} failed: {b.message}", file=sys.stderr)
+        elif b.status == "error":
+            print(f"sosbox: warning: beacon {b.id!r}: error: {b.message}", file=sys.stderr)
 
 
 #: Statuses of a beacon without a resolved box, each with what to try.
@@ -188,6 +207,7 @@ _UNRESOLVED = {
     "dead_end": "raise --error-bound or --outliers, or allow a larger --min-size",
     "unfinished": "raise --max-boxes or --time-budget, or allow a larger --min-size",
     "failed": "use fewer --jobs or a larger --min-size (a worker died, e.g. out of memory)",
+    "error": "see the beacon's message (its search raised; --fail-fast stops at the first)",
 }
 
 
@@ -195,7 +215,7 @@ def unresolved_hint(result: MappingResult) -> str | None:
     """One line for the beacons left without a resolved box, and what to try; None if none.
 
     Exit status 1 goes with it: the results are written, but some beacon has
-    no answer (``empty``, ``dead_end``, ``unfinished`` or ``failed``).
+    no answer (``empty``, ``dead_end``, ``unfinished``, ``failed`` or ``error``).
     """
     parts = []
     for status, advice in _UNRESOLVED.items():
@@ -214,6 +234,7 @@ def run(args: argparse.Namespace) -> int:
     from sosbox_range import output
     from sosbox_range.config import ModelFlags, parse_outliers, resolve
     from sosbox_range.data import load_measurements, load_trajectory, load_truth
+    from sosbox_range.executors import start_executor
     from sosbox_range.mapping import check_names, map_beacons
 
     check_outputs(args)
@@ -240,6 +261,9 @@ def run(args: argparse.Namespace) -> int:
         model=model_flags,
         auto_outliers=auto_k,
         dim=data.dim,
+        executor=args.executor,
+        scheduler=args.scheduler,
+        fail_fast=args.fail_fast or None,
     )
     check_names(
         cfg.options.settings,
@@ -261,6 +285,9 @@ def run(args: argparse.Namespace) -> int:
         bar.set_postfix_str(f"beacon {res.id}")
         bar.update(1)
 
+    pool, close_pool = start_executor(
+        cfg.executor, workers=cfg.jobs if cfg.jobs_given else None, scheduler=cfg.scheduler
+    )
     try:
         result = map_beacons(
             data,
@@ -268,11 +295,14 @@ def run(args: argparse.Namespace) -> int:
             truth=truth,
             beacons=cfg.beacons,
             jobs=cfg.jobs,
+            executor=pool,
+            fail_fast=cfg.fail_fast,
             on_result=advance,
             keep_search=bool(args.plot),  # the figure draws the explored boxes
         )
     finally:
         bar.close()
+        close_pool()
 
     inputs = {
         "truth": args.truth,

@@ -16,6 +16,9 @@ mapping options in a ``[map]`` table::
     scale_interval = [0.8, 1.2]       # the scale model's s interval
     scale_resolution = 0.002          # the width below which s is not split
     # scale = 0.934                   # a known scale instead (range model only)
+    executor = "dask"                 # or "process" (default: the built-in pool)
+    scheduler = "tcp://host:8786"     # dask: an existing cluster (default: a LocalCluster)
+    fail_fast = true                  # stop at the first beacon that raises
 """
 
 from __future__ import annotations
@@ -52,6 +55,9 @@ MAP_KEYS = (
     "scale",
     "scale_resolution",
     "calibration",
+    "executor",
+    "scheduler",
+    "fail_fast",
 )
 #: ``--model`` choices: the range model (exact or bounded error), the scale model.
 MODEL_NAMES = ("range", "scale")
@@ -83,6 +89,14 @@ class RunConfig:
     options: MapOptions
     jobs: int
     beacons: tuple[str, ...] | None
+    #: ``process`` (the built-in pool) or ``dask`` (see :mod:`sosbox_range.executors`).
+    executor: str = "process"
+    #: A Dask scheduler's address (None: a LocalCluster).
+    scheduler: str | None = None
+    #: Stop at the first beacon whose task raises.
+    fail_fast: bool = False
+    #: Whether ``jobs`` was given (by the flag or the file), not the default.
+    jobs_given: bool = False
 
 
 def _box_from_numbers(numbers: Sequence[float], source: str) -> tuple[list[float], list[float]]:
@@ -248,6 +262,9 @@ def resolve(
     model: ModelFlags | None = None,
     auto_outliers: float | None = None,
     dim: int | None = None,
+    executor: str | None = None,
+    scheduler: str | None = None,
+    fail_fast: bool | None = None,
 ) -> RunConfig:
     """Merge defaults, the TOML file and the flags (None = flag not given).
 
@@ -310,4 +327,27 @@ def resolve(
         auto_outliers=auto_outliers,
     )
     ids = None if chosen is None else tuple(str(b) for b in chosen)
-    return RunConfig(options, n_jobs, ids)
+    run = _run_options(extra, src, executor, scheduler, fail_fast)
+    jobs_given = jobs is not None or "jobs" in extra
+    return RunConfig(options, n_jobs, ids, *run, jobs_given=jobs_given)
+
+
+def _run_options(
+    extra: Mapping[str, Any],
+    src: str,
+    executor: str | None,
+    scheduler: str | None,
+    fail_fast: bool | None,
+) -> tuple[str, str | None, bool]:
+    """``(executor, scheduler, fail_fast)``: a flag over the file's ``[map]`` key."""
+    from sosbox_range.executors import check_executor
+
+    name, name_src = extra.get("executor", "process"), f"{src} executor"
+    if executor is not None:
+        name, name_src = executor, "--executor"
+    address = scheduler if scheduler is not None else extra.get("scheduler")
+    chosen, address = check_executor(name, address, name_src)
+    stop = extra.get("fail_fast", False)
+    if not isinstance(stop, bool):
+        raise ConfigError(f"{src}: fail_fast must be true or false, got {stop!r}")
+    return chosen, address, bool(fail_fast) or stop

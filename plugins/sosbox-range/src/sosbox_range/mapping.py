@@ -12,12 +12,21 @@ model's default box (or a given box); a baseline ``method`` is run by its
 :class:`~sosbox_range.estimators.Estimator` instead.  Searches are
 deterministic, so mapping the beacons in parallel (``jobs > 1``: one process
 per beacon, or any ``executor``) gives the same results.
+
+A beacon whose task raises gets ``status="error"`` with the message, and the
+others are mapped (``fail_fast=True`` stops at the first instead).  With
+``jobs > 1`` a script must call :func:`map_beacons` under ``if __name__ ==
+"__main__":``, since the worker processes import the main module::
+
+    if __name__ == "__main__":
+        result = map_beacons(data, jobs=2)
 """
 
 from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import BrokenExecutor, Executor, Future, as_completed
 from dataclasses import asdict, dataclass, field, replace
@@ -48,10 +57,19 @@ from sosbox_range.bounds import (
 from sosbox_range.data import BeaconData, Measurements
 from sosbox_range.estimators import ESTIMATORS, EstimateResult, Start, get_estimator
 from sosbox_range.models import Corners, RangeModel, model_for
-from sosbox_range.workers import ProcessPerTask, WorkerError, WorkerLostError, resolve_jobs
+from sosbox_range.workers import (
+    ProcessPerTask,
+    UnguardedMainError,
+    WorkerError,
+    WorkerLostError,
+    exit_if_bootstrapping,
+    in_daemon,
+    resolve_jobs,
+)
 
 __all__ = [
     "METHODS",
+    "BeaconError",
     "BeaconOutcome",
     "BeaconResult",
     "MapOptions",
@@ -62,6 +80,16 @@ __all__ = [
     "search_beacon",
     "summary",
 ]
+
+
+class BeaconError(SosboxError):
+    """One beacon's task raised a SosboxError and the mapping stopped (``fail_fast``)."""
+
+    def __init__(self, beacon: str, error: BaseException) -> None:
+        text, prefix = str(error), f"beacon {beacon!r}: "
+        super().__init__(text if text.startswith(prefix) else prefix + text)
+        self.beacon = beacon
+
 
 #: Settings fields whose values are names looked up in the plugin registry.
 _NAMED = {"backend": "backends", "split": "splits", "fallback_split": "splits"}
@@ -728,6 +756,7 @@ def map_beacons(
     executor: Executor | None = None,
     on_result: BeaconCallback | None = None,
     keep_search: bool | None = None,
+    fail_fast: bool = False,
     **overrides: Any,
 ) -> MappingResult:
     """Map every beacon (or those in ``beacons``) of ``data``.
@@ -749,7 +778,13 @@ def map_beacons(
         as many as the cores this process may use), one process per beacon
         (:class:`~sosbox_range.workers.ProcessPerTask`).
         A beacon whose process dies (the out-of-memory killer) gets
-        ``status="failed"``; the others are kept.
+        ``status="failed"``; the others are kept.  The processes are started
+        by forkserver (spawn where there is none, see
+        :func:`~sosbox_range.workers.pool_context`): a script calls this under
+        ``if __name__ == "__main__":``, or the mapping stops with
+        :class:`~sosbox_range.workers.UnguardedMainError`.  In a daemonic
+        process (a Dask task), which may not start processes, the beacons are
+        mapped in this process with a RuntimeWarning.
     executor
         Any :class:`concurrent.futures.Executor` (a process or thread pool,
         dask's ``Client.get_executor()``) to map the beacons with instead, one
@@ -764,6 +799,17 @@ def map_beacons(
         dropped by workers (``jobs > 1`` or an ``executor``), which send back
         only the :func:`summary` (box, clusters, counts, timing): about 1 kB
         per Plaza1 beacon instead of 40-90 kB.
+    fail_fast
+        Stop at the first beacon whose task raises: the queued tasks are
+        cancelled and the error propagates (a SosboxError as a
+        :class:`BeaconError` naming the beacon).  By default such a beacon
+        gets ``status="error"`` with the message and the others are mapped.
+
+    Raises
+    ------
+    ConfigError, DataError
+        Before any search, for invalid options or a beacon with too few
+        measurements (or positions that are not distinct) for its budget.
     """
     jobs = resolve_jobs(jobs)
     opts = options or MapOptions()
@@ -794,18 +840,28 @@ def map_beacons(
     done: list[BeaconOutcome]
     in_process = executor is None and (jobs == 1 or len(chosen.beacons) == 1)
     keep = in_process if keep_search is None else bool(keep_search)
+    if not in_process and executor is None:
+        exit_if_bootstrapping()
+        if in_daemon():
+            warnings.warn(
+                f"jobs={jobs} in a daemonic process (e.g. a Dask task), which may not "
+                "start processes: the beacons are mapped one after another in this process",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            in_process = True
     if executor is not None:
-        done = _run(executor, chosen.beacons, opts, truths, on_result, keep)
+        done = _run(executor, chosen.beacons, opts, truths, on_result, keep, fail_fast)
     elif in_process:
         done = []
         for b in chosen.beacons:
-            done.append(_map_task(b, opts, truths[b.id], keep))
+            done.append(_in_process(b, opts, truths[b.id], keep, fail_fast))
             if on_result is not None:
                 on_result(done[-1])
     else:
         pool = ProcessPerTask(jobs)
         try:
-            done = _run(pool, chosen.beacons, opts, truths, on_result, keep)
+            done = _run(pool, chosen.beacons, opts, truths, on_result, keep, fail_fast)
         except BaseException:
             pool.stop()
             raise
@@ -828,11 +884,13 @@ def _run(
     truths: Mapping[str, tuple[float, ...] | None],
     on_result: BeaconCallback | None,
     keep_search: bool,
+    fail_fast: bool = False,
 ) -> list[BeaconOutcome]:
     """Map each beacon as a task of ``executor``; results in beacon order.
 
-    ``on_result`` sees them as they complete.  On any exception (an interrupt
-    included) the tasks not started yet are cancelled before it propagates.
+    ``on_result`` sees them as they complete.  On any exception (an interrupt,
+    or a task's error with ``fail_fast``) the tasks not started yet are
+    cancelled before it propagates.
     """
     tasks: dict[Future[BeaconOutcome], int] = {}
     try:
@@ -841,7 +899,7 @@ def _run(
         results: list[BeaconOutcome | None] = [None] * len(beacons)
         for future in as_completed(tasks):
             k = tasks[future]
-            results[k] = res = _outcome(future, beacons[k], options)
+            results[k] = res = _outcome(future, beacons[k], options, fail_fast)
             if on_result is not None:
                 on_result(res)
     except BaseException:
@@ -874,23 +932,66 @@ def _map_task(
     return result if keep_search else summary(result)
 
 
-def _outcome(
-    future: Future[BeaconOutcome], beacon: BeaconData, options: MapOptions
+def _in_process(
+    beacon: BeaconData,
+    options: MapOptions,
+    truth: Sequence[float] | None,
+    keep_search: bool,
+    fail_fast: bool,
 ) -> BeaconOutcome:
-    """The result of a finished task; a ``failed`` result if its worker was lost."""
+    """:func:`_map_task` in this process, an ``error`` result if it raises (see :func:`_error`)."""
+    try:
+        return _map_task(beacon, options, truth, keep_search)
+    except Exception as exc:
+        return _error(beacon, options, exc, fail_fast)
+
+
+def _outcome(
+    future: Future[BeaconOutcome], beacon: BeaconData, options: MapOptions, fail_fast: bool = False
+) -> BeaconOutcome:
+    """The result of a finished task: ``failed`` if its worker was lost, ``error`` if it raised."""
     try:
         return future.result()
+    except UnguardedMainError:
+        raise
     except WorkerLostError as exc:
-        return _failed(beacon, options, f"the worker process mapping this beacon {exc.how}")
+        how = f"the worker process mapping this beacon {exc.how}; no result"
+        return _failed(beacon, options, how)
     except BrokenExecutor as exc:
-        return _failed(beacon, options, f"the executor mapping this beacon broke ({exc})")
+        how = f"the executor mapping this beacon broke ({exc}); no result"
+        return _failed(beacon, options, how)
     except WorkerError as exc:
         raise SosboxError(f"beacon {beacon.id!r}: {exc}") from None
+    except Exception as exc:
+        return _error(beacon, options, exc, fail_fast)
 
 
-def _failed(beacon: BeaconData, options: MapOptions, how: str) -> BeaconOutcome:
-    """The result of a beacon whose task was lost: no box, ``status="failed"``."""
-    message = f"{how}; no result"
+def _error(
+    beacon: BeaconData, options: MapOptions, exc: Exception, fail_fast: bool
+) -> BeaconOutcome:
+    """The ``error`` result of a beacon whose task raised ``exc``; with ``fail_fast``, raise.
+
+    A SosboxError's message is the user's (bad data, a setting the beacon
+    cannot use), without a leading ``beacon 'ID': `` (the result names the
+    beacon); any other exception is named by its type.  Under
+    ``fail_fast`` a SosboxError is raised again as a :class:`BeaconError`, any
+    other exception as it is.
+    """
+    if fail_fast:
+        if isinstance(exc, SosboxError):
+            raise BeaconError(beacon.id, exc) from exc
+        raise exc
+    if isinstance(exc, SosboxError):
+        text = str(exc).removeprefix(f"beacon {beacon.id!r}: ")
+    else:
+        text = f"{type(exc).__name__}: {exc}"
+    return _failed(beacon, options, text, "error")
+
+
+def _failed(
+    beacon: BeaconData, options: MapOptions, message: str, status: str = "failed"
+) -> BeaconOutcome:
+    """A beacon without a search result: no box, ``status`` ``failed`` or ``error``."""
     budget = options.settings.budget(len(beacon))
     if options.method != "sosbox":
         return EstimateResult(
@@ -900,7 +1001,7 @@ def _failed(beacon: BeaconData, options: MapOptions, how: str) -> BeaconOutcome:
             n_measurements=len(beacon),
             point=None,
             box=None,
-            status="failed",
+            status=status,
             message=message,
             elapsed=0.0,
             outliers_tolerated=budget,
@@ -917,7 +1018,7 @@ def _failed(beacon: BeaconData, options: MapOptions, how: str) -> BeaconOutcome:
         clusters=(),
         leaves=0,
         leaf_kinds={},
-        status="failed",
+        status=status,
         message=message,
         stop_reason="none",
         stats={},

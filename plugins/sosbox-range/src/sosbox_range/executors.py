@@ -1,0 +1,125 @@
+"""The executors ``sosbox map`` maps beacons with: the built-in pool or a Dask cluster.
+
+``process`` (the default) is :class:`~sosbox_range.workers.ProcessPerTask`,
+which :func:`~sosbox_range.mapping.map_beacons` starts itself from ``jobs``.
+``dask`` runs one task per beacon on a `dask.distributed
+<https://distributed.dask.org>`_ cluster through ``Client.get_executor()``:
+a :class:`~distributed.LocalCluster` of worker processes with one thread each
+(as many as ``workers``, else one per usable core) started and closed here,
+or an existing cluster's scheduler at ``scheduler``.  Dask is imported only
+here and only when used (``pip install "sosbox[dask]"``).
+
+Dask workers load the plugins installed in their environment; plugins
+registered at run time in the client process do not reach them.  The tasks
+are pickled by Dask (cloudpickle), the results with the standard library.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Iterator
+from concurrent.futures import Executor
+from typing import Any
+
+from sosbox.plugin_api import ConfigError
+from sosbox_range.workers import usable_cores
+
+__all__ = ["EXECUTORS", "check_executor", "open_executor", "start_executor"]
+
+#: ``--executor`` choices.
+EXECUTORS = ("process", "dask")
+_INSTALL = 'Dask is not installed: pip install "sosbox[dask]"'
+
+
+def check_executor(name: Any, scheduler: Any, where: str = "--executor") -> tuple[str, str | None]:
+    """``(name, scheduler)`` checked: a name of :data:`EXECUTORS`; a scheduler only with dask.
+
+    Raises
+    ------
+    ConfigError
+        An unknown name, a scheduler that is not a string, or a scheduler
+        without the dask executor.
+    """
+    if name not in EXECUTORS:
+        raise ConfigError(f"{where}: unknown executor {name!r}; choose from {', '.join(EXECUTORS)}")
+    if scheduler is not None:
+        if not isinstance(scheduler, str) or not scheduler:
+            raise ConfigError(
+                f"--scheduler: expected an address such as tcp://host:8786, got {scheduler!r}"
+            )
+        if name != "dask":
+            raise ConfigError("--scheduler: a scheduler address needs --executor dask")
+    return name, scheduler
+
+
+def _distributed() -> Any:
+    try:
+        import distributed
+    except ImportError:
+        raise ConfigError(f"--executor dask: {_INSTALL}") from None
+    return distributed
+
+
+def start_executor(
+    name: str, *, workers: int | None = None, scheduler: str | None = None
+) -> tuple[Executor | None, Callable[[], None]]:
+    """The executor ``name`` (None: the built-in pool) and the function that closes it.
+
+    Parameters
+    ----------
+    name
+        ``process`` or ``dask`` (see :data:`EXECUTORS`).
+    workers
+        Dask: the LocalCluster's worker processes (default: :func:`usable_cores`).
+    scheduler
+        Dask: the address of a running scheduler, used instead of a LocalCluster
+        (closing disconnects; the cluster keeps running).
+
+    Raises
+    ------
+    ConfigError
+        Dask is not installed, or the scheduler cannot be reached.
+    """
+    check_executor(name, scheduler)
+    if name == "process":
+        return None, _nothing
+    distributed = _distributed()
+    if scheduler is not None:
+        try:
+            client = distributed.Client(scheduler)
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError(f"--scheduler: cannot reach {scheduler} ({exc})") from None
+        return client.get_executor(), client.close
+    cluster = distributed.LocalCluster(
+        n_workers=workers or usable_cores(),
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+    )
+    try:
+        client = distributed.Client(cluster)
+    except BaseException:
+        cluster.close()
+        raise
+
+    def close() -> None:
+        client.close()
+        cluster.close()
+
+    return client.get_executor(), close
+
+
+@contextlib.contextmanager
+def open_executor(
+    name: str, *, workers: int | None = None, scheduler: str | None = None
+) -> Iterator[Executor | None]:
+    """:func:`start_executor` for the duration of a ``with`` block, closed at its end."""
+    executor, close = start_executor(name, workers=workers, scheduler=scheduler)
+    try:
+        yield executor
+    finally:
+        close()
+
+
+def _nothing() -> None:
+    """Close the built-in pool's stand-in: map_beacons closes its own pool."""
