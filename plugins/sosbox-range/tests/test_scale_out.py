@@ -383,3 +383,18 @@ def test_the_executor_flags_and_keys_are_checked(tmp_path: Path) -> None:
     toml.write_text("[map]\nfail_fast = 1\n")
     with pytest.raises(ConfigError, match="fail_fast must be true or false"):
         resolve({}, toml)
+
+
+def test_dask_is_imported_only_when_the_dask_executor_starts() -> None:
+    code = (
+        "import sys\n"
+        "from sosbox_range.executors import open_executor\n"
+        "import sosbox_range.cli, sosbox_range.config, sosbox_range.mapping\n"
+        "with open_executor('process') as pool:\n"
+        "    assert pool is None\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')))\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
+    )
+    assert proc.stdout.strip() == "[]"

@@ -277,7 +277,7 @@ def run(args: argparse.Namespace) -> int:
     truth = load_truth(args.truth, data.dim) if args.truth else None
     trajectory = load_trajectory(args.trajectory) if args.trajectory else None
     selected = data.select(cfg.beacons)
-    cfg.options.model.template(data.dim)  # built once, before any worker: forked ones inherit it
+    cfg.options.model.template(data.dim)  # built once here; pool workers fork from a warm server
 
     bar = _progress(len(selected.beacons), args.quiet)
 
