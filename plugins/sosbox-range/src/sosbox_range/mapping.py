@@ -10,8 +10,8 @@ Each beacon is one :func:`sosbox.search` over its own measurements with the
 :class:`~sosbox_range.models.RangeModel` of the options, started from the
 model's default box (or a given box); a baseline ``method`` is run by its
 :class:`~sosbox_range.estimators.Estimator` instead.  Searches are
-deterministic, so mapping the beacons in parallel (``jobs > 1``: one process
-per beacon, or any ``executor``) gives the same results.
+deterministic, so mapping the beacons in parallel (``jobs > 1``: worker
+processes, or any ``executor``) gives the same results.
 
 A beacon whose task raises gets ``status="error"`` with the message, and the
 others are mapped (``fail_fast=True`` stops at the first instead).  With
@@ -775,7 +775,8 @@ def map_beacons(
         Ids to map, in this order (default: all, in file order).
     jobs
         Beacons mapped in parallel processes (same results as ``jobs=1``; 0:
-        as many as the cores this process may use), one process per beacon
+        as many as the cores this process may use), each beacon in a worker
+        process of its own, which then takes the next
         (:class:`~sosbox_range.workers.ProcessPerTask`).
         A beacon whose process dies (the out-of-memory killer) gets
         ``status="failed"``; the others are kept.  The processes are started
@@ -832,6 +833,8 @@ def map_beacons(
     check_names(opts.settings)
     chosen = data.select(beacons)
     truths = _truth_for(chosen, truth, selected=beacons is not None)
+    if opts.method != "sosbox":  # options of the data's dimension (x0), not per beacon
+        get_estimator(opts.method).check(opts.method_options, chosen.dim)
     for b in chosen.beacons:  # fail on bad input before any search runs
         budget = 0 if opts.auto_outliers is not None else opts.settings.budget(len(b))
         check_enough_measurements(b.id, len(b), budget, b.dim)
