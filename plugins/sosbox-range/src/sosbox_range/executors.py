@@ -95,6 +95,7 @@ def start_executor(
         threads_per_worker=1,
         processes=True,
         dashboard_address=None,
+        scheduler_kwargs={"dashboard_address": ":0"},  # its HTTP routes on a free port
     )
     try:
         client = distributed.Client(cluster)
