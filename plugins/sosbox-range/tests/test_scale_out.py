@@ -130,6 +130,27 @@ def test_workers_take_the_next_task_and_a_lost_one_is_replaced() -> None:
     assert multiprocessing.active_children() == []
 
 
+def _refuse_to_load() -> None:
+    raise ImportError("a module only the parent has")
+
+
+class _OnlyInTheParent:
+    """Unpickling it fails, as an object of a class defined in a notebook does in a worker."""
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (_refuse_to_load, ())
+
+
+def test_a_task_a_worker_cannot_load_is_one_error_and_the_worker_goes_on() -> None:
+    from sosbox_range.workers import WorkerError
+
+    with ProcessPerTask(1) as pool:
+        before = pool.submit(_pid).result()
+        with pytest.raises(WorkerError, match="cannot load the task in a worker process"):
+            pool.submit(len, _OnlyInTheParent()).result()
+        assert pool.submit(_pid).result() == before
+
+
 @pytest.mark.parametrize(
     "how", ["serial", "threads", "pool"], ids=["serial", "threads", "process-pool"]
 )

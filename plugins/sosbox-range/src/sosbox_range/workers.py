@@ -361,6 +361,10 @@ def _serve(conn: Connection) -> None:
                 task = conn.recv()
             except (EOFError, OSError):
                 return
+            except Exception as exc:  # e.g. a class the parent defined in an unimportable module
+                error = WorkerError(f"cannot load the task in a worker process ({exc!r})")
+                conn.send((False, error))
+                continue
             if task is None:
                 return
             fn, args, kwargs = task
