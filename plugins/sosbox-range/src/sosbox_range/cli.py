@@ -221,6 +221,24 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help="beacons searched in parallel processes; 0: one per core (default: 1)",
     )
+    r.add_argument(
+        "--executor",
+        choices=("process", "dask"),
+        help="process (default: --jobs processes on this machine) or dask: a Dask "
+        "LocalCluster of --jobs workers (default: one per core), or the cluster of --scheduler",
+    )
+    r.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="--executor dask: the address of a running Dask scheduler (tcp://host:8786) "
+        "(default: none, a LocalCluster is started)",
+    )
+    r.add_argument(
+        "--fail-fast",
+        action="store_true",
+        help="stop at the first beacon whose search raises (default: record it as "
+        "status error and map the others)",
+    )
     add_verbosity_flags(r, "no progress bar and no table")
 
 
@@ -277,6 +295,8 @@ def _warn_failed(result: MappingResult) -> None:
     for b in result.beacons:
         if b.status == "failed":
             print(f"sosbox: warning: beacon {b.id!r} failed: {b.message}", file=sys.stderr)
+        elif b.status == "error":
+            print(f"sosbox: warning: beacon {b.id!r}: error: {b.message}", file=sys.stderr)
 
 
 #: Statuses of a beacon without a resolved box, each with what to try.
@@ -286,6 +306,7 @@ _UNRESOLVED = {
     "dead_end": "raise --error-bound or --outliers, or allow a larger --min-size",
     "unfinished": "raise --max-boxes or --time-budget, or allow a larger --min-size",
     "failed": "use fewer --jobs or a larger --min-size (a worker died, e.g. out of memory)",
+    "error": "see the beacon's message (its search raised; --fail-fast stops at the first)",
 }
 
 
@@ -293,7 +314,7 @@ def unresolved_hint(result: MappingResult) -> str | None:
     """One line for the beacons left without a resolved box, and what to try; None if none.
 
     Exit status 1 goes with it: the results are written, but some beacon has
-    no answer (``empty``, ``dead_end``, ``unfinished`` or ``failed``).
+    no answer (``empty``, ``dead_end``, ``unfinished``, ``failed`` or ``error``).
     """
     return statuses_hint([(b.id, b.status) for b in result.beacons])
 
@@ -325,6 +346,7 @@ def run(args: argparse.Namespace) -> int:
     from sosbox_range import output
     from sosbox_range.config import ModelFlags, parse_outliers, resolve
     from sosbox_range.data import load_measurements, load_trajectory, load_truth
+    from sosbox_range.executors import start_executor
     from sosbox_range.map_output import OutputPlan
     from sosbox_range.mapping import check_names, map_beacons
 
@@ -354,6 +376,9 @@ def run(args: argparse.Namespace) -> int:
         model=model_flags,
         auto_outliers=auto_k,
         dim=data.dim,
+        executor=args.executor,
+        scheduler=args.scheduler,
+        fail_fast=args.fail_fast or None,
     )
     check_names(
         cfg.options.settings,
@@ -368,11 +393,14 @@ def run(args: argparse.Namespace) -> int:
     trajectory = load_trajectory(args.trajectory) if args.trajectory else None
     selected = data.select(cfg.beacons)
     todo = plan.remaining(selected.ids)  # all of them unless --resume found some
-    cfg.options.model.template(data.dim)  # built once, before any worker: forked ones inherit it
+    cfg.options.model.template(data.dim)  # built once here; pool workers fork from a warm server
 
     level = verbosity(args)
     log = logging.getLogger("sosbox.range")
     result = None
+    pool, close_pool = start_executor(
+        cfg.executor, workers=cfg.jobs if cfg.jobs_given else None, scheduler=cfg.scheduler
+    )
     try:
         with (
             console(level) as handler,
@@ -396,12 +424,15 @@ def run(args: argparse.Namespace) -> int:
                     truth=truth,
                     beacons=todo if plan.resumed.beacons else cfg.beacons,
                     jobs=cfg.jobs,
+                    executor=pool,
+                    fail_fast=cfg.fail_fast,
                     on_result=advance,
                     # the zooms draw the best clusters' leaves; --leaves writes the leaves
                     keep_search=bool(args.plot) or plan.leaves,
                     on_level=on_level,
                 )
     finally:
+        close_pool()
         plan.close()
 
     inputs = {
