@@ -51,7 +51,7 @@ from sosbox.errors import (
 from sosbox.lazy import lazy_exports
 
 if TYPE_CHECKING:
-    from sosbox.api import search, search_split
+    from sosbox.api import make_backend, search, search_split
     from sosbox.backends.base import BackendSpec
     from sosbox.cli.files import (
         Writer,
@@ -113,6 +113,7 @@ _LAZY = {
     "ProgressCallback": "sosbox.engine.progress",
     "search": "sosbox.api",
     "search_split": "sosbox.api",
+    "make_backend": "sosbox.api",
     "get_registry": "sosbox.plugins.manager",
     "Box": "sosbox.core.box",
     "points_in_boxes": "sosbox.core.box",
@@ -194,6 +195,7 @@ __all__ = [
     "read_records",
     "read_table",
     "recentre",
+    "make_backend",
     "search",
     "search_split",
     "settings_overrides",

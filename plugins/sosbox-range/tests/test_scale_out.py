@@ -357,10 +357,10 @@ def test_the_cli_records_an_error_and_exits_1_with_the_hint(
     ranges, _ = GEN.write(GEN.generate(3, seed=3), tmp_path / "data")
     real = mapping.map_beacon
 
-    def broken(beacon: Any, options: Any, truth: Any) -> Any:
+    def broken(beacon: Any, options: Any, truth: Any, *progress: Any) -> Any:
         if beacon.id == "1":
             raise DataError("beacon '1': its ranges are broken")
-        return real(beacon, options, truth)
+        return real(beacon, options, truth, *progress)
 
     monkeypatch.setattr(mapping, "map_beacon", broken)
     out = tmp_path / "r.json"

@@ -46,6 +46,7 @@ from sosbox.plugin_api import (
     Settings,
     SosboxError,
     get_registry,
+    make_backend,
     points_in_boxes,
     recentre,
     search,
@@ -920,6 +921,8 @@ def map_beacons(
     truths = _truth_for(chosen, truth, selected=beacons is not None)
     if opts.method != "sosbox":  # options of the data's dimension (x0), not per beacon
         get_estimator(opts.method).check(opts.method_options, chosen.dim)
+    else:  # the backend and its options, built once here: every beacon uses them
+        make_backend(opts.model.template(chosen.dim), opts.settings)
     for b in chosen.beacons:  # fail on bad input before any search runs
         budget = 0 if opts.auto_outliers is not None else opts.settings.budget(len(b))
         check_enough_measurements(b.id, len(b), budget, b.dim)
@@ -1069,12 +1072,15 @@ def _error(
 ) -> BeaconOutcome:
     """The ``error`` result of a beacon whose task raised ``exc``; with ``fail_fast``, raise.
 
-    A SosboxError's message is the user's (bad data, a setting the beacon
+    A ConfigError (a setting, shared by every beacon) is raised again at
+    once.  A SosboxError's message is the user's (bad data, a setting the beacon
     cannot use), without a leading ``beacon 'ID': `` (the result names the
     beacon); any other exception is named by its type.  Under
     ``fail_fast`` a SosboxError is raised again as a :class:`BeaconError`, any
     other exception as it is.
     """
+    if isinstance(exc, ConfigError):  # a setting, every beacon's: the run stops
+        raise exc
     if fail_fast:
         if isinstance(exc, SosboxError):
             raise BeaconError(beacon.id, exc) from exc
