@@ -84,3 +84,21 @@ def test_sosbox_map_executor_dask_writes_the_json_of_jobs_1(tmp_path: Path) -> N
             b.pop("elapsed")
     assert dask == serial
     assert set(multiprocessing.active_children()) <= before  # its cluster was closed
+
+
+def _environ(name: str) -> str | None:
+    import os
+
+    return os.environ.get(name)
+
+
+def test_the_local_cluster_workers_run_without_dask_s_malloc_trim_setting(
+    dask_pool: Executor,
+) -> None:
+    # Dask's own default is a 64 kB trim threshold, which slows a search down by half.
+    futures = [
+        dask_pool.submit(_environ, name) for name in ("MALLOC_TRIM_THRESHOLD_", "OMP_NUM_THREADS")
+    ]
+    trim, threads = (f.result() for f in futures)
+    assert trim is None
+    assert threads == "1"  # Dask's other worker settings are kept

@@ -19,7 +19,7 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Callable, Iterator
 from concurrent.futures import Executor
-from typing import Any
+from typing import Any, cast
 
 from sosbox.plugin_api import ConfigError
 from sosbox_range.workers import usable_cores
@@ -90,24 +90,23 @@ def start_executor(
         except (OSError, TimeoutError) as exc:
             raise ConfigError(f"--scheduler: cannot reach {scheduler} ({exc})") from None
         return client.get_executor(), client.close
-    cluster = distributed.LocalCluster(
-        n_workers=workers or usable_cores(),
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        scheduler_kwargs={"dashboard_address": ":0"},  # its HTTP routes on a free port
-    )
+    stack = contextlib.ExitStack()  # closed in reverse: client, cluster, configuration
     try:
-        client = distributed.Client(cluster)
+        stack.enter_context(_worker_environ())
+        cluster = stack.enter_context(
+            distributed.LocalCluster(
+                n_workers=workers or usable_cores(),
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                scheduler_kwargs={"dashboard_address": ":0"},  # its HTTP routes on a free port
+            )
+        )
+        client = stack.enter_context(distributed.Client(cluster))
     except BaseException:
-        cluster.close()
+        stack.close()
         raise
-
-    def close() -> None:
-        client.close()
-        cluster.close()
-
-    return client.get_executor(), close
+    return client.get_executor(), stack.close
 
 
 @contextlib.contextmanager
@@ -120,6 +119,24 @@ def open_executor(
         yield executor
     finally:
         close()
+
+
+def _worker_environ() -> contextlib.AbstractContextManager[Any]:
+    """Dask's configuration for our LocalCluster: its workers without ``MALLOC_TRIM_THRESHOLD_``.
+
+    Dask's nannies start workers with ``MALLOC_TRIM_THRESHOLD_=65536`` so that
+    glibc returns freed memory to the system at once; a search allocates and
+    frees many arrays of that size per level, and with that setting it ran
+    about 1.5x slower in a worker than in this process (measured on the
+    synthetic beacons of ``benchmarks/bench_scale_out.py``).  The other
+    variables Dask sets (one BLAS/OpenMP thread per worker) are kept.  The
+    setting holds while the cluster runs, so restarted workers get it too.
+    """
+    import dask
+
+    key = "distributed.nanny.pre-spawn-environ"
+    environ = {k: v for k, v in dask.config.get(key, {}).items() if k != "MALLOC_TRIM_THRESHOLD_"}
+    return cast(contextlib.AbstractContextManager[Any], dask.config.set({key: environ}))
 
 
 def _nothing() -> None:
