@@ -204,7 +204,8 @@ def test_a_baseline_figure_shows_its_estimates(tmp_path: Path) -> None:
     fig = render(result, pos)
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert labels == ["robot positions", "trilat estimate"]  # no boxes, leaves or clusters
-    assert fig.get_suptitle() == "Robot trajectory and beacon estimates (trilat)"
+    titles = [t.get_text() for t in fig.texts]  # the suptitle is one (matplotlib 3.7: no getter)
+    assert "Robot trajectory and beacon estimates (trilat)" in titles
     for b in result.beacons:
         assert b.point is not None
         zoom = _axes(fig, f"zoom-{b.id}-xy")
