@@ -11,6 +11,8 @@ from __future__ import annotations
 import argparse
 import re
 
+import pytest
+
 from sosbox.cli.main import build_parser
 from sosbox_range.config import ModelFlags, resolve
 from sosbox_range.models import ExactRange, ScaledRange
@@ -63,3 +65,14 @@ def test_the_help_names_the_csv_columns_and_the_units() -> None:
         assert "metres" in (OPTIONS[flag].help or ""), flag
     assert "m^2" in (OPTIONS["--min-size"].help or "")
     assert "seconds" in (OPTIONS["--time-budget"].help or "")
+
+
+def test_the_reference_shows_the_help_sosbox_map_prints(monkeypatch: pytest.MonkeyPatch) -> None:
+    from pathlib import Path
+
+    monkeypatch.setenv("COLUMNS", "80")  # argparse wraps to the terminal's width
+    printed = _map_parser().format_help()
+    reference = (Path(__file__).parents[3] / "docs" / "reference.md").read_text()
+    after = reference.split("Options, from `sosbox map --help`:", 1)[1]
+    shown = after.split("```text\n", 1)[1].split("```\n", 1)[0]
+    assert shown == printed

@@ -34,6 +34,9 @@ examples:
       --model scale --error-bound 1 --outliers auto -o out/plaza1.json --plot out/plaza1.png
   # settings from a file (search settings at top level, map options under [map])
   sosbox map $D/ranges.csv --config settings.toml --jobs 2
+  # every core, each beacon streamed to a JSON Lines file; after a crash the same
+  # command keeps the beacons already written (--resume) and maps the rest
+  sosbox map $D/ranges.csv --error-bound 4 --outliers 0.1 --jobs 0 -o out/map.jsonl --resume
 
 Exit status: 0 every beacon resolved; 1 some beacon empty, dead-ended, unfinished or
 failed (results still written, a hint line says what to try); 2 bad input.
