@@ -8,13 +8,13 @@ passes that need the whole paving (clusters, tightening) once.  The merged
 result is exactly the serial one: same leaves, kinds, clusters, best box and
 counters.
 
-The family is declared with sympy, and a sympy family's template does not
-pickle (it holds compiled functions), so a worker receives only a piece and
-builds the family and the data itself (:func:`problem`, cached per process):
-under the ``spawn`` start method each worker imports this script as a module,
-which is why the work is behind ``if __name__ == "__main__"``.  (A family
-registered by a plugin can travel by name instead:
-``sosbox.api.search_split(name, ..., executor=pool)``.)
+A worker needs the family and the data besides its piece.  Here it builds
+both itself (:func:`problem`, cached per process), so each task ships only
+the piece; they would pickle too (a sympy family as its declaration, its
+template rebuilt once per process), and a family registered by a plugin can
+travel by name: ``sosbox.api.search_split(name, ..., executor=pool)``.
+Under the ``spawn`` start method each worker imports this script as a module,
+which is why the work is behind ``if __name__ == "__main__"``.
 
 The data: a beacon ranged from 120 robot positions with a bounded error of
 0.2 m, 10 % of the ranges replaced by outliers.

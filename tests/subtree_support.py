@@ -1,9 +1,8 @@
 """Search cases for the subtree tests, rebuilt by name in worker processes.
 
-Templates of sympy families hold compiled closures and do not pickle, so a
-worker gets a case's name and a piece, and rebuilds the family and the data
-here (cached per process).  A module of its own so that a spawned worker
-imports it by name.
+A worker gets a case's name and a piece, and rebuilds the family and the
+data here (cached per process), so each task ships only the piece.  A module
+of its own so that a spawned worker imports it by name.
 """
 
 from __future__ import annotations
