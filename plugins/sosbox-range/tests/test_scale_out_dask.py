@@ -19,6 +19,7 @@ from test_scale_out import GEN, OPTIONS, _data, _json, _with_bad_beacon
 from sosbox_range import map_beacons
 from sosbox_range.executors import open_executor
 from sosbox_range.mapping import BeaconError, MappingResult
+from sosbox_range.workers import usable_cores
 
 pytest.importorskip("distributed")
 
@@ -75,8 +76,10 @@ def test_sosbox_map_executor_dask_writes_the_json_of_jobs_1(tmp_path: Path) -> N
     argv += ["--outliers", "0.2", "--quiet", "-o"]
     assert main([*argv, str(tmp_path / "serial.json")]) == 0
     before = set(multiprocessing.active_children())  # the module's cluster, if it runs
-    assert main([*argv, str(tmp_path / "dask.json"), "--executor", "dask", "--jobs", "2"]) == 0
+    assert main([*argv, str(tmp_path / "dask.json"), "--executor", "dask"]) == 0  # every core
     serial, dask = (json.loads((tmp_path / f"{n}.json").read_text()) for n in ("serial", "dask"))
+    # the cluster's workers, not --jobs' default 1
+    assert (serial["timing"]["jobs"], dask["timing"]["jobs"]) == (1, usable_cores())
     for doc in (serial, dask):
         doc.pop("timing")
         doc["settings"].pop("jobs")

@@ -401,7 +401,7 @@ def run(args: argparse.Namespace) -> int:
     level = verbosity(args)
     log = logging.getLogger("sosbox.range")
     result = None
-    pool, close_pool = start_executor(
+    pool, close_pool, workers = start_executor(
         cfg.executor, workers=cfg.jobs if cfg.jobs_given else None, scheduler=cfg.scheduler
     )
     try:
@@ -426,7 +426,7 @@ def run(args: argparse.Namespace) -> int:
                     cfg.options,
                     truth=truth,
                     beacons=todo if plan.resumed.beacons else cfg.beacons,
-                    jobs=cfg.jobs,
+                    jobs=workers or cfg.jobs,  # a Dask cluster's workers, else --jobs
                     executor=pool,
                     fail_fast=cfg.fail_fast,
                     on_result=advance,

@@ -19,12 +19,12 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Callable, Iterator
 from concurrent.futures import Executor
-from typing import Any, cast
+from typing import Any, NamedTuple, cast
 
 from sosbox.plugin_api import ConfigError
 from sosbox_range.workers import usable_cores
 
-__all__ = ["EXECUTORS", "check_executor", "open_executor", "start_executor"]
+__all__ = ["EXECUTORS", "StartedExecutor", "check_executor", "open_executor", "start_executor"]
 
 #: ``--executor`` choices.
 EXECUTORS = ("process", "dask")
@@ -60,10 +60,23 @@ def _distributed() -> Any:
     return distributed
 
 
+class StartedExecutor(NamedTuple):
+    """What :func:`start_executor` started: the executor, how to close it, its workers.
+
+    ``executor`` is None for the built-in pool (``map_beacons`` builds it from
+    ``jobs``); ``workers`` is then None too, else the cluster's worker count at
+    the start (what the result reports as its ``jobs``).
+    """
+
+    executor: Executor | None
+    close: Callable[[], None]
+    workers: int | None
+
+
 def start_executor(
     name: str, *, workers: int | None = None, scheduler: str | None = None
-) -> tuple[Executor | None, Callable[[], None]]:
-    """The executor ``name`` (None: the built-in pool) and the function that closes it.
+) -> StartedExecutor:
+    """The executor ``name`` (None: the built-in pool), the function that closes it, its workers.
 
     Parameters
     ----------
@@ -82,20 +95,22 @@ def start_executor(
     """
     check_executor(name, scheduler)
     if name == "process":
-        return None, _nothing
+        return StartedExecutor(None, _nothing, None)
     distributed = _distributed()
     if scheduler is not None:
         try:
             client = distributed.Client(scheduler)
         except (OSError, TimeoutError) as exc:
             raise ConfigError(f"--scheduler: cannot reach {scheduler} ({exc})") from None
-        return client.get_executor(), client.close
+        count = len(client.scheduler_info().get("workers", {}))
+        return StartedExecutor(client.get_executor(), client.close, count)
+    count = workers or usable_cores()
     stack = contextlib.ExitStack()  # closed in reverse: client, cluster, configuration
     try:
         stack.enter_context(_worker_environ())
         cluster = stack.enter_context(
             distributed.LocalCluster(
-                n_workers=workers or usable_cores(),
+                n_workers=count,
                 threads_per_worker=1,
                 processes=True,
                 dashboard_address=None,
@@ -106,7 +121,7 @@ def start_executor(
     except BaseException:
         stack.close()
         raise
-    return client.get_executor(), stack.close
+    return StartedExecutor(client.get_executor(), stack.close, count)
 
 
 @contextlib.contextmanager
@@ -114,7 +129,7 @@ def open_executor(
     name: str, *, workers: int | None = None, scheduler: str | None = None
 ) -> Iterator[Executor | None]:
     """:func:`start_executor` for the duration of a ``with`` block, closed at its end."""
-    executor, close = start_executor(name, workers=workers, scheduler=scheduler)
+    executor, close, _ = start_executor(name, workers=workers, scheduler=scheduler)
     try:
         yield executor
     finally:
