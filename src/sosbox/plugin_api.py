@@ -25,7 +25,7 @@ plugin needs is re-exported here, from where it lives::
 * files: :func:`read_records`, :func:`read_table`, :func:`parse_number`,
   :func:`check_writable`, :func:`check_distinct`, :data:`Writer`,
   :func:`write_together`, :func:`write_atomically`, :func:`prepare`,
-  :func:`commit`, :func:`discard`;
+  :func:`commit`, :func:`discard`, :func:`standard_output` (``-o -``), :func:`write_fully`;
 * JSON: :func:`to_jsonable`, :func:`dumps`, :func:`json_bytes`;
 * lazy re-exports of a plugin package: :func:`lazy_exports`;
 * errors: :class:`SosboxError`, :class:`ConfigError`, :class:`DataError`,
@@ -74,6 +74,7 @@ if TYPE_CHECKING:
         apply_overrides,
         settings_overrides,
     )
+    from sosbox.cli.streams import standard_output, write_fully
     from sosbox.core.box import Box, points_in_boxes
     from sosbox.core.recentre import (
         Recentred,
@@ -142,6 +143,8 @@ _LAZY = {
     "prepare": "sosbox.cli.files",
     "commit": "sosbox.cli.files",
     "discard": "sosbox.cli.files",
+    "standard_output": "sosbox.cli.streams",
+    "write_fully": "sosbox.cli.streams",
     "to_jsonable": "sosbox.jsonio",
     "dumps": "sosbox.jsonio",
     "json_bytes": "sosbox.jsonio",
@@ -201,9 +204,11 @@ __all__ = [
     "settings_overrides",
     "shift_outward",
     "shift_parameters",
+    "standard_output",
     "to_jsonable",
     "verbosity",
     "write_atomically",
+    "write_fully",
     "write_together",
 ]
 

@@ -29,6 +29,7 @@ from types import FrameType
 from typing import TYPE_CHECKING, Any, NoReturn
 
 from sosbox import __version__
+from sosbox.cli.streams import guard_standard_streams, silence_stdout
 from sosbox.errors import SosboxError
 
 if TYPE_CHECKING:
@@ -267,6 +268,7 @@ def _sigterm_unwinds() -> Iterator[None]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
+    guard_standard_streams()
     arguments = list(sys.argv[1:] if argv is None else argv)
     version, disabled = _global_options(arguments)
     if version:
@@ -280,6 +282,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             return status
     except SosboxError as exc:
         print(f"sosbox: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except BrokenPipeError:
+        silence_stdout()
+        print(
+            "sosbox: error: standard output closed before the result was written", file=sys.stderr
+        )
         return EXIT_USAGE
     except Terminated:
         print("sosbox: terminated", file=sys.stderr)

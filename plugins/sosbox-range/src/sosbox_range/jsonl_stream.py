@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from sosbox.plugin_api import ConfigError, DataError, json_bytes
+from sosbox.plugin_api import ConfigError, DataError, json_bytes, write_fully
 
 __all__ = ["JsonlStream", "Resumed", "encode", "read_lines", "read_stream"]
 
@@ -113,10 +113,11 @@ class JsonlStream:
         line = encode(beacon)
         try:
             fh = self._open()
-            fh.write(line)
-            fh.flush()
+            write_fully(fh, line)
             if isinstance(self._target, str | Path):
                 os.fsync(fh.fileno())
+        except BrokenPipeError:
+            raise  # standard output's reader has gone: the command line says so
         except OSError as exc:
             raise ConfigError(f"{self._target}: cannot write ({exc.strerror or exc})") from None
         self.lines[beacon["id"]] = line

@@ -12,12 +12,11 @@ included, so it does not depend on the order the beacons finished in.
 from __future__ import annotations
 
 import argparse
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import IO, Any
 
-from sosbox.plugin_api import ConfigError, Writer
+from sosbox.plugin_api import ConfigError, Writer, standard_output, write_fully
 from sosbox_range.formats import STDOUT, check_crs, choose_format, render
 from sosbox_range.jsonl_stream import JsonlStream, Resumed, read_stream
 from sosbox_range.mapping import BeaconOutcome, MappingResult
@@ -84,7 +83,7 @@ class OutputPlan:
                 )
             plan.resumed = read_stream(path)
         if fmt == "jsonl" and path is not None:
-            target: Any = sys.stdout.buffer if path == STDOUT else path
+            target: Any = standard_output() if path == STDOUT else path
             plan.stream = JsonlStream(target, plan.resumed.kept)
         return plan
 
@@ -144,9 +143,7 @@ class OutputPlan:
     def emit(self, result: MappingResult | None, inputs: dict[str, Any]) -> None:
         """Write the result to standard output with ``-o -`` (JSON Lines were streamed)."""
         if self.to_stdout and self.fmt != "jsonl" and result is not None:
-            out = sys.stdout.buffer
-            out.write(self._content(result, inputs, ()))
-            out.flush()
+            write_fully(standard_output(), self._content(result, inputs, ()))
 
     def _content(
         self, result: MappingResult | None, inputs: dict[str, Any], order: Sequence[str]
