@@ -9,9 +9,12 @@ The convention the documents follow:
   block creates (``cat > settings.toml <<'EOF'``) is there for the later ones.
   The directory holds links to the repository's top-level files and folders
   (``plugins/...`` paths work) and ``.venv`` links to the running environment,
-  so both ``sosbox`` and ``.venv/bin/sosbox`` are the installed command, as
+  so ``sosbox``, ``.venv/bin/sosbox`` and ``. .venv/bin/activate`` work as
   after the README's installation.  Commands write only into the directory
-  (``-o out/...``), never through the links.
+  (``-o out/...``), never through the links, and never to the demo's
+  ``out/plaza1.*`` outside the README's demo command.
+* Every page that runs a bare ``sosbox`` says first how to get it on ``PATH``
+  (``. .venv/bin/activate``).
 * A block must exit with status 0, or with the status an HTML comment
   ``<!-- docs-test: exit N -->`` on the line before it documents.
 * ``<!-- docs-test: skip REASON -->`` on the line before a block skips it
@@ -22,10 +25,12 @@ The convention the documents follow:
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import subprocess
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -110,24 +115,124 @@ def test_the_parser_reads_markers(tmp_path: Path) -> None:
     ]
 
 
-@pytest.mark.parametrize("block", BLOCKS, ids=[b.where for b in BLOCKS])
-def test_the_block_runs_as_printed(block: Block, workdirs: dict[Path, Path]) -> None:
-    if block.skip is not None:
-        pytest.skip(f"{block.where}: {block.skip}")
+Run = Callable[[Block], "subprocess.CompletedProcess[str]"]
+
+
+@pytest.fixture(scope="module")
+def run(workdirs: dict[Path, Path]) -> Run:
+    """Runs a block in its document's directory, once: later tests read its outputs."""
+    done: dict[str, subprocess.CompletedProcess[str]] = {}
     env = {
         **os.environ,
         "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}",
         "MPLBACKEND": "Agg",
     }
-    proc = subprocess.run(
-        ["bash", "-e", "-o", "pipefail", "-c", block.text],
-        cwd=workdirs[block.document],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+
+    def run_once(block: Block) -> subprocess.CompletedProcess[str]:
+        if block.where not in done:
+            done[block.where] = subprocess.run(
+                ["bash", "-e", "-o", "pipefail", "-c", block.text],
+                cwd=workdirs[block.document],
+                env=env,
+                capture_output=True,
+                text=True,
+                timeout=600,
+            )
+        return done[block.where]
+
+    return run_once
+
+
+@pytest.mark.parametrize("block", BLOCKS, ids=[b.where for b in BLOCKS])
+def test_the_block_runs_as_printed(block: Block, run: Run) -> None:
+    if block.skip is not None:
+        pytest.skip(f"{block.where}: {block.skip}")
+    proc = run(block)
     assert proc.returncode == block.status, (
         f"{block.where} exited {proc.returncode}, expected {block.status}\n"
         f"--- block\n{block.text}--- stdout\n{proc.stdout[-3000:]}--- stderr\n{proc.stderr[-3000:]}"
     )
+
+
+#: The demo's settings (Makefile, target ``demo``).
+DEMO = "--model scale --error-bound 1 --outliers auto --min-size 0.01"
+
+
+def test_only_the_readme_demo_writes_the_demo_outputs() -> None:
+    writers = [b for b in BLOCKS if "out/plaza1." in b.text]
+    assert writers
+    for block in writers:
+        assert block.document.name == "README.md", block.where
+        assert "make demo" in block.text or DEMO in " ".join(block.text.split()), block.where
+
+
+def test_the_first_range_mapping_command_finds_every_beacon(
+    run: Run, workdirs: dict[Path, Path]
+) -> None:
+    document = ROOT / "docs" / "range-mapping.md"
+    first = next(b for b in BLOCKS if b.document == document and b.skip is None)
+    proc = run(first)
+    assert proc.returncode == 0, proc.stderr
+    output = re.search(r"-o (\S+\.json)\b", first.text)
+    assert output, first.text
+    beacons = json.loads((workdirs[document] / output[1]).read_text())["beacons"]
+    found = [(b["id"], b["status"], b["contains_truth"]) for b in beacons]
+    assert found == [(b["id"], "ok", True) for b in beacons] and len(found) == 4, found
+
+
+_ACTIVATE = ". .venv/bin/activate"
+_INLINE_COMMAND = re.compile(r"`sosbox [a-z-]")
+_SHELL_COMMAND = re.compile(r"(?:^|[|;&(])\s*sosbox\b")
+
+
+def first_bare_command(document: Path, start: int = 1) -> int | None:
+    """The line of the first bare ``sosbox`` command from line ``start`` on, if any.
+
+    A shell line that starts a command with ``sosbox`` (not ``.venv/bin/sosbox``)
+    or inline code such as ``sosbox map`` anywhere.
+    """
+    shell = {
+        b.line + 1 + k for b in shell_blocks(document) for k in range(len(b.text.splitlines()))
+    }
+    lines = document.read_text(encoding="utf-8").splitlines()
+    for n, line in enumerate(lines[start - 1 :], start):
+        code = line.split("#", 1)[0] if n in shell else ""
+        if _SHELL_COMMAND.search(code) or _INLINE_COMMAND.search(line):
+            return n
+    return None
+
+
+SETUP_PAGES = {
+    "README.md": "## Quick start",
+    "docs/index.md": "",
+    "docs/tutorial.md": "",
+    "docs/range-mapping.md": "",
+    "docs/howto-constraint-plugin.md": "",
+}
+
+
+@pytest.mark.parametrize("name", sorted(SETUP_PAGES))
+def test_activation_comes_before_the_first_bare_sosbox(name: str) -> None:
+    document = ROOT / name
+    lines = document.read_text(encoding="utf-8").splitlines()
+    start = next(n for n, line in enumerate(lines, 1) if line.startswith(SETUP_PAGES[name]))
+    bare = first_bare_command(document, start)
+    assert bare is not None, f"{name}: no bare sosbox command"
+    told = next((n for n, line in enumerate(lines, 1) if n >= start and _ACTIVATE in line), None)
+    assert told is not None and told < bare, (
+        f"{name}:{bare} runs a bare sosbox before the page says to activate .venv ({told})"
+    )
+
+
+def test_the_bare_command_finder(tmp_path: Path) -> None:
+    doc = tmp_path / "doc.md"
+    doc.write_text(
+        "sosbox is a library; the `sosbox` group.\n"  # 1: prose, not commands
+        "```bash\n.venv/bin/sosbox map x  # sosbox y\n```\n"  # 3: the full path
+        "```python\nimport sosbox\n```\n"  # 6
+        "```bash\nls | sosbox map\n```\n"  # 9: a bare command
+        "then `sosbox plugins`\n",  # 11
+        encoding="utf-8",
+    )
+    assert first_bare_command(doc) == 9
+    assert first_bare_command(doc, 10) == 11
