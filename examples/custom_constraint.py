@@ -18,7 +18,8 @@ separable, and the ``auto`` backend decides it by solving the SDP (the
 undecided) instead of in closed form.
 
 The script declares the family with sympy, simulates noise-free echoes of a
-known reflector, runs ``sosbox.search``, prints the best box and asserts that it
+known reflector, checks that the reflector satisfies them
+(``family.check_point``), runs ``sosbox.search``, prints the best box and asserts that it
 contains the truth.  It then reruns the search with exact (rational) certificate
 verification, which is available because every Gram entry is a polynomial in
 the measurement parameters.
@@ -95,6 +96,10 @@ def main() -> None:
     theta = simulate()
     # The relaxation needs L > |T - R| (a real ellipse); check the simulation.
     assert np.all(theta[:, 4] > np.linalg.norm(theta[:, 0:2] - theta[:, 2:4], axis=1))
+    # Before searching: the known reflector must satisfy every echo's constraint.
+    check = family.check_point(TRUTH, theta)
+    assert check.ok, check
+    print(f"the reflector satisfies every echo: {check.ok}")
 
     result = sosbox.search(family, theta, INITIAL_BOX, min_size=MIN_SIZE)
     describe(result)

@@ -1,7 +1,10 @@
 """Run every script in examples/ as a user would and check what it prints.
 
 Also run the Python blocks of docs/tutorial.md in order, in one fresh
-interpreter, and compare what they print with their ``# ->`` comments.
+interpreter, and compare what they print with their ``# ->`` comments; the
+same for the blocks of docs/howto-constraint-plugin.md marked
+``<!-- docs-test: run -->`` on the line before (the others are files of the
+plugin the reader writes).
 """
 
 from __future__ import annotations
@@ -17,11 +20,13 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
 TUTORIAL = ROOT / "docs" / "tutorial.md"
+HOWTO = ROOT / "docs" / "howto-constraint-plugin.md"
 
 #: Lines (or line prefixes) each example must print.
 EXPECTED: dict[str, list[str]] = {
     "custom_constraint.py": [
         "separable: False",
+        "the reflector satisfies every echo: True",
         "best box: [",
         "stop reason: exhausted;",
         "contains truth: True",
@@ -80,14 +85,18 @@ def test_example_runs(name: str) -> None:
         assert int(rows["diagonal-dominance"][4]) >= int(rows["auto"][4])
 
 
-#: Executes the ```python blocks of a Markdown file given as argv[1] in one
+#: Executes the ```python blocks of a Markdown file given as argv[1] (with
+#: argv[2] "marked": only those marked ``<!-- docs-test: run -->``) in one
 #: namespace and prints "MISMATCH ..." for each ``# ->`` comment (continued by
 #: ``#     ...`` lines) that differs from the corresponding printed line.
 _DOC_RUNNER = r"""
 import contextlib, io, pathlib, re, sys
 text = pathlib.Path(sys.argv[1]).read_text()
 namespace = {"__name__": "__tutorial__"}
-for i, code in enumerate(re.findall(r"```python\n(.*?)```", text, re.S)):
+blocks = re.findall(r"(<!-- docs-test: run -->\n)?```python\n(.*?)```", text, re.S)
+if sys.argv[2:] == ["marked"]:
+    blocks = [b for b in blocks if b[0]]
+for i, (_, code) in enumerate(blocks):
     expected = []
     for line in code.splitlines():
         match = re.search(r"# -> (.*)$", line)
@@ -103,7 +112,7 @@ for i, code in enumerate(re.findall(r"```python\n(.*?)```", text, re.S)):
         have = got[k] if k < len(got) else "<nothing printed>"
         if have != want:
             print(f"MISMATCH block {i} line {k}: expected {want!r}, got {have!r}")
-print("DONE")
+print(f"DONE {len(blocks)}")
 """
 
 
@@ -118,7 +127,22 @@ def test_tutorial_code_blocks() -> None:
     )
     assert proc.returncode == 0, proc.stderr
     assert "MISMATCH" not in proc.stdout, proc.stdout
-    assert proc.stdout.rstrip().endswith("DONE")
+    assert re.search(r"DONE \d+$", proc.stdout.rstrip())
+
+
+def test_constraint_howto_code_blocks() -> None:
+    """The how-to's runnable blocks: the known-point check catches the reversed cone."""
+    proc = subprocess.run(
+        [sys.executable, "-c", _DOC_RUNNER, str(HOWTO), "marked"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "MISMATCH" not in proc.stdout, proc.stdout
+    assert proc.stdout.rstrip().endswith("DONE 4")
 
 
 def test_readme_python_example() -> None:

@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from sosbox.core.box import Box
     from sosbox.core.certificate import Certificate, verify_certificate
     from sosbox.core.decisions import Decisions, Status
+    from sosbox.core.point_check import PointCheck
     from sosbox.core.polynomial import polynomial_family
     from sosbox.core.settings import Settings
     from sosbox.core.template import FamilyTemplate, GramTemplate
@@ -48,6 +49,7 @@ _LAZY = {
     "Decisions": "sosbox.core.decisions",
     "Status": "sosbox.core.decisions",
     "polynomial_family": "sosbox.core.polynomial",
+    "PointCheck": "sosbox.core.point_check",
     "Settings": "sosbox.core.settings",
     "FamilyTemplate": "sosbox.core.template",
     "GramTemplate": "sosbox.core.template",
@@ -77,6 +79,7 @@ __all__ = [
     "FamilyTemplate",
     "GramTemplate",
     "PluginError",
+    "PointCheck",
     "QuadraticConstraint",
     "SearchResult",
     "Settings",

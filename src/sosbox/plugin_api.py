@@ -9,7 +9,8 @@ plugin needs is re-exported here, from where it lives::
 * hooks and records: :data:`hookimpl`, :class:`CliCommand`,
   :class:`ConstraintFamilySpec`, :class:`BackendSpec`, :class:`SplitStrategy`;
 * families: :class:`QuadraticConstraint`, :class:`ConstraintFamily`,
-  :class:`FamilyTemplate`, :class:`GramTemplate`;
+  :class:`FamilyTemplate`, :class:`GramTemplate`, :class:`PointCheck` (what
+  ``check_point`` returns);
 * searching: :func:`search`, :func:`search_split` (one search split into
   subtrees on an executor), :func:`get_registry`, :class:`Settings`,
   :func:`load_toml`, :class:`SearchResult`, :class:`Cluster`,
@@ -75,6 +76,7 @@ if TYPE_CHECKING:
         settings_overrides,
     )
     from sosbox.core.box import Box, points_in_boxes
+    from sosbox.core.point_check import PointCheck
     from sosbox.core.recentre import (
         Recentred,
         exact_origin,
@@ -104,6 +106,7 @@ _LAZY = {
     "ConstraintFamily": "sosbox.symbolic.quadratic",
     "FamilyTemplate": "sosbox.core.template",
     "GramTemplate": "sosbox.core.template",
+    "PointCheck": "sosbox.core.point_check",
     "Settings": "sosbox.core.settings",
     "load_toml": "sosbox.core.settings",
     "SearchResult": "sosbox.engine.result",
@@ -164,6 +167,7 @@ __all__ = [
     "GramTemplate",
     "LevelReport",
     "PluginError",
+    "PointCheck",
     "ProgressCallback",
     "ProgressDisplay",
     "QuadraticConstraint",

@@ -12,6 +12,7 @@ import pytest
 import sosbox
 from sosbox.plugins.manager import get_registry
 from sosbox_range.families import FAMILY_NAMES, build_family, family_name, family_parameters
+from sosbox_range.models import ScaledRange
 
 
 def quad_form(F: np.ndarray, x: np.ndarray) -> float:
@@ -47,6 +48,37 @@ def test_bounded_family_is_the_annulus(dim: int) -> None:
         assert quad_form(outer[k], x) == pytest.approx((r[k] + e) ** 2 - d2, abs=1e-9)
         assert quad_form(inner[k], x) == pytest.approx(d2 - max(r[k] - e, 0) ** 2, abs=1e-9)
     assert [c.kind for c in fam.constraints] == ["ge", "ge"] and fam.separable
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_check_point_gives_the_band_s_closed_form(dim: int) -> None:
+    """At a beacon: ``(r + e)^2 - d^2``, ``d^2 - r_lo^2``, violated where ``|d - r| > e``."""
+    rng = np.random.default_rng(20 + dim)
+    pos, x = rng.normal(size=(40, dim)) * 10, rng.normal(size=dim) * 10
+    d = np.linalg.norm(x - pos, axis=1)
+    r = np.maximum(d + rng.uniform(-3.0, 3.0, 40), 0.0)
+    e = 2.0
+    check = build_family(family_name(dim, e)).check_point(x, family_parameters(pos, r, e))
+    expected = np.column_stack([(r + e) ** 2 - d**2, d**2 - np.maximum(r - e, 0.0) ** 2])
+    np.testing.assert_allclose(check.values, expected, rtol=1e-9, atol=1e-9)
+    assert set(check.rows_violated) == set(np.flatnonzero(np.abs(d - r) > e + 1e-9))
+    assert check.rows_violated and check.kinds == ("ge", "ge")
+
+
+def test_check_point_of_the_scale_family_at_the_true_scale() -> None:
+    """``(s r + e)^2 - d^2`` and ``d^2 - (a s - b)^2``: all hold for ranges read ``1 / s`` long."""
+    rng = np.random.default_rng(7)
+    pos, x, s = rng.normal(size=(30, 2)) * 10, np.array([3.0, -4.0]), 0.934
+    d = np.linalg.norm(x - pos, axis=1)
+    r = (d + rng.uniform(-0.9, 0.9, 30)) / s
+    model = ScaledRange(1.0, (0.8, 1.2))
+    theta = model.parameters(pos, r)
+    check = build_family(model.family(2)).check_point({"x": 3.0, "y": -4.0, "s": s}, theta)
+    a, b = theta[:, 4], theta[:, 5]
+    expected = np.column_stack([(s * r + 1.0) ** 2 - d**2, d**2 - (a * s - b) ** 2])
+    np.testing.assert_allclose(check.values, expected, rtol=1e-9, atol=1e-9)
+    assert check.ok
+    assert not build_family(model.family(2)).check_point([3.0, -4.0, 1.1], theta).ok
 
 
 def test_families_are_cached_per_process() -> None:

@@ -18,6 +18,7 @@ import numpy as np
 
 from sosbox.core.box import FloatArray
 from sosbox.core.normal_form import transform_abs
+from sosbox.core.point_check import DEFAULT_TOLERANCE, PointCheck, as_point, constraint_names
 from sosbox.errors import ConfigError, DataError
 
 Kind = Literal["eq", "ge"]
@@ -133,6 +134,61 @@ class FamilyTemplate:
             row = int(np.argmax(bad.any(axis=1)))
             raise ConfigError(f"family {self.name!r}: measurement {row} has a non-finite parameter")
         return arr
+
+    def check_point(
+        self,
+        unknowns: Any,
+        parameters: Any,
+        *,
+        names: Sequence[str] | None = None,
+        tolerance: float = DEFAULT_TOLERANCE,
+    ) -> PointCheck:
+        """Evaluate every constraint at a known point, for one or all measurement rows.
+
+        ``f_ij = Q^T F_j(theta_i) Q`` with ``Q = (x, 1)``; see
+        :class:`~sosbox.core.point_check.PointCheck` for when a value holds.
+
+        Parameters
+        ----------
+        unknowns
+            The point ``x``: ``n`` values in the order of :attr:`variables`, or a
+            mapping from variable names to values.
+        parameters
+            ``(N, p)`` measurement rows, or one row of ``p`` values.
+        names
+            One name per constraint for the report (default ``"0"``, ``"1"``, ...).
+        tolerance
+            Relative tolerance ``tau >= 0`` on the terms' magnitude.
+
+        Raises
+        ------
+        ConfigError
+            For a point, parameters, names or tolerance of the wrong form.
+        """
+        point = as_point(unknowns, self.variables, self.name)
+        rows = np.asarray(parameters, dtype=np.float64)
+        if rows.ndim == 1 and self.n_parameters > 1:
+            rows = rows[None, :]
+        theta = self.check_parameters(rows)
+        if not (np.isfinite(tolerance) and tolerance >= 0):
+            raise ConfigError(f"family {self.name!r}: tolerance must be >= 0, got {tolerance!r}")
+        q = np.append(point, 1.0)
+        grams = [(c.gram(theta), c.gram_abs(theta)) for c in self.constraints]
+        values = np.column_stack([np.einsum("i,nij,j->n", q, F, q) for F, _ in grams])
+        magnitude = np.abs(q)
+        scales = np.column_stack(
+            [np.einsum("i,nij,j->n", magnitude, A, magnitude) for _, A in grams]
+        )
+        return PointCheck(
+            family=self.name,
+            variables=self.variables,
+            point=tuple(float(v) for v in point),
+            names=constraint_names(names, len(self.constraints), self.name),
+            kinds=tuple(c.kind for c in self.constraints),
+            values=values,
+            scales=scales,
+            tolerance=float(tolerance),
+        )
 
     def check_scale(self, parameters: FloatArray, lo: FloatArray, hi: FloatArray) -> None:
         """Refuse data too large for double precision on the box ``[lo, hi]``.

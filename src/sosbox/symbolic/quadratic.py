@@ -23,6 +23,7 @@ import numpy as np
 import sympy
 
 from sosbox.core.box import FloatArray
+from sosbox.core.point_check import DEFAULT_TOLERANCE, PointCheck
 from sosbox.core.polynomial import ExactTerms, exact_gram_of
 from sosbox.core.template import ExactGram, FamilyTemplate, GramTemplate, Kind
 from sosbox.errors import SymbolicError
@@ -274,6 +275,20 @@ class ConstraintFamily:
     def gram(self, parameters: FloatArray, index: int = 0) -> FloatArray:
         """Evaluate constraint ``index``'s Gram matrices for ``(N, p)`` parameters."""
         return self._template.constraints[index].gram(self._template.check_parameters(parameters))
+
+    def check_point(
+        self,
+        unknowns: Any,
+        parameters: Any,
+        *,
+        names: Sequence[str] | None = None,
+        tolerance: float = DEFAULT_TOLERANCE,
+    ) -> PointCheck:
+        """Every constraint at a known point: :meth:`FamilyTemplate.check_point`.
+
+        ``unknowns`` may also map the variables' symbols to values.
+        """
+        return self._template.check_point(unknowns, parameters, names=names, tolerance=tolerance)
 
     def __repr__(self) -> str:
         return (
