@@ -149,9 +149,10 @@ def test_3d_json_and_jsonl_lines_match_the_schema(sosbox_cli: Cli, tmp_path: Pat
     doc = json.loads(js.read_text())
     assert doc["units"]["size"] == "m^3"
     _check(doc)
-    line = _validator("#/$defs/beacon")
+    line = _validator("#/$defs/jsonl_line")
     for text in jl.read_text().splitlines():
         assert not list(line.iter_errors(json.loads(text)))
+        assert not line.is_valid({k: v for k, v in json.loads(text).items() if k != "fingerprint"})
 
 
 def test_the_schema_rejects_what_the_format_does_not_allow(plaza_json: dict[str, Any]) -> None:

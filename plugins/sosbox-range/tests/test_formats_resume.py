@@ -14,7 +14,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from cli_support import BEACONS_2D, Run
+from bad_input_support import assert_refused_in_process
+from cli_support import BEACONS_2D, Run, run_sosbox
 
 from sosbox_range.data import load_measurements, plaza1
 from sosbox_range.jsonl_stream import read_lines, read_stream
@@ -28,19 +29,22 @@ PLAZA = ("--error-bound", "4", "--outliers", "0.2", "--min-size", "0.02", "--qui
 
 
 def _untimed(beacons: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The beacon objects without ``elapsed`` and a JSON Lines line's ``fingerprint``."""
     for b in beacons:
         b.pop("elapsed")
+        b.pop("fingerprint", None)
     return beacons
 
 
 def _lines(path: Path) -> list[dict[str, Any]]:
-    return _untimed([json.loads(line) for line in path.read_text().splitlines()])
+    lines = [json.loads(line) for line in path.read_text().splitlines()]
+    assert all("fingerprint" in b for b in lines)
+    return _untimed(lines)
 
 
 @pytest.fixture(scope="module")
 def plaza_serial(tmp_path_factory: pytest.TempPathFactory) -> list[dict[str, Any]]:
     """The beacons of an uninterrupted serial JSON run on Plaza1 (timings removed)."""
-    from cli_support import run_sosbox
 
     out = tmp_path_factory.mktemp("serial") / "serial.json"
     run = run_sosbox("map", plaza1().ranges, *PLAZA, "-o", out)
@@ -131,25 +135,37 @@ def test_resume_without_a_file_maps_everything_and_with_all_beacons_maps_nothing
     assert "3 beacons resumed from" in run.stdout
 
 
+def _good_line(ranges: Path, tmp_path: Path) -> bytes:
+    """The line of beacon A, as ``sosbox map -o FILE.jsonl`` writes it (default settings)."""
+    out = tmp_path / "a.jsonl"
+    assert run_sosbox("map", ranges, "--beacon", "A", "-o", out, "--quiet").returncode == 0
+    return out.read_bytes()
+
+
 @pytest.mark.parametrize(
     ("content", "message"),
     [
-        (b'{"id": "A"}\nnot json\n', "line 2: not a beacon line"),
-        (b'{"id": "A"}\n{"id": "A"}\n', "line 2: beacon 'A' appears twice"),
-        (b'{"id": "Z"}\n', "holds beacon 'Z', which this run does not map"),
-        (b"[1, 2]\n", "line 1: not a beacon line of `sosbox map --format jsonl` (no string id)"),
+        (lambda a: a + b"not json\n", "line 2: not a beacon line"),
+        (lambda a: a + a, "line 2: beacon 'A' appears twice"),
+        (lambda a: a.replace(b'"id": "A"', b'"id": "Z"'), "holds beacon 'Z', which this run"),
+        (lambda a: b"[1, 2]\n", "line 1: not a beacon line of `sosbox map --format jsonl` (no"),
+        (lambda a: b'{"id": "A"}\n', "has no fingerprint (written by an older sosbox-range, or"),
     ],
+    ids=["not json", "twice", "foreign", "not an object", "no fingerprint"],
 )
 def test_resume_refuses_a_file_of_another_kind_and_leaves_it_alone(
-    sosbox_cli: Cli, data2d: tuple[Path, Path], tmp_path: Path, content: bytes, message: str
+    data2d: tuple[Path, Path],
+    tmp_path: Path,
+    content: Callable[[bytes], bytes],
+    message: str,
+    capsys: pytest.CaptureFixture[str],
 ) -> None:
     ranges, _ = data2d
     out = tmp_path / "r.jsonl"
-    out.write_bytes(content)
-    run = sosbox_cli("map", ranges, "-o", out, "--resume")
-    assert run.returncode == 2
-    assert len(run.stderr.splitlines()) == 1 and message in run.stderr, run.stderr
-    assert out.read_bytes() == content
+    out.write_bytes(content(_good_line(ranges, tmp_path)))
+    assert_refused_in_process(
+        "map", [str(ranges), "-o", str(out), "--resume"], tmp_path, message, capsys
+    )
 
 
 @pytest.mark.parametrize(

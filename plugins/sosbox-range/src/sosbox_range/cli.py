@@ -395,7 +395,7 @@ def run(args: argparse.Namespace) -> int:
     truth = load_truth(args.truth, data.dim) if args.truth else None
     trajectory = load_trajectory(args.trajectory) if args.trajectory else None
     selected = data.select(cfg.beacons)
-    todo = plan.remaining(selected.ids)  # all of them unless --resume found some
+    todo = plan.remaining(selected, cfg.options, truth)  # all of them unless --resume found some
     cfg.options.model.template(data.dim)  # built once here; pool workers fork from a warm server
 
     level = verbosity(args)
@@ -457,15 +457,19 @@ def run(args: argparse.Namespace) -> int:
             )
 
         files.append((args.plot, draw))
-    output.write_together(files)
+    try:
+        output.write_together(files)
+    except ConfigError as exc:
+        raise plan.explain(exc) from None
     plan.emit(result, inputs)
-    table = sys.stderr if plan.to_stdout else sys.stdout
+    lines = []
     if result is not None:
         _warn_failed(result)
-        if not args.quiet:
-            print(output.format_table(result), file=table)
-    if plan.resumed.beacons and not args.quiet:
-        print(f"{len(plan.resumed.beacons)} beacons resumed from {args.output}", file=table)
+        lines.append(output.format_table(result))
+    if plan.resumed.beacons:
+        lines.append(f"{len(plan.resumed.beacons)} beacons resumed from {args.output}")
+    if not args.quiet:
+        plan.show(lines)
     hint = statuses_hint(plan.statuses(result))
     if hint is not None:
         print(f"sosbox: hint: {hint}", file=sys.stderr)

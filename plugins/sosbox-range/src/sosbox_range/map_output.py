@@ -1,27 +1,33 @@
 """Where and how ``sosbox map`` writes its result: format, standard output, streaming, resume.
 
 :meth:`OutputPlan.from_args` checks the output flags before any work (and
-reads the file to resume); :meth:`OutputPlan.on_result` streams a JSON Lines
-file as beacons finish; :meth:`OutputPlan.files` and :meth:`OutputPlan.emit`
-write the result at the end.  A JSON Lines file written in place holds the
-lines in completion order while the run goes on; at the end it is replaced
-(atomically) by the same lines in beacon order, those of a resumed run
-included, so it does not depend on the order the beacons finished in.
+reads the file to resume); :meth:`OutputPlan.remaining` refuses a file to
+resume that another run wrote (:mod:`sosbox_range.fingerprint`);
+:meth:`OutputPlan.on_result` streams a JSON Lines file as beacons finish;
+:meth:`OutputPlan.files` and :meth:`OutputPlan.emit` write the result at the
+end.  A JSON Lines file written in place holds the lines in completion order
+while the run goes on; at the end it is replaced (atomically) by the same
+lines in beacon order, those of a resumed run included, so it does not depend
+on the order the beacons finished in.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 from sosbox.plugin_api import ConfigError, Writer
+from sosbox_range.fingerprint import RunFingerprint
 from sosbox_range.formats import STDOUT, check_crs, choose_format, render
-from sosbox_range.jsonl_stream import JsonlStream, Resumed, read_stream
-from sosbox_range.mapping import BeaconOutcome, MappingResult
+from sosbox_range.jsonl_stream import JsonlStream, Resumed, abandon, read_stream
+from sosbox_range.mapping import BeaconOutcome, MapOptions, MappingResult
 from sosbox_range.output import beacon_to_dict, to_dict
+
+if TYPE_CHECKING:
+    from sosbox_range.data import Measurements
 
 __all__ = ["OutputPlan"]
 
@@ -42,6 +48,11 @@ class OutputPlan:
         Whether every beacon's leaves are written (``leaf_boxes``).
     resumed
         The beacons of the file resumed (empty without ``--resume``).
+    stream
+        The JSON Lines stream (``jsonl`` output only).
+    fingerprint
+        The run's fingerprint, added to every JSON Lines line (None: no
+        ``fingerprint`` member; set by :meth:`remaining`).
     """
 
     path: str | None
@@ -50,6 +61,7 @@ class OutputPlan:
     leaves: bool = False
     resumed: Resumed = field(default_factory=Resumed)
     stream: JsonlStream | None = None
+    fingerprint: RunFingerprint | None = None
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> OutputPlan:
@@ -63,6 +75,8 @@ class OutputPlan:
             file (or with ``--plot``).
         DataError
             The file to resume is not a JSON Lines result.
+        ConfigError
+            The file to resume has no fingerprint.
         """
         path = args.output
         fmt = choose_format(args.format, path)
@@ -93,27 +107,55 @@ class OutputPlan:
         """Whether the result goes to standard output (the table then goes to stderr)."""
         return self.path == STDOUT
 
-    def remaining(self, ids: Sequence[str]) -> list[str]:
-        """The beacons of ``ids`` still to map; refuse a resumed file of other beacons.
+    def remaining(
+        self,
+        data: Measurements,
+        options: MapOptions | None = None,
+        truth: Mapping[str, Sequence[float]] | None = None,
+    ) -> list[str]:
+        """The beacons of ``data`` still to map; refuse a resumed file another run wrote.
+
+        With ``options``, a JSON Lines output gets the run's fingerprint
+        (:class:`~sosbox_range.fingerprint.RunFingerprint`): every resumed line's
+        must equal it, and every new line carries it.  A warning line on stderr
+        lists the resumed lines not kept.
 
         Raises
         ------
         ConfigError
-            The resumed file holds a beacon that is not among ``ids`` (it was
-            written by another run).
+            The resumed file holds a beacon that ``data`` does not, or a line
+            whose settings, measurements or truth differ from this run's.
         """
+        ids = data.ids
         foreign = [i for i in self.resumed.beacons if i not in ids]
         if foreign:
             raise ConfigError(
                 f"--resume: {self.path} holds beacon {foreign[0]!r}, which this run does not "
                 f"map (beacons: {', '.join(ids)}); was it written by another run?"
             )
+        if options is not None and self.stream is not None:
+            self.fingerprint = RunFingerprint.of(options, data, truth, self.leaves)
+            self.fingerprint.check(str(self.path), self.resumed.beacons)
+        dropped = self.dropped_warning()
+        if dropped is not None:
+            print(f"sosbox: warning: {dropped}", file=sys.stderr)
         return [i for i in ids if i not in self.resumed.beacons]
+
+    def dropped_warning(self) -> str | None:
+        """One line for the resumed file's lines that are not kept (None if none)."""
+        dropped = self.resumed.dropped
+        if not dropped:
+            return None
+        which = "; ".join(f"line {d.line} (beacon {d.id!r}): {d.reason}" for d in dropped)
+        return f"--resume: {self.path}: not kept (the beacon is mapped again): {which}"
 
     def on_result(self, result: BeaconOutcome) -> None:
         """Stream ``result``'s line (JSON Lines output only)."""
         if self.stream is not None:
-            self.stream.write(beacon_to_dict(result, self.leaves))
+            line = beacon_to_dict(result, self.leaves)
+            if self.fingerprint is not None:
+                line["fingerprint"] = self.fingerprint.member(result.id)
+            self.stream.write(line)
 
     def close(self) -> None:
         """Close the stream (after the run, or when it fails)."""
@@ -145,8 +187,44 @@ class OutputPlan:
         """Write the result to standard output with ``-o -`` (JSON Lines were streamed)."""
         if self.to_stdout and self.fmt != "jsonl" and result is not None:
             out = sys.stdout.buffer
-            out.write(self._content(result, inputs, ()))
-            out.flush()
+            data = self._content(result, inputs, ())
+            try:
+                out.write(data)
+                out.flush()
+            except OSError as exc:
+                abandon(out)
+                raise ConfigError(
+                    f"-o -: cannot write to standard output ({exc.strerror or exc})"
+                ) from None
+
+    def show(self, lines: Sequence[str]) -> None:
+        """Print ``lines`` (the table) to stdout, or to stderr with ``-o -``.
+
+        Raises
+        ------
+        ConfigError
+            The stream cannot take them (a full disk).
+        """
+        if not lines:
+            return
+        stream = sys.stderr if self.to_stdout else sys.stdout
+        try:
+            print("\n".join(lines), file=stream)
+            stream.flush()
+        except OSError as exc:
+            abandon(stream)
+            raise ConfigError(f"cannot write the table ({exc.strerror or exc})") from None
+
+    def explain(self, error: ConfigError) -> ConfigError:
+        """``error`` of the final write, saying what a streamed JSON Lines file still holds."""
+        if self.stream is None or self.to_stdout:
+            return error
+        if not (self.stream.lines or self.resumed.lines):
+            return error
+        return ConfigError(
+            f"{error}; {self.path} keeps every beacon streamed (in completion order): "
+            "make room and run again with --resume"
+        )
 
     def _content(
         self, result: MappingResult | None, inputs: dict[str, Any], order: Sequence[str]
