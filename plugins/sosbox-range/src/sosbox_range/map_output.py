@@ -213,7 +213,10 @@ class OutputPlan:
             stream.flush()
         except OSError as exc:
             abandon(stream)
-            raise ConfigError(f"cannot write the table ({exc.strerror or exc})") from None
+            where = "standard error" if self.to_stdout else "standard output"
+            raise ConfigError(
+                f"cannot write the table to {where} ({exc.strerror or exc})"
+            ) from None
 
     def explain(self, error: ConfigError) -> ConfigError:
         """``error`` of the final write, saying what a streamed JSON Lines file still holds."""
