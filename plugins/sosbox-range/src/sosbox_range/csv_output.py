@@ -6,8 +6,11 @@ estimate), the counts ``n_measurements``, ``outliers_tolerated``, ``outliers``
 (certified in the box), ``leaves`` and ``clusters``; ``scale_lo``,
 ``scale_hi`` when a beacon has a certified scale interval; ``elapsed`` (s);
 with a truth file ``truth_x`` ..., ``error`` (m) and ``contains_truth``;
-``message`` last.  A value that does not exist (no box) is an empty cell;
-numbers are written with all their digits (Python's shortest round-trip form).
+``message`` last.  Text cells (``id``, ``method``, ``status``,
+``contains_truth``, ``message``) are quoted and numbers are not, so a reader
+can tell an id ``007`` from the number 7 (``csv.QUOTE_NONNUMERIC``); a value
+that does not exist (no box) is an empty quoted cell ``""``.  Numbers are
+written with all their digits (Python's shortest round-trip form).
 """
 
 from __future__ import annotations
@@ -16,6 +19,8 @@ import csv
 import io
 from collections.abc import Sequence
 from typing import Any
+
+import numpy as np
 
 __all__ = ["columns", "csv_text", "row"]
 
@@ -37,13 +42,16 @@ def columns(dim: int, with_scale: bool, with_truth: bool) -> list[str]:
     return [*head, "message"]
 
 
-def _cell(value: Any) -> str:
+def _cell(value: Any) -> str | int | float:
+    """A cell: numbers as they are (unquoted), everything else as text (quoted)."""
+    if isinstance(value, np.generic):
+        value = value.item()
     if value is None:
         return ""
     if isinstance(value, bool):
         return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value)
+    if isinstance(value, int | float):
+        return value
     return str(value)
 
 
@@ -51,7 +59,9 @@ def _values(values: Sequence[Any] | None, dim: int) -> list[Any]:
     return [None] * dim if values is None else list(values)
 
 
-def row(beacon: dict[str, Any], dim: int, with_scale: bool, with_truth: bool) -> list[str]:
+def row(
+    beacon: dict[str, Any], dim: int, with_scale: bool, with_truth: bool
+) -> list[str | int | float]:
     """The cells of one ``beacons[]`` entry, in the order of :func:`columns`."""
     box = beacon.get("box")
     cells: list[Any] = [beacon["id"], beacon["method"], beacon["status"]]
@@ -78,7 +88,7 @@ def csv_text(doc: dict[str, Any]) -> str:
     with_scale = any("scale" in b for b in beacons)
     with_truth = any("truth" in b for b in beacons)
     out = io.StringIO()
-    writer = csv.writer(out, lineterminator="\n")
+    writer = csv.writer(out, lineterminator="\n", quoting=csv.QUOTE_NONNUMERIC)
     writer.writerow(columns(dim, with_scale, with_truth))
     for b in beacons:
         writer.writerow(row(b, dim, with_scale, with_truth))
