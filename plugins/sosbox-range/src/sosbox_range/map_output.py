@@ -110,12 +110,12 @@ class OutputPlan:
     def remaining(
         self,
         data: Measurements,
-        options: MapOptions | None = None,
+        options: MapOptions,
         truth: Mapping[str, Sequence[float]] | None = None,
     ) -> list[str]:
         """The beacons of ``data`` still to map; refuse a resumed file another run wrote.
 
-        With ``options``, a JSON Lines output gets the run's fingerprint
+        A JSON Lines output gets the run's fingerprint
         (:class:`~sosbox_range.fingerprint.RunFingerprint`): every resumed line's
         must equal it, and every new line carries it.  A warning line on stderr
         lists the resumed lines not kept.
@@ -133,7 +133,7 @@ class OutputPlan:
                 f"--resume: {self.path} holds beacon {foreign[0]!r}, which this run does not "
                 f"map (beacons: {', '.join(ids)}); was it written by another run?"
             )
-        if options is not None and self.stream is not None:
+        if self.stream is not None:
             self.fingerprint = RunFingerprint.of(options, data, truth, self.leaves)
             self.fingerprint.check(str(self.path), self.resumed.beacons)
         dropped = self.dropped_warning()
