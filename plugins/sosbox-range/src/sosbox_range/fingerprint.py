@@ -166,22 +166,31 @@ def _shown(key: str, value: Any) -> str:
 _MISSING = object()
 
 
-def _first_difference(old: Mapping[str, Any], new: Mapping[str, Any]) -> tuple[str, str, str]:
-    """``(label, old value, new value)`` of the first setting that differs."""
-    keys = [k for k in _ORDER if k in old or k in new]
-    keys += sorted((set(old) | set(new)) - set(_ORDER))
+def _first_difference(
+    old: Mapping[str, Any], new: Mapping[str, Any], top: bool = True
+) -> tuple[str, str, str]:
+    """``(label, old value, new value)`` of the first setting that differs.
+
+    ``top``: ``old`` and ``new`` are whole settings (else one table of them,
+    whose keys are named as they are).
+    """
+    order = _ORDER if top else ()
+    keys = [k for k in order if k in old or k in new]
+    keys += sorted((set(old) | set(new)) - set(order))
     for key in keys:
         a, b = old.get(key, _MISSING), new.get(key, _MISSING)
         if a == b:
             continue
-        if key in ("software", "backend_options", "method_options") and (
-            isinstance(a, dict) and isinstance(b, dict)
+        if (
+            top
+            and key in ("software", "backend_options", "method_options")
+            and (isinstance(a, dict) and isinstance(b, dict))
         ):
-            sub, x, y = _first_difference(a, b)
+            sub, x, y = _first_difference(a, b, top=False)
             label = sub if key == "software" else f"{_LABELS.get(key, key)} {sub}"
             return label, x, y
         return (
-            _LABELS.get(key, key),
+            _LABELS.get(key, key) if top else key,
             "none" if a is _MISSING else _shown(key, a),
             "none" if b is _MISSING else _shown(key, b),
         )
