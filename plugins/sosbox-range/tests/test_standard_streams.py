@@ -82,7 +82,7 @@ def test_a_reader_that_leaves_early_gets_one_line_and_exit_2(fmt: str, tmp_path:
         status = proc.wait(timeout=120)
     assert status == 2, stderr
     assert stderr.splitlines() == [
-        "sosbox: error: standard output closed before the result was written"
+        "sosbox: error: -o -: cannot write to standard output (Broken pipe)"
     ]
 
 
