@@ -27,6 +27,7 @@ parameters, the box and the multipliers and
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
@@ -133,7 +134,28 @@ def _underflow_bound(
     s = 1.0 + n * max(float(np.abs(lo).max()), float(np.abs(hi).max()))
     template = constraint.rounding_ops * _term_amplification(constraint, parameters) + 2 * m + 4
     units = m * (s * s * template + m + 1) + 4 * m * (m + 2)
+    if not math.isfinite(units):
+        return _scaled_count(m, s, template)
     return float(np.ldexp(np.ceil(units * (1.0 + 1e-6)), SUBNORMAL_EXPONENT))
+
+
+def _scaled_count(m: int, s: float, template: float) -> float:
+    """:func:`_underflow_bound`'s ``eta`` count when it overflows a double, in integers.
+
+    Large data (coordinates above about 1e76) makes the count itself
+    overflow although the bound, ``2^-1074`` times it, is tiny: the same
+    count, with every factor rounded up to an integer, is exact in Python's
+    integers, and its quotient by ``2^1074`` is rounded up to a double.
+    """
+    if not (math.isfinite(s) and math.isfinite(template)):
+        return math.inf
+    side, term = math.ceil(s), math.ceil(template)
+    units = m * (side * side * term + m + 1) + 4 * m * (m + 2)
+    try:
+        bound = float(Fraction(units, 2**-SUBNORMAL_EXPONENT))
+    except OverflowError:
+        return math.inf
+    return math.nextafter(bound, math.inf)
 
 
 def _term_amplification(constraint: GramTemplate, parameters: FloatArray) -> float:
