@@ -78,7 +78,8 @@ def test_the_flat_form_still_goes_to_the_chosen_backend() -> None:
         (
             {"clarabl": {"max_iter": 5}},
             "backend_options: [backend_options.clarabl]: no backend of that name is registered; "
-            "registered backends: auto, batched, clarabel, cvxpy, scs, separable",
+            "did you mean 'clarabel'? "
+            "(registered backends: auto, batched, clarabel, cvxpy, scs, separable)",
         ),
         (
             {"clarabel": {}, "nope": {"x": 1}},

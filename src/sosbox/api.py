@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from sosbox.backends.base import Backend, build_backend
-from sosbox.backends.options import options_for
+from sosbox.backends.options import check_tables, options_for
 from sosbox.core.box import Box
 from sosbox.core.settings import Settings
 from sosbox.core.template import FamilyTemplate
@@ -30,6 +30,7 @@ from sosbox.splitting.strategies import SplitStrategy
 
 __all__ = [
     "as_box",
+    "check_backend_options",
     "finish_split",
     "resolve_family",
     "search",
@@ -296,6 +297,23 @@ def make_backend(
     spec = backends.get(settings.backend)
     options = options_for(settings.backend, settings.backend_options, backends.records)
     return build_backend(spec, template, options, backends.get)
+
+
+def check_backend_options(settings: Settings, registry: Registry | None = None) -> None:
+    """Validate ``settings.backend_options`` as a search would, before any search.
+
+    Every ``[backend_options.NAME]`` table of a registered backend (used by
+    the search or not), or the flat options of ``settings.backend``, is
+    checked (:func:`~sosbox.backends.options.check_tables`).  An unknown
+    ``settings.backend`` is left to the search (or to the caller) to name.
+
+    Raises
+    ------
+    ConfigError
+        A table of an unregistered backend, or an invalid option.
+    """
+    backends = (registry or get_registry()).backends
+    check_tables(settings.backend, settings.backend_options, backends.records)
 
 
 def split_strategy(name: str, registry: Registry | None = None) -> SplitStrategy:

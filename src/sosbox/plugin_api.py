@@ -18,7 +18,16 @@ plugin needs is re-exported here, from where it lives::
   :class:`Recentred`), :func:`exact_origin`, :func:`shift_parameters`,
   :func:`shift_outward`;
 * command lines: :func:`add_search_flags`, :func:`settings_overrides`,
-  :func:`apply_overrides`, :data:`SEARCH_FLAGS`, :data:`FLAG_FOR`;
+  :func:`apply_overrides`, :data:`SEARCH_FLAGS`, :data:`FLAG_FOR`,
+  :func:`float_flag` and :func:`int_flag` (strict argparse types),
+  :func:`did_you_mean`, :func:`close_match` and :func:`unknown_name` (for a
+  mistyped name);
+* numbers (one vocabulary, :mod:`sosbox.core.numbers`): :func:`parse_float`,
+  :func:`parse_int`, :func:`syntax_note`, :func:`real`, :func:`finite`,
+  :func:`positive`, :func:`non_negative`, :func:`normal`, :func:`in_range`;
+* checks before a search: :func:`check_backend_options` (every
+  ``[backend_options.NAME]`` table), :func:`check_resolution` (a ``min_size``
+  or ``min_width`` the box's floating-point resolution cannot reach);
 * progress and logging: :class:`LevelReport` and :data:`ProgressCallback`
   (the search's per-level reports), :func:`add_verbosity_flags`,
   :func:`verbosity`, :func:`console`, :class:`ProgressDisplay`;
@@ -51,7 +60,7 @@ from sosbox.errors import (
 from sosbox.lazy import lazy_exports
 
 if TYPE_CHECKING:
-    from sosbox.api import make_backend, search, search_split
+    from sosbox.api import check_backend_options, make_backend, search, search_split
     from sosbox.backends.base import BackendSpec
     from sosbox.cli.files import (
         Writer,
@@ -72,9 +81,22 @@ if TYPE_CHECKING:
         SEARCH_FLAGS,
         add_search_flags,
         apply_overrides,
+        float_flag,
+        int_flag,
         settings_overrides,
     )
     from sosbox.core.box import Box, points_in_boxes
+    from sosbox.core.numbers import (
+        finite,
+        in_range,
+        non_negative,
+        normal,
+        parse_float,
+        parse_int,
+        positive,
+        real,
+        syntax_note,
+    )
     from sosbox.core.recentre import (
         Recentred,
         exact_origin,
@@ -83,8 +105,10 @@ if TYPE_CHECKING:
         shift_parameters,
     )
     from sosbox.core.settings import Settings, load_toml
+    from sosbox.core.suggest import close_match, did_you_mean, unknown_name
     from sosbox.core.template import FamilyTemplate, GramTemplate
     from sosbox.engine.progress import LevelReport, ProgressCallback
+    from sosbox.engine.resolution import check_resolution
     from sosbox.engine.result import LEAF_KINDS, Cluster, SearchResult
     from sosbox.jsonio import dumps, json_bytes, to_jsonable
     from sosbox.plugins.hookspecs import hookimpl
@@ -114,6 +138,22 @@ _LAZY = {
     "search": "sosbox.api",
     "search_split": "sosbox.api",
     "make_backend": "sosbox.api",
+    "check_backend_options": "sosbox.api",
+    "check_resolution": "sosbox.engine.resolution",
+    "float_flag": "sosbox.cli.search_flags",
+    "int_flag": "sosbox.cli.search_flags",
+    "close_match": "sosbox.core.suggest",
+    "did_you_mean": "sosbox.core.suggest",
+    "unknown_name": "sosbox.core.suggest",
+    "syntax_note": "sosbox.core.numbers",
+    "parse_float": "sosbox.core.numbers",
+    "parse_int": "sosbox.core.numbers",
+    "real": "sosbox.core.numbers",
+    "finite": "sosbox.core.numbers",
+    "positive": "sosbox.core.numbers",
+    "non_negative": "sosbox.core.numbers",
+    "normal": "sosbox.core.numbers",
+    "in_range": "sosbox.core.numbers",
     "get_registry": "sosbox.plugins.manager",
     "Box": "sosbox.core.box",
     "points_in_boxes": "sosbox.core.box",
@@ -177,31 +217,47 @@ __all__ = [
     "add_search_flags",
     "add_verbosity_flags",
     "apply_overrides",
+    "check_backend_options",
     "check_distinct",
+    "check_resolution",
     "check_writable",
+    "close_match",
     "commit",
     "console",
+    "did_you_mean",
     "discard",
     "dumps",
     "exact_origin",
+    "finite",
+    "float_flag",
     "get_registry",
     "hookimpl",
+    "in_range",
+    "int_flag",
     "json_bytes",
     "lazy_exports",
     "load_toml",
     "make_backend",
+    "non_negative",
+    "normal",
+    "parse_float",
+    "parse_int",
     "parse_number",
     "points_in_boxes",
+    "positive",
     "prepare",
     "read_records",
     "read_table",
+    "real",
     "recentre",
     "search",
     "search_split",
     "settings_overrides",
     "shift_outward",
     "shift_parameters",
+    "syntax_note",
     "to_jsonable",
+    "unknown_name",
     "verbosity",
     "write_atomically",
     "write_together",

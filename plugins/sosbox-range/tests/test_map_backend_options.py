@@ -49,5 +49,6 @@ def test_a_table_for_an_unregistered_backend_is_named(
     assert run.returncode == 2
     assert run.stderr.startswith(
         "sosbox: error: backend_options: [backend_options.clarabl]: no backend of that name "
-        "is registered; registered backends: auto, batched, clarabel, cvxpy, scs, separable"
+        "is registered; did you mean 'clarabel'? (registered backends: auto, batched, clarabel, "
+        "cvxpy, scs, separable"
     )

@@ -60,10 +60,12 @@ def _resolve(name: str) -> BackendFactory:
 def make_auto(family: FamilyTemplate, options: Mapping[str, Any]) -> Backend:
     """``separable`` for separable families, otherwise ``batched`` with a fallback.
 
-    ``options`` (see :data:`OPTIONS`) go to the ``batched`` backend; they are
-    ignored for separable families (the closed form takes none).
+    ``options`` (see :data:`OPTIONS`) go to the ``batched`` backend; for
+    separable families they are checked, then unused (the closed form takes none).
     """
+    values, _ = validate_options("auto", OPTIONS, options)
+    if values["fallback"] not in (None, "", "none"):
+        _resolve(values["fallback"])
     if family.separable:
         return make_separable(family, {})
-    values, _ = validate_options("auto", OPTIONS, options)
     return make_batched(family, values, resolve=_resolve)

@@ -87,6 +87,12 @@ class BackendSpec:
     passthrough
         Where undeclared options go, checked there (e.g. "any attribute of
         clarabel.DefaultSettings"); empty when they are refused.
+    check
+        ``check(options)`` raises :class:`~sosbox.errors.ConfigError` for an
+        invalid option without building the backend (the pass-through ones
+        included, where it can); every ``[backend_options.NAME]`` table is
+        checked this way, whichever backend a search uses.  None: the
+        declared options only.
     requires
         Modules the backend imports; a missing one is a BackendError before
         the factory runs.
@@ -106,6 +112,7 @@ class BackendSpec:
     requires: tuple[str, ...] = ()
     separable_only: bool = False
     wants_resolver: bool = False
+    check: Callable[[Mapping[str, Any]], None] | None = None
 
     def missing(self) -> tuple[str, ...]:
         """The modules of ``requires`` that cannot be imported."""

@@ -15,10 +15,11 @@ import numpy as np
 from sosbox.backends.lmi import LmiBackend, conic_matrix, svec_indices, svec_scale
 from sosbox.backends.options import OptionSpec, validate_options
 from sosbox.core.box import FloatArray
+from sosbox.core.suggest import unknown_name
 from sosbox.core.template import FamilyTemplate
 from sosbox.errors import BackendError, ConfigError
 
-__all__ = ["OPTIONS", "PASSTHROUGH", "ClarabelBackend", "make_clarabel"]
+__all__ = ["OPTIONS", "PASSTHROUGH", "ClarabelBackend", "check_options", "make_clarabel"]
 
 #: The Clarabel settings sosbox sets itself; every other key goes to Clarabel.
 OPTIONS = (
@@ -90,14 +91,23 @@ def _settings(settings: Any, options: Mapping[str, Any]) -> Any:
     )
     for key, value in {**values, **extra}.items():
         if key not in valid:
-            raise ConfigError(
-                f"backend 'clarabel': unknown option {key!r}; valid options: {', '.join(valid)}"
-            )
+            head = f"backend 'clarabel': unknown option {key!r}"
+            raise ConfigError(unknown_name(head, key, valid, f"valid options: {', '.join(valid)}"))
         try:
             setattr(settings, key, value)
         except (TypeError, ValueError, OverflowError) as exc:
             raise ConfigError(f"backend 'clarabel': bad value for {key!r}: {exc}") from None
     return settings
+
+
+def check_options(options: Mapping[str, Any]) -> None:
+    """ConfigError for an option Clarabel would refuse (the declared ones only without clarabel)."""
+    try:
+        import clarabel
+    except ImportError:
+        validate_options("clarabel", OPTIONS, options, passthrough=True)
+        return
+    _settings(clarabel.DefaultSettings(), options)
 
 
 def make_clarabel(family: FamilyTemplate, options: Mapping[str, Any]) -> ClarabelBackend:

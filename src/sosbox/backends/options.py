@@ -10,7 +10,11 @@ itself) passes ``passthrough=True`` and gets them back separately.
 :func:`options_for` picks the options of the chosen backend out of the
 ``backend_options`` setting, which holds either one table per backend
 (``[backend_options.clarabel]``, ``[backend_options.scs]``, ...) or, the
-earlier form, the chosen backend's options themselves.
+earlier form, the chosen backend's options themselves.  It validates every
+table that names a registered backend, used by this search or not
+(:func:`check_tables`): declared options by type and range, the others by the
+backend's ``check`` (Clarabel's settings), so a typo never waits for the day
+its backend is chosen.
 """
 
 from __future__ import annotations
@@ -23,9 +27,10 @@ from typing import Any
 
 import numpy as np
 
+from sosbox.core.suggest import unknown_name
 from sosbox.errors import ConfigError
 
-__all__ = ["DELEGATES", "OptionSpec", "options_for", "validate_options"]
+__all__ = ["DELEGATES", "OptionSpec", "check_tables", "options_for", "validate_options"]
 
 _TYPE_WORDS: dict[type, str] = {
     bool: "a boolean",
@@ -171,10 +176,11 @@ def validate_options(
     return values, extra
 
 
-def _unknown_message(backend: str, unknown: list[Any], valid: list[str]) -> str:
+def _unknown_message(backend: str, keys: list[Any], valid: list[str]) -> str:
     if not valid:
-        return f"backend {backend!r} takes no options, got {', '.join(map(str, unknown))}"
-    return f"backend {backend!r}: unknown option {unknown[0]!r}; valid options: {', '.join(valid)}"
+        return f"backend {backend!r} takes no options, got {', '.join(map(str, keys))}"
+    head = f"backend {backend!r}: unknown option {keys[0]!r}"
+    return unknown_name(head, keys[0], valid, f"valid options: {', '.join(valid)}")
 
 
 #: Backend -> the backend whose options it takes as its own (its table applies on top).
@@ -192,11 +198,10 @@ def options_for(
       ``chosen`` gets its own table (``auto`` gets ``batched``'s table with its
       own on top, see :data:`DELEGATES`), and a backend with ``fallback`` and
       ``fallback_options`` options gets its fallback's table as
-      ``fallback_options`` unless it sets them itself.  Every table of a backend
-      that declares its options (and forwards none to a solver) is validated,
-      chosen or not, so a typo never waits for the day it is used;
+      ``fallback_options`` unless it sets them itself.  Every table is
+      validated, chosen or not (:func:`check_tables`);
     * *flat* (no key names a registered backend): the options of ``chosen``,
-      passed unchanged.
+      validated as its table would be and passed unchanged.
 
     Parameters
     ----------
@@ -205,8 +210,8 @@ def options_for(
     options
         The ``backend_options`` setting.
     specs
-        Registered backend name -> its record (``options`` and ``passthrough``
-        attributes as on :class:`~sosbox.backends.base.BackendSpec`).
+        Registered backend name -> its record (``options``, ``passthrough``
+        and ``check`` attributes as on :class:`~sosbox.backends.base.BackendSpec`).
 
     Raises
     ------
@@ -214,10 +219,37 @@ def options_for(
         A table for a backend that is not registered, a mix of both forms, or
         an invalid option in a validated table.
     """
+    tables = check_tables(chosen, options, specs)
+    if tables is None:
+        return dict(options)
+    delegate = DELEGATES.get(chosen)
+    values = {**(tables.get(delegate, {}) if delegate else {}), **tables.get(chosen, {})}
+    return _with_fallback_table(chosen, values, tables, specs)
+
+
+def check_tables(
+    chosen: str, options: Mapping[str, Any], specs: Mapping[str, Any]
+) -> dict[str, Any] | None:
+    """Validate the ``backend_options`` setting; its per-backend tables (None: the flat form).
+
+    Each table of a registered backend, and the flat options of ``chosen``
+    (when it is registered), is checked against that backend's declared
+    options (undeclared keys are refused unless it has ``passthrough``) and
+    by its ``check(options)``, when it has one, which checks the keys it
+    forwards; a table's ``fallback_options`` is checked as the table of the
+    backend its ``fallback`` names.
+
+    Raises
+    ------
+    ConfigError
+        As :func:`options_for`.
+    """
     tables = {key: value for key, value in options.items() if key in specs}
     if not tables:
         _refuse_unregistered(chosen, options, specs)
-        return dict(options)
+        if chosen in specs:
+            _check_table(chosen, options, specs)
+        return None
     flat = sorted(str(key) for key in options if key not in specs)
     if flat:
         stray = [k for k in flat if isinstance(options[k], Mapping)]
@@ -230,13 +262,25 @@ def options_for(
     for name, table in tables.items():
         if not isinstance(table, Mapping):
             raise ConfigError(f"backend_options.{name} must be a table of option = value")
-        spec = specs[name]
-        declared = getattr(spec, "options", None)
-        if declared is not None and not getattr(spec, "passthrough", ""):
-            validate_options(name, declared, table)
-    delegate = DELEGATES.get(chosen)
-    values = {**(tables.get(delegate, {}) if delegate else {}), **tables.get(chosen, {})}
-    return _with_fallback_table(chosen, values, tables, specs)
+        _check_table(name, table, specs)
+    return tables
+
+
+def _check_table(name: str, table: Mapping[str, Any], specs: Mapping[str, Any]) -> None:
+    """One backend's options: declared ones by type, the others by its ``check``."""
+    spec = specs[name]
+    declared = getattr(spec, "options", None)
+    if declared is not None:
+        values, _ = validate_options(name, declared, table, bool(getattr(spec, "passthrough", "")))
+        fallback, nested = values.get("fallback"), table.get("fallback_options")
+        if isinstance(fallback, str) and fallback in specs and isinstance(nested, Mapping):
+            try:
+                _check_table(fallback, nested, specs)
+            except ConfigError as exc:
+                raise ConfigError(f"backend {name!r}: fallback_options: {exc}") from None
+    check = getattr(spec, "check", None)
+    if callable(check):
+        check(table)
 
 
 def _with_fallback_table(
@@ -265,7 +309,5 @@ def _refuse_unregistered(chosen: str, options: Mapping[str, Any], specs: Mapping
 
 def _unregistered_message(names: list[str], specs: Mapping[str, Any]) -> str:
     listed = ", ".join(f"[backend_options.{n}]" for n in names)
-    return (
-        f"backend_options: {listed}: no backend of that name is registered; "
-        f"registered backends: {', '.join(sorted(specs))}"
-    )
+    head = f"backend_options: {listed}: no backend of that name is registered"
+    return unknown_name(head, names[0], specs, f"registered backends: {', '.join(sorted(specs))}")

@@ -30,6 +30,7 @@ from typing import IO
 import numpy as np
 
 from sosbox.core.box import FloatArray
+from sosbox.core.numbers import parse_float, syntax_note
 from sosbox.errors import ConfigError, DataError
 from sosbox.jsonio import json_bytes
 
@@ -168,11 +169,16 @@ def read_parameters(path: str | Path, names: Sequence[str]) -> FloatArray:
 
 
 def parse_number(path: str | Path, line: int, name: str, text: str) -> float:
-    """The finite number in column ``name`` of a CSV row; a DataError names the file and line."""
+    """The finite number in column ``name`` of a CSV row; a DataError names the file and line.
+
+    Decimal notation only (:func:`~sosbox.core.numbers.parse_float`): ``1_3``
+    is refused, where Python's ``float`` would read 13.
+    """
     try:
-        v = float(text)
+        v = parse_float(text)
     except ValueError:
-        raise DataError(f"{path}, line {line}: {name} {text!r} is not a number") from None
+        note = syntax_note(text)
+        raise DataError(f"{path}, line {line}: {name} {text!r} is not a number{note}") from None
     if not math.isfinite(v):
         raise DataError(f"{path}, line {line}: {name} is {text!r}, not a finite number")
     return v

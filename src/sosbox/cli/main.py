@@ -29,6 +29,7 @@ from types import FrameType
 from typing import TYPE_CHECKING, Any, NoReturn
 
 from sosbox import __version__
+from sosbox.core.suggest import close_match, did_you_mean
 from sosbox.errors import SosboxError
 
 if TYPE_CHECKING:
@@ -55,6 +56,53 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+    def parse_args(  # type: ignore[override]
+        self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
+    ) -> argparse.Namespace:
+        """argparse's, with "did you mean" for a mistyped flag (of the chosen subcommand too)."""
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:
+            hint = _flag_hint(extras, self._option_strings(parsed))
+            self.error(f"unrecognized arguments: {' '.join(extras)}{hint}")
+        return parsed
+
+    def _option_strings(self, parsed: argparse.Namespace) -> list[str]:
+        """This parser's flags and those of the subcommand ``parsed`` chose."""
+        flags = list(self._option_string_actions)
+        for action in self._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                chosen = action.choices.get(str(getattr(parsed, action.dest, None)))
+                if isinstance(chosen, OneLineParser):
+                    flags += chosen._option_strings(parsed)
+        return flags
+
+    def _check_value(self, action: argparse.Action, value: Any) -> None:
+        """argparse's check of a choice (or a subcommand), with "did you mean" for a near miss."""
+        choices = action.choices
+        if choices is not None and value not in choices:
+            suggestion = did_you_mean(value, choices)
+            if suggestion:
+                listed = ", ".join(map(repr, choices))
+                message = f"invalid choice: {value!r}{suggestion} (choose from {listed})"
+                raise argparse.ArgumentError(action, message)
+        super()._check_value(action, value)
+
+
+def _flag_hint(extras: Sequence[str], flags: Sequence[str]) -> str:
+    """``"; did you mean --min-size?"`` for the unrecognized flags close to a known one."""
+    pairs = []
+    for token in extras:
+        if token.startswith("-") and not _NEGATIVE_NUMBER.match(token):
+            given = token.partition("=")[0]
+            match = close_match(given, flags)
+            if match is not None:
+                pairs.append((given, match))
+    if not pairs:
+        return ""
+    if len(pairs) == 1:
+        return f"; did you mean {pairs[0][1]}?"
+    return "; did you mean " + ", ".join(f"{m} for {g}" for g, m in pairs) + "?"
 
 
 #: The examples ending ``sosbox plugins --help``.

@@ -14,7 +14,12 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from sosbox.cli.progress import add_verbosity_flags
-from sosbox.cli.search_flags import add_search_flags, apply_overrides, settings_overrides
+from sosbox.cli.search_flags import (
+    add_search_flags,
+    apply_overrides,
+    float_flag,
+    settings_overrides,
+)
 from sosbox.plugins.records import CliCommand
 
 if TYPE_CHECKING:
@@ -53,7 +58,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "row per measurement; other columns are ignored",
     )
     parser.add_argument(
-        "--box", nargs="+", type=float, required=True, metavar="N",
+        "--box", nargs="+", type=float_flag, required=True, metavar="N",
         help="initial box, in the units of the family's unknowns: the n lower corner "
         "coordinates, then the n upper ones (required)",
     )  # fmt: skip
@@ -79,7 +84,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Resolve the settings, read the parameters, search, report."""
-    from sosbox.api import resolve_family, search
+    from sosbox.api import check_backend_options, resolve_family, search
     from sosbox.cli.files import (
         check_distinct,
         check_writable,
@@ -89,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
     )
     from sosbox.cli.progress import ProgressDisplay, console, verbosity
     from sosbox.core.box import Box
+    from sosbox.core.numbers import normal
     from sosbox.core.settings import Settings, load_toml
     from sosbox.errors import ConfigError
     from sosbox.plugins.manager import get_registry
@@ -104,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
         settings = Settings.from_mapping(table, source=args.config)
     settings = apply_overrides(settings, settings_overrides(args))
     registry = get_registry()
+    check_backend_options(settings, registry)
     family = resolve_family(args.family, registry)
     if len(args.box) != 2 * family.dim:
         raise ConfigError(
@@ -114,6 +121,8 @@ def run(args: argparse.Namespace) -> int:
         box = Box.from_bounds(args.box[: family.dim], args.box[family.dim :])
     except ConfigError as exc:
         raise ConfigError(f"--box: {exc}") from None
+    for corner in args.box:
+        normal(corner, "--box: corner")
     theta = read_parameters(args.parameters, family.parameters)
     level = verbosity(args)
     logger = logging.getLogger("sosbox.search")

@@ -18,6 +18,7 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
+from sosbox.core.numbers import parse_float, parse_int, syntax_note
 from sosbox.core.settings import _ON_BACKEND_ERROR, _VERIFY_MODES, Settings
 from sosbox.errors import ConfigError
 
@@ -27,8 +28,34 @@ __all__ = [
     "SearchFlag",
     "add_search_flags",
     "apply_overrides",
+    "float_flag",
+    "int_flag",
     "settings_overrides",
 ]
+
+
+def float_flag(text: str) -> float:
+    """argparse ``type`` of a number flag: :func:`~sosbox.core.numbers.parse_float`'s syntax.
+
+    ``1_0`` and non-ASCII digits are refused (``float`` takes them), with
+    argparse's own message ``invalid float value: '...'`` and the reason.
+    """
+    try:
+        return parse_float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"invalid float value: {text!r}{syntax_note(text)}"
+        ) from None
+
+
+def int_flag(text: str) -> int:
+    """argparse ``type`` of an integer flag: decimal digits only (``1_000`` is refused)."""
+    try:
+        return parse_int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"invalid int value: {text!r}{syntax_note(text)}"
+        ) from None
 
 
 @dataclass(frozen=True)
@@ -63,15 +90,15 @@ SEARCH_FLAGS: tuple[SearchFlag, ...] = (
     SearchFlag("outlier_fraction", "--outliers",
                "tolerated outlier share: a box survives while at most floor(FRACTION * N) "
                "of the N measurements are certified inconsistent with it",
-               type=float, metavar="FRACTION"),
+               type=float_flag, metavar="FRACTION"),
     SearchFlag("min_size", "--min-size", "stop splitting boxes of this size: the product of the "
                "widths, in the unknowns' units (m^2 for a 2D position in metres)",
-               type=float, metavar="SIZE"),
+               type=float_flag, metavar="SIZE"),
     SearchFlag("verify", "--verify", "certificate verification", choices=_VERIFY_MODES),
     SearchFlag("max_boxes", "--max-boxes", "guard: stop after evaluating N boxes",
-               type=int, metavar="N"),
+               type=int_flag, metavar="N"),
     SearchFlag("time_budget", "--time-budget", "guard: stop after this many seconds",
-               type=float, metavar="SECONDS"),
+               type=float_flag, metavar="SECONDS"),
     SearchFlag("on_backend_error", "--on-backend-error",
                "a backend call that fails: stop the search, or leave its pairs undecided",
                choices=_ON_BACKEND_ERROR),

@@ -9,6 +9,8 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from sosbox.core import suggest
+from sosbox.core.numbers import in_range, positive
 from sosbox.errors import ConfigError
 
 __all__ = ["Settings", "load_toml"]
@@ -102,12 +104,8 @@ class Settings:
         if not isinstance(self.backend_options, Mapping):
             raise ConfigError("backend_options must be a table of option = value")
         object.__setattr__(self, "backend_options", dict(self.backend_options))
-        frac = _number("outlier_fraction", self.outlier_fraction)
-        if not 0.0 <= frac < 1.0:
-            raise ConfigError(f"outlier_fraction must be in [0, 1), got {frac:g}")
-        size = _number("min_size", self.min_size)
-        if not size > 0.0:
-            raise ConfigError(f"min_size must be > 0, got {size:g}")
+        in_range(self.outlier_fraction, "outlier_fraction", 0.0, 1.0, closed="[)", shown=_g)
+        positive(self.min_size, "min_size", shown=_g, is_normal=True)
         object.__setattr__(self, "min_width", _min_widths(self.min_width))
         if self.verify not in _VERIFY_MODES:
             raise ConfigError(
@@ -119,8 +117,8 @@ class Settings:
             or self.max_boxes < 1
         ):
             raise ConfigError(f"max_boxes must be a positive integer, got {self.max_boxes!r}")
-        if self.time_budget is not None and not _number("time_budget", self.time_budget) > 0:
-            raise ConfigError(f"time_budget must be > 0 seconds, got {self.time_budget!r}")
+        if self.time_budget is not None:
+            positive(self.time_budget, "time_budget", bound="> 0 seconds", is_normal=True)
         if self.on_backend_error not in _ON_BACKEND_ERROR:
             raise ConfigError(
                 f"on_backend_error must be one of {', '.join(_ON_BACKEND_ERROR)}, "
@@ -151,10 +149,9 @@ class Settings:
         names = {f.name for f in fields(self)}
         unknown = sorted(set(data) - names)
         if unknown:
-            raise ConfigError(
-                f"{source}: unknown setting {unknown[0]!r}; "
-                f"valid settings: {', '.join(sorted(names))}"
-            )
+            head = f"{source}: unknown setting {unknown[0]!r}"
+            rest = f"valid settings: {', '.join(sorted(names))}"
+            raise ConfigError(suggest.unknown_name(head, unknown[0], names, rest))
         try:
             return replace(self, **dict(data))
         except TypeError as exc:  # pragma: no cover - replace() rejects only unknown names
@@ -173,10 +170,8 @@ class Settings:
         return d
 
 
-def _number(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"{name} must be a finite number, got {value!r}")
-    return float(value)
+def _g(value: Any) -> str:
+    return f"{float(value):g}"
 
 
 def _min_widths(value: object) -> tuple[float | None, ...] | None:
@@ -192,10 +187,8 @@ def _min_widths(value: object) -> tuple[float | None, ...] | None:
         if entry is None or entry == "none":
             widths.append(None)
             continue
-        width = _number(f"min_width[{k}]", entry)
-        if not width > 0.0:
-            raise ConfigError(f"min_width[{k}] must be > 0 (or none), got {width:g}")
-        widths.append(width)
+        what = f"min_width[{k}]"
+        widths.append(positive(entry, what, bound="> 0 (or none)", shown=_g, is_normal=True))
     if not widths:
         raise ConfigError("min_width must have one entry per unknown, got an empty list")
     return tuple(widths)

@@ -14,6 +14,10 @@ So ``min_size`` never multiplies widths of different units as long as the
 axes of another unit have a ``w_k``.  Strategies that measure "longest" do it
 relative to :attr:`Resolution.scale`: ``w_k``, and on the ``|S|`` size axes
 ``min_size ** (1 / |S|)`` (the side of a cube of size ``min_size``).
+
+A resolution finer than the floating-point grid of the initial box is
+refused before the search (:func:`check_resolution`): a box a few ulps wide
+cannot be halved, so such a search would split until a guard stops it.
 """
 
 from __future__ import annotations
@@ -27,9 +31,13 @@ from sosbox.core.box import FloatArray, box_sizes
 from sosbox.core.settings import Settings
 from sosbox.errors import ConfigError
 
-__all__ = ["Resolution"]
+__all__ = ["RESOLUTION_ULPS", "Resolution", "check_resolution", "finest_widths"]
 
 BoolArray = NDArray[np.bool_]
+
+#: The narrowest width a search may be asked to reach on an axis, in ulps of
+#: the box on that axis (of its width, or of its corners when they are larger).
+RESOLUTION_ULPS = 4
 
 
 @dataclass(frozen=True)
@@ -113,3 +121,55 @@ class Resolution:
             return np.full(size_axes.size, too_big)
         wide = (hi - lo) > factor * np.where(size_axes, np.inf, self.min_width)
         return np.asarray(wide | (size_axes & too_big), dtype=bool)
+
+
+def finest_widths(lo: FloatArray, hi: FloatArray) -> FloatArray:
+    """``(n,)``: :data:`RESOLUTION_ULPS` ulps of the box ``[lo, hi]`` on each axis.
+
+    The ulp of the larger of the width and the corners' magnitude: no
+    sub-box away from the origin is narrower than one ulp of its corners.
+    """
+    low, high = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+    magnitude = np.maximum(np.abs(low), np.abs(high))
+    ulp = np.maximum(np.spacing(high - low), np.spacing(magnitude))
+    return np.asarray(RESOLUTION_ULPS * ulp, dtype=np.float64)
+
+
+def check_resolution(settings: Settings, lo: FloatArray, hi: FloatArray, family: str = "") -> None:
+    """Refuse a ``min_size`` or ``min_width`` below the floating-point resolution of ``[lo, hi]``.
+
+    The finest reachable box has the widths :func:`finest_widths`; a
+    ``min_width`` below its axis's, or a ``min_size`` below that box's size
+    over the size axes, would keep the search splitting boxes it cannot halve
+    until a guard stops it.  Nothing is refused on an axis that is already
+    resolved (its width at or below the ``min_width``).
+
+    Raises
+    ------
+    ConfigError
+        Naming the setting, the resolution and the least value to use; or a
+        ``min_width`` of another length than the box's (``family`` named).
+    """
+    low, high = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+    resolution = Resolution.of(settings, low.shape[-1], family)
+    finest = finest_widths(low, high)
+    widths = high - low
+    for k in np.flatnonzero(~resolution.size_axes):
+        w = float(resolution.min_width[k])
+        if w < widths[k] and w < finest[k]:
+            raise ConfigError(
+                f"min_width[{k}] {w:g} is below the floating-point resolution of the box: "
+                f"its axis {k} (width {widths[k]:.4g}) cannot be split below {finest[k]:.3g} "
+                f"({RESOLUTION_ULPS} ulps); use at least that"
+            )
+    axes = resolution.size_axes
+    if not axes.any():
+        return
+    size, floor = float(np.prod(widths[axes])), float(np.prod(finest[axes]))
+    if resolution.min_size < size and resolution.min_size < floor:
+        shown = " x ".join(f"{w:.4g}" for w in widths[axes])
+        raise ConfigError(
+            f"min_size {resolution.min_size:g} is below the floating-point resolution of the "
+            f"box (widths {shown}): no box can be split below {RESOLUTION_ULPS} ulps per axis, "
+            f"size {floor:.3g}, so the search would never finish; use at least that"
+        )

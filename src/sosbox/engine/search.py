@@ -39,6 +39,7 @@ from sosbox.engine.leaves import LeafSet
 from sosbox.engine.levels import run_levels
 from sosbox.engine.progress import ProgressCallback
 from sosbox.engine.ranking import cluster_labels, cluster_tol, rank_clusters
+from sosbox.engine.resolution import check_resolution
 from sosbox.engine.result import SearchResult, merged_explored
 from sosbox.engine.tighten import tighten
 from sosbox.errors import ConfigError
@@ -101,13 +102,15 @@ def checked_context(
     """The context of a search of ``box`` with checked parameters ``theta``.
 
     Raises :class:`~sosbox.errors.ConfigError` when the box's dimension is
-    not the family's, or the data are too large for the box.
+    not the family's, the data are too large for the box, or the resolution
+    is finer than the box's floating-point resolution.
     """
     if box.dim != family.dim:
         raise ConfigError(
             f"initial box has {box.dim} axes, family {family.name!r} has {family.dim} unknowns"
         )
     family.check_scale(theta, np.asarray(box.lo), np.asarray(box.hi))
+    check_resolution(settings, np.asarray(box.lo), np.asarray(box.hi), family.name)
     return SearchContext(family, theta, backend, settings)
 
 

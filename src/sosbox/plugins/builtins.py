@@ -61,6 +61,7 @@ def sosbox_backends() -> list[BackendSpec]:
             options=clarabel_backend.OPTIONS,
             passthrough=clarabel_backend.PASSTHROUGH,
             requires=("clarabel", "scipy"),
+            check=clarabel_backend.check_options,
         ),
         BackendSpec(
             "scs",

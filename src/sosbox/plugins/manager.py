@@ -36,6 +36,7 @@ from typing import Any, Generic, TypeVar
 
 import pluggy
 
+from sosbox.core.suggest import unknown_name
 from sosbox.errors import PluginError
 from sosbox.plugins import hookspecs
 
@@ -228,7 +229,8 @@ class NameTable(Generic[T]):
             return self.records[name]
         except KeyError:
             available = ", ".join(sorted(self.records)) or "none"
-            raise PluginError(f"unknown {self.kind} {name!r}; available: {available}") from None
+            head, rest = f"unknown {self.kind} {name!r}", f"available: {available}"
+            raise PluginError(unknown_name(head, name, self.records, rest)) from None
 
     def names(self) -> list[str]:
         return sorted(self.records)

@@ -42,7 +42,7 @@ _SEARCH_HELP = {
 
 def configure(p: argparse.ArgumentParser) -> None:
     """Add the arguments of ``sosbox calibrate``."""
-    from sosbox.plugin_api import add_search_flags
+    from sosbox.plugin_api import add_search_flags, float_flag
     from sosbox_range.calibration import DEFAULT_RESOLUTION
 
     p.epilog = EXAMPLES
@@ -68,14 +68,14 @@ def configure(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("calibration")
     g.add_argument(
         "--error-bound",
-        type=float,
+        type=float_flag,
         required=True,
         metavar="E",
         help="scaled ranges are within +-E metres of the true distance: |s r - d| <= E (required)",
     )
     g.add_argument(
         "--scale-interval",
-        type=float,
+        type=float_flag,
         nargs=2,
         metavar=("LO", "HI"),
         default=(0.8, 1.2),
@@ -83,7 +83,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--resolution",
-        type=float,
+        type=float_flag,
         metavar="W",
         default=DEFAULT_RESOLUTION,
         help=f"split s down to intervals of width W (default: {DEFAULT_RESOLUTION:g})",
@@ -100,7 +100,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def _check_options(args: argparse.Namespace) -> None:
     """Refuse bad values naming their flag, before any file is read."""
-    from sosbox.plugin_api import ConfigError
+    from sosbox.plugin_api import ConfigError, positive
     from sosbox_range.models import ScaledRange
 
     try:
@@ -111,9 +111,8 @@ def _check_options(args: argparse.Namespace) -> None:
         ScaledRange(args.error_bound, tuple(args.scale_interval))
     except ConfigError as exc:
         raise ConfigError(f"--scale-interval: {exc}") from None
-    w = args.resolution
-    if not (w == w and 0 < w < float("inf")):
-        raise ConfigError(f"--resolution: must be a finite number > 0, got {w!r}")
+    wanted = "a finite number > 0"
+    positive(args.resolution, "--resolution:", wanted=wanted, bound=wanted, is_normal=True)
 
 
 def format_table(cal: Calibration) -> str:

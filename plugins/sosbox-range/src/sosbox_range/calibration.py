@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from sosbox.plugin_api import ConfigError, DataError
+from sosbox.plugin_api import DataError, positive, real
 from sosbox_range.models import ScaledRange
 
 if TYPE_CHECKING:
@@ -237,10 +237,8 @@ def _search_settings(
 ) -> Settings:
     from sosbox.plugin_api import Settings, apply_overrides
 
-    if isinstance(resolution, bool) or not isinstance(resolution, int | float):
-        raise ConfigError(f"resolution must be a number > 0, got {resolution!r}")
-    if not (math.isfinite(resolution) and resolution > 0):
-        raise ConfigError(f"resolution must be a finite number > 0, got {resolution!r}")
+    wanted = "a finite number > 0"
+    positive(resolution, "resolution", wanted=wanted, bound=wanted, is_normal=True)
     base = settings or Settings()
     base = apply_overrides(base, {"min_size": float(resolution)})
     return apply_overrides(base, {"outlier_fraction": outlier_fraction})
@@ -392,13 +390,6 @@ def _read_json(path: Path) -> Any:
         raise _fail(path, "not JSON") from None
 
 
-def _number(value: Any) -> float | None:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        return None
-    v = float(value)
-    return v if math.isfinite(v) else None
-
-
 def load_calibration(path: str | Path, dim: int) -> tuple[float, float]:
     """The certified scale ``(lo, hi)`` of a calibration file, for data of ``dim`` dimensions.
 
@@ -416,8 +407,8 @@ def load_calibration(path: str | Path, dim: int) -> tuple[float, float]:
     if doc.get("format_version") != FORMAT_VERSION:
         raise _fail(p, f"format_version {doc.get('format_version')!r} (expected {FORMAT_VERSION})")
     scale = doc.get("scale")
-    lo = _number(scale.get("lo")) if isinstance(scale, dict) else None
-    hi = _number(scale.get("hi")) if isinstance(scale, dict) else None
+    lo = real(scale.get("lo")) if isinstance(scale, dict) else None
+    hi = real(scale.get("hi")) if isinstance(scale, dict) else None
     if lo is None or hi is None:
         raise _fail(p, '"scale" needs finite numbers "lo" and "hi"')
     if not 0 < lo < hi:

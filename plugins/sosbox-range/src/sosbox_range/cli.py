@@ -69,6 +69,8 @@ _FIELDS = (
 
 
 def _add_model_flags(g: argparse._ArgumentGroup) -> None:
+    from sosbox.plugin_api import float_flag
+
     g.add_argument(
         "--model",
         choices=("range", "scale"),
@@ -77,21 +79,21 @@ def _add_model_flags(g: argparse._ArgumentGroup) -> None:
     )
     g.add_argument(
         "--scale-interval",
-        type=float,
+        type=float_flag,
         nargs=2,
         metavar=("LO", "HI"),
         help="--model scale: the interval searched for s (default: 0.8 1.2)",
     )
     g.add_argument(
         "--scale",
-        type=float,
+        type=float_flag,
         metavar="S",
         help="a known scale: ranges multiplied by S, range model (guaranteed only if s = S; "
         "default: none, ranges as measured)",
     )
     g.add_argument(
         "--scale-resolution",
-        type=float,
+        type=float_flag,
         metavar="W",
         help="--model scale: s is not split below this width (default: 0.002)",
     )
@@ -132,7 +134,7 @@ def _add_output_flags(p: argparse.ArgumentParser) -> None:
 
 def configure(p: argparse.ArgumentParser) -> None:
     """Add the arguments of ``sosbox map``."""
-    from sosbox.plugin_api import add_search_flags, add_verbosity_flags
+    from sosbox.plugin_api import add_search_flags, add_verbosity_flags, float_flag, int_flag
 
     p.epilog = EXAMPLES
     p.add_argument(
@@ -184,13 +186,13 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--error-bound",
-        type=float,
+        type=float_flag,
         metavar="E",
         help="ranges are within +-E metres of the true distance (default: 0, the exact model)",
     )
     g.add_argument(
         "--box",
-        type=float,
+        type=float_flag,
         nargs="+",
         metavar="N",
         help="initial box in metres, XMIN YMIN XMAX YMAX (3D: XMIN YMIN ZMIN XMAX YMAX ZMAX) "
@@ -220,7 +222,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     r.add_argument(
         "--jobs",
-        type=int,
+        type=int_flag,
         metavar="N",
         help="beacons searched in parallel processes; 0: one per core (default: 1)",
     )

@@ -32,7 +32,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sosbox.plugin_api import FLAG_FOR, ConfigError, Settings, apply_overrides, load_toml
+from sosbox.plugin_api import (
+    FLAG_FOR,
+    ConfigError,
+    Settings,
+    apply_overrides,
+    check_backend_options,
+    load_toml,
+    non_negative,
+    normal,
+    parse_float,
+    positive,
+    syntax_note,
+    unknown_name,
+)
 from sosbox_range.data import MAX_ABS_VALUE
 from sosbox_range.mapping import AUTO_K, METHODS, MapOptions
 from sosbox_range.models import BoundedError, ExactRange, RangeModel, ScaledRange
@@ -109,15 +122,30 @@ def _box_from_numbers(numbers: Sequence[float], source: str) -> tuple[list[float
             f"(XMIN YMIN ZMIN XMAX YMAX ZMAX), got {len(numbers)}"
         )
     half = len(numbers) // 2
-    return list(numbers[:half]), list(numbers[half:])
+    return _normal_corners(list(numbers[:half]), list(numbers[half:]), source)
 
 
 def _box_from_toml(value: Any, source: str) -> tuple[list[float], list[float]]:
     try:
         lo, hi = value
-        lo, hi = [float(v) for v in lo], [float(v) for v in hi]
+        lo, hi = [_toml_number(v) for v in lo], [_toml_number(v) for v in hi]
     except (TypeError, ValueError):
         raise ConfigError(f"{source}: box must be [[lo...], [hi...]], got {value!r}") from None
+    return _normal_corners(lo, hi, source)
+
+
+def _toml_number(value: Any) -> float:
+    """A box corner of the file: a TOML number (a string such as "1_0" is no number)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TypeError(value)
+    return float(value)
+
+
+def _normal_corners(
+    lo: list[float], hi: list[float], source: str
+) -> tuple[list[float], list[float]]:
+    for corner in (*lo, *hi):
+        normal(corner, f"{source}: box corner")
     return lo, hi
 
 
@@ -128,10 +156,7 @@ def _jobs(value: Any, source: str) -> int:
 
 
 def _error_bound(value: Any, source: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"{source}: error bound must be a finite number, got {value!r}")
-    if value < 0:
-        raise ConfigError(f"{source}: error bound must be >= 0, got {value:g}")
+    non_negative(value, f"{source}: error bound", shown=lambda v: f"{v:g}", is_normal=True)
     if value > MAX_ABS_VALUE:
         raise ConfigError(
             f"{source}: error bound {value:g} is too large (at most {MAX_ABS_VALUE:g}: "
@@ -145,17 +170,18 @@ def parse_outliers(text: str) -> tuple[float | None, float | None]:
     if text == "auto" or text.startswith("auto:"):
         k_text = text[5:] if text != "auto" else repr(AUTO_K)
         try:
-            k = float(k_text)
+            k = parse_float(k_text)
         except ValueError:
             k = math.nan
         if not math.isfinite(k) or k < 0:
             raise ConfigError(f"--outliers: auto:K needs a number K >= 0, got {text!r}")
         return None, k
     try:
-        return float(text), None
+        return parse_float(text), None
     except ValueError:
         raise ConfigError(
             f"--outliers: expected a fraction in [0, 1), auto or auto:K, got {text!r}"
+            f"{syntax_note(text)}"
         ) from None
 
 
@@ -172,11 +198,7 @@ def _merged(flags: ModelFlags, extra: Mapping[str, Any], src: str) -> dict[str, 
 
 
 def _positive(value: Any, source: str, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"{source}: {what} must be a finite number > 0, got {value!r}")
-    if value <= 0:
-        raise ConfigError(f"{source}: {what} must be > 0, got {value!r}")
-    return float(value)
+    return positive(value, f"{source}: {what}", wanted="a finite number > 0", is_normal=True)
 
 
 def _scale_interval(value: Any, source: str) -> tuple[float, float]:
@@ -205,8 +227,9 @@ def _model(
     given = _merged(flags, extra, src)
     name, name_src = given.get("model", ("range", "--model"))
     if name not in MODEL_NAMES:
+        head = f"{name_src}: unknown model {name!r}"
         raise ConfigError(
-            f"{name_src}: unknown model {name!r}; choose from {', '.join(MODEL_NAMES)}"
+            unknown_name(head, name, MODEL_NAMES, f"choose from {', '.join(MODEL_NAMES)}")
         )
     if "scale" in given:
         clash = [given[k][1] for k in ("scale_interval", "calibration") if k in given]
@@ -284,10 +307,11 @@ def resolve(
         extra = sections.get("map", {})
         unknown = sorted(set(extra) - set(MAP_KEYS))
         if unknown:
-            raise ConfigError(
-                f"{config_file}: unknown [map] option {unknown[0]!r}; valid: {', '.join(MAP_KEYS)}"
-            )
+            head = f"{config_file}: unknown [map] option {unknown[0]!r}"
+            rest = f"valid: {', '.join(MAP_KEYS)}"
+            raise ConfigError(unknown_name(head, unknown[0], MAP_KEYS, rest))
     settings = apply_overrides(settings, flags)
+    check_backend_options(settings)
     src = f"{config_file} [map]"
     e = 0.0
     if "error_bound" in extra:
@@ -315,9 +339,9 @@ def resolve(
     if method is not None:
         chosen_method, method_source = method, "--method"
     if not isinstance(chosen_method, str) or chosen_method not in METHODS:
-        raise ConfigError(
-            f"{method_source}: unknown method {chosen_method!r}; choose from {', '.join(METHODS)}"
-        )
+        head = f"{method_source}: unknown method {chosen_method!r}"
+        rest = f"choose from {', '.join(METHODS)}"
+        raise ConfigError(unknown_name(head, chosen_method, METHODS, rest))
     chosen_model, scale = _model(model or ModelFlags(), extra, src, e, dim)
     options = _make_options(
         settings,

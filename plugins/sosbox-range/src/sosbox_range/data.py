@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from sosbox.plugin_api import DataError, parse_number, read_table
+from sosbox.plugin_api import DataError, normal, parse_number, read_table
 
 __all__ = [
     "BeaconData",
@@ -138,6 +138,7 @@ MAX_ABS_VALUE = 1e100
 
 
 def _number(path: Path, line: int, column: str, text: str) -> float:
+    """A coordinate, range or time: finite, normal (or 0) and at most :data:`MAX_ABS_VALUE`."""
     if text == "":
         raise DataError(f"{path}, line {line}: {column} is empty")
     value = parse_number(path, line, column, text)
@@ -146,7 +147,7 @@ def _number(path: Path, line: int, column: str, text: str) -> float:
             f"{path}, line {line}: {column} {text} is too large (the search squares distances "
             f"in double precision; |values| up to {MAX_ABS_VALUE:g}): use larger units"
         )
-    return value
+    return normal(value, f"{path}, line {line}: {column}", DataError)
 
 
 def load_measurements(

@@ -19,7 +19,6 @@ centre of the sosbox box, the reference paper's closing suggestion).
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -27,7 +26,7 @@ from typing import Any, get_args
 
 import numpy as np
 
-from sosbox.plugin_api import ConfigError, to_jsonable
+from sosbox.plugin_api import ConfigError, real, to_jsonable
 from sosbox_range.baselines import (
     BaselineEstimate,
     RobustLoss,
@@ -203,7 +202,7 @@ class Estimator:
 
 
 def _number(value: Any) -> bool:
-    return not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
+    return real(value) is not None
 
 
 def _positive(value: Any, dim: int | None) -> str | None:

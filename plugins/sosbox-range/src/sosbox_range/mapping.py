@@ -42,12 +42,16 @@ from sosbox.plugin_api import (
     ConfigError,
     DataError,
     PluginError,
+    Recentred,
     SearchResult,
     Settings,
     SosboxError,
+    check_resolution,
     get_registry,
     make_backend,
+    non_negative,
     points_in_boxes,
+    positive,
     recentre,
     search,
     search_split,
@@ -159,8 +163,8 @@ class MapOptions:
         auto_outliers: float | None = None,
     ) -> None:
         e = error_bound
-        if isinstance(e, bool) or not isinstance(e, int | float) or not np.isfinite(e) or e < 0:
-            raise ConfigError(f"error_bound must be a finite number >= 0, got {e!r}")
+        wanted = "a finite number >= 0"
+        non_negative(e, "error_bound", wanted=wanted, bound=wanted, is_normal=True)
         if model is not None and e and float(e) != model.error_bound:
             raise ConfigError(
                 f"error_bound {e!r} contradicts the model's error bound {model.error_bound!r}"
@@ -231,10 +235,7 @@ class MapOptions:
 def _check_range_scale(value: Any, model: RangeModel) -> float | None:
     if value is None:
         return None
-    if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
-        raise ConfigError(f"range_scale must be a finite number > 0, got {value!r}")
-    if value <= 0:
-        raise ConfigError(f"range_scale must be > 0, got {value!r}")
+    positive(value, "range_scale", wanted="a finite number > 0", is_normal=True)
     if model.extra_unknowns:
         raise ConfigError(
             f"a known range_scale cannot be combined with the {model.name} model, "
@@ -246,11 +247,7 @@ def _check_range_scale(value: Any, model: RangeModel) -> float | None:
 def _check_auto(value: Any) -> float | None:
     if value is None:
         return None
-    if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
-        raise ConfigError(f"auto_outliers K must be a finite number >= 0, got {value!r}")
-    if value < 0:
-        raise ConfigError(f"auto_outliers K must be >= 0, got {value!r}")
-    return float(value)
+    return non_negative(value, "auto_outliers K", wanted="a finite number >= 0")
 
 
 @dataclass(frozen=True)
@@ -469,6 +466,27 @@ def _initial_box(
     return model.with_unknowns(*options.box)
 
 
+def _searched(
+    beacon: BeaconData, options: MapOptions, budget: int
+) -> tuple[np.ndarray, np.ndarray, Recentred]:
+    """The initial box, and the beacon's problem moved near the origin (what is searched)."""
+    lo, hi = _initial_box(beacon, options, budget)
+    model, dim = options.model, beacon.dim
+    theta = model.parameters(beacon.positions, beacon.ranges)
+    return lo, hi, recentre(theta, model.axes(dim, theta.shape[1]), lo[:dim], hi[:dim])
+
+
+def _check_resolution(beacon: BeaconData, options: MapOptions, budget: int) -> None:
+    """Refuse, before any search, a resolution finer than the floating-point grid of its box."""
+    data = _scaled(beacon, options.range_scale)
+    *_, local = _searched(data, options, budget)
+    settings = with_model_resolution(options.settings, options.model, beacon.dim)
+    try:
+        check_resolution(settings, *options.model.with_unknowns(local.lo, local.hi))
+    except ConfigError as exc:
+        raise ConfigError(f"beacon {beacon.id!r}: {exc}") from None
+
+
 def search_beacon(
     beacon: BeaconData,
     options: MapOptions | None = None,
@@ -670,10 +688,8 @@ def _search(
     budget = settings.budget(n)
     check_enough_measurements(beacon.id, n, budget, dim)
     check_distinct_positions(beacon.id, beacon.positions, dim)
-    lo, hi = _initial_box(beacon, opts, budget)
+    lo, hi, local = _searched(beacon, opts, budget)
     name = model.family(dim)
-    theta = model.parameters(beacon.positions, beacon.ranges)
-    local = recentre(theta, model.axes(dim, theta.shape[1]), lo[:dim], hi[:dim])
     local_lo, local_hi = model.with_unknowns(local.lo, local.hi)
     result = run(
         model.template(dim),
@@ -927,6 +943,8 @@ def map_beacons(
         budget = 0 if opts.auto_outliers is not None else opts.settings.budget(len(b))
         check_enough_measurements(b.id, len(b), budget, b.dim)
         check_distinct_positions(b.id, b.positions, b.dim)
+        if opts.method == "sosbox":
+            _check_resolution(b, opts, budget)
     started = time.perf_counter()
     done: list[BeaconOutcome]
     in_process = executor is None and (jobs == 1 or len(chosen.beacons) == 1)

@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sosbox.plugin_api import ConfigError
+from sosbox.plugin_api import ConfigError, non_negative, normal, positive
 from sosbox_range.bounds import default_box
 
 if TYPE_CHECKING:
@@ -346,15 +346,13 @@ class ScaledRange(_ErrorBand):
 
 
 def _check_bound(e: Any) -> float:
-    if isinstance(e, bool) or not isinstance(e, int | float) or not math.isfinite(e) or e < 0:
-        raise ConfigError(f"error_bound must be a finite number >= 0, got {e!r}")
-    return float(e)
+    wanted = "a finite number >= 0"
+    return non_negative(e, "error_bound", wanted=wanted, bound=wanted, is_normal=True)
 
 
 def _check_resolution(w: Any) -> float:
-    if isinstance(w, bool) or not isinstance(w, int | float) or not math.isfinite(w) or w <= 0:
-        raise ConfigError(f"scale_resolution must be a finite number > 0, got {w!r}")
-    return float(w)
+    wanted = "a finite number > 0"
+    return positive(w, "scale_resolution", wanted=wanted, bound=wanted, is_normal=True)
 
 
 def _check_scale(interval: Any) -> tuple[float, float]:
@@ -364,7 +362,7 @@ def _check_scale(interval: Any) -> tuple[float, float]:
         raise ConfigError(f"scale_interval must be a pair (lo, hi), got {interval!r}") from None
     if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
         raise ConfigError(f"scale_interval must satisfy 0 < lo < hi (finite), got {interval!r}")
-    return lo, hi
+    return normal(lo, "scale_interval: lo"), hi
 
 
 @cache
