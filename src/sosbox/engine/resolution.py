@@ -22,6 +22,7 @@ cannot be halved, so such a search would split until a guard stops it.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -135,7 +136,13 @@ def finest_widths(lo: FloatArray, hi: FloatArray) -> FloatArray:
     return np.asarray(RESOLUTION_ULPS * ulp, dtype=np.float64)
 
 
-def check_resolution(settings: Settings, lo: FloatArray, hi: FloatArray, family: str = "") -> None:
+def check_resolution(
+    settings: Settings,
+    lo: FloatArray,
+    hi: FloatArray,
+    family: str = "",
+    variables: Sequence[str] = (),
+) -> None:
     """Refuse a ``min_size`` or ``min_width`` below the floating-point resolution of ``[lo, hi]``.
 
     The finest reachable box has the widths :func:`finest_widths`; a
@@ -149,16 +156,18 @@ def check_resolution(settings: Settings, lo: FloatArray, hi: FloatArray, family:
     ConfigError
         Naming the setting, the resolution and the least value to use; or a
         ``min_width`` of another length than the box's (``family`` named).
+        An axis is named by its entry of ``variables`` too, when given.
     """
     low, high = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
     resolution = Resolution.of(settings, low.shape[-1], family)
     finest = finest_widths(low, high)
     widths = high - low
-    for k in np.flatnonzero(~resolution.size_axes):
+    for k in map(int, np.flatnonzero(~resolution.size_axes)):
         w = float(resolution.min_width[k])
         if w < widths[k] and w < finest[k]:
+            axis = f" (axis {variables[k]})" if k < len(variables) else ""
             raise ConfigError(
-                f"min_width[{k}] {w:g} is below the floating-point resolution of the box: "
+                f"min_width[{k}]{axis} {w:g} is below the floating-point resolution of the box: "
                 f"its axis {k} (width {widths[k]:.4g}) cannot be split below {finest[k]:.3g} "
                 f"({RESOLUTION_ULPS} ulps); use at least that"
             )

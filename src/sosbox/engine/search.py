@@ -110,7 +110,9 @@ def checked_context(
             f"initial box has {box.dim} axes, family {family.name!r} has {family.dim} unknowns"
         )
     family.check_scale(theta, np.asarray(box.lo), np.asarray(box.hi))
-    check_resolution(settings, np.asarray(box.lo), np.asarray(box.hi), family.name)
+    check_resolution(
+        settings, np.asarray(box.lo), np.asarray(box.hi), family.name, family.variables
+    )
     return SearchContext(family, theta, backend, settings)
 
 

@@ -481,8 +481,9 @@ def _check_resolution(beacon: BeaconData, options: MapOptions, budget: int) -> N
     data = _scaled(beacon, options.range_scale)
     *_, local = _searched(data, options, budget)
     settings = with_model_resolution(options.settings, options.model, beacon.dim)
+    names = options.model.template(beacon.dim).variables
     try:
-        check_resolution(settings, *options.model.with_unknowns(local.lo, local.hi))
+        check_resolution(settings, *options.model.with_unknowns(local.lo, local.hi), "", names)
     except ConfigError as exc:
         raise ConfigError(f"beacon {beacon.id!r}: {exc}") from None
 
