@@ -122,3 +122,12 @@ def test_per_axis_widths_are_checked_and_resolved_axes_are_not() -> None:
     fine = sosbox.Settings(min_width=(1e-17, None), min_size=1.0)
     with pytest.raises(ConfigError, match=r"^min_width\[0\] \(axis x\) 1e-17 is below"):
         check_resolution(fine, lo, hi, variables=("x", "y"))
+
+
+def test_a_box_too_large_for_double_precision_is_left_to_the_scale_check() -> None:
+    """Its finest size overflows: the data, not the resolution, is what the search refuses."""
+    lo, hi = np.array([-1e200, -1e200]), np.array([1e200, 1e200])
+    check_resolution(sosbox.Settings(min_size=0.01), lo, hi)
+    theta = np.column_stack([ROBOTS, np.linalg.norm(ROBOTS - BEACON, axis=1)])
+    with pytest.raises(sosbox.DataError, match="too large for double precision"):
+        sosbox.search(range_family(2), theta, (lo, hi), min_size=0.01)

@@ -175,6 +175,8 @@ def check_resolution(
     if not axes.any():
         return
     size, floor = float(np.prod(widths[axes])), float(np.prod(finest[axes]))
+    if not np.isfinite(floor):
+        return  # a box this large is too large for the search: check_scale names the data
     if resolution.min_size < size and resolution.min_size < floor:
         shown = " x ".join(f"{w:.4g}" for w in widths[axes])
         raise ConfigError(
