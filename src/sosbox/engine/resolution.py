@@ -174,7 +174,8 @@ def check_resolution(
     axes = resolution.size_axes
     if not axes.any():
         return
-    size, floor = float(np.prod(widths[axes])), float(np.prod(finest[axes]))
+    with np.errstate(over="ignore"):
+        size, floor = float(np.prod(widths[axes])), float(np.prod(finest[axes]))
     if not np.isfinite(floor):
         return  # a box this large is too large for the search: check_scale names the data
     if resolution.min_size < size and resolution.min_size < floor:
