@@ -14,8 +14,9 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from core_helpers import RangePairs, distance_bounds, random_range_pairs
+from core_helpers import RangePairs, random_range_pairs
 from suite_support import normalised_pairs, range_family
+from test_scale import _exact_consistent, _tied_pairs
 
 import sosbox
 from sosbox.core.certificate import verify_batch
@@ -60,24 +61,22 @@ def test_huge_units_certify_what_unit_one_certifies(
     pairs = random_range_pairs(np.random.default_rng(5), 2, 3_000)
     at_one = _verified(registry, backend, pairs)
     assert at_one.size >= 0.999 * np.count_nonzero(pairs.inconsistent)
-    np.testing.assert_array_equal(_verified(registry, backend, _scaled(pairs, exponent)), at_one)
+    huge = _scaled(pairs, exponent)
+    verified = _verified(registry, backend, huge)
+    np.testing.assert_array_equal(verified, at_one)
+    assert not _exact_consistent(huge.lo[verified], huge.hi[verified], huge.theta[verified]).any()
 
 
+@pytest.mark.parametrize("backend", ["separable", "batched"])
 @pytest.mark.parametrize("exponent", [300, 400])
-def test_huge_units_prune_no_consistent_pair(registry: Registry, exponent: int) -> None:
-    """Pairs on a tie, or 1e-13 relative inside it: no certificate may pass (rational check)."""
-    rng = np.random.default_rng(3)
-    count = 4_000
-    centre = rng.uniform(-20.0, 20.0, (count, 2))
-    half = np.exp(rng.uniform(np.log(0.01), np.log(5.0), (count, 2)))
-    lo, hi = centre - half, centre + half
-    robots = centre + rng.normal(size=(count, 2)) * 10.0
-    d_min, d_max = distance_bounds(robots, lo, hi)
-    inside = np.where(rng.random(count) < 0.5, 0.0, 1e-13)
-    r = np.where(rng.random(count) < 0.5, d_min * (1 + inside), d_max * (1 - inside))
-    theta = np.column_stack([robots, r])
-    ties = RangePairs(2, lo, hi, theta, np.zeros(count, dtype=bool), np.zeros(count))
-    assert _verified(registry, "separable", _scaled(ties, exponent)).size == 0
+def test_huge_units_prune_no_consistent_pair(
+    registry: Registry, backend: str, exponent: int
+) -> None:
+    """Pairs on or within 1e-12 relative of a tie: every verified one is inconsistent (rational)."""
+    pairs = _scaled(_tied_pairs(np.random.default_rng(1), 10_000), exponent)
+    verified = _verified(registry, backend, pairs)
+    consistent = _exact_consistent(pairs.lo[verified], pairs.hi[verified], pairs.theta[verified])
+    assert not consistent.any(), f"{consistent.sum()} false prunes at 2^{exponent}"
 
 
 def _search(exponent: int, min_size: float = 1e-4, **settings: object) -> sosbox.SearchResult:
