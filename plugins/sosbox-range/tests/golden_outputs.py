@@ -59,7 +59,9 @@ def cases() -> dict[str, tuple[dict[str, str], list[str]]]:
     out: dict[str, tuple[dict[str, str], list[str]]] = {}
     for dim in ("2d", "3d"):
         for model, flags in MODELS.items():
-            files = {"ranges.csv": _ranges(dim, 1.07 if model == "scale" else 1.0, model != "exact")}
+            files = {
+                "ranges.csv": _ranges(dim, 1.07 if model == "scale" else 1.0, model != "exact")
+            }
             size = "0.05" if dim == "2d" else "0.2"
             for method in METHODS:
                 argv = ["ranges.csv", "--method", method, "--min-size", size, *flags]
