@@ -30,7 +30,9 @@ PLAZA1 = Path(__file__).resolve().parents[1] / "src" / "sosbox_range" / "data" /
 DIGESTS = Path(__file__).resolve().parent / "golden_digests.json"
 
 ROBOTS_2D = [(0.0, 0.0), (6.0, 1.0), (1.0, 7.0), (-4.0, 3.0), (5.0, 6.0), (2.0, -5.0), (-3.0, -4.0)]
-ROBOTS_3D = [(x, y, z) for (x, y), z in zip(ROBOTS_2D, (0.0, 2.0, -1.0, 3.0, 1.0, -2.0, 2.5))]
+ROBOTS_3D = [
+    (x, y, z) for (x, y), z in zip(ROBOTS_2D, (0.0, 2.0, -1.0, 3.0, 1.0, -2.0, 2.5), strict=True)
+]
 BEACONS = {"2d": {"A": (1.3, 2.1), "B": (-2.2, 0.7)}, "3d": {"A": (1.3, 2.1, 0.4)}}
 #: Deterministic range errors in [-0.3, 0.3] and one outlier per beacon.
 NOISE = (0.21, -0.17, 0.05, -0.29, 0.12, 3.5, -0.08)
@@ -48,7 +50,7 @@ def _ranges(dim: str, scale: float, noisy: bool) -> str:
     axes = "xyz"[: len(robots[0])]
     rows = [",".join(["beacon_id", *(f"robot_{a}" for a in axes), "range"])]
     for name, beacon in BEACONS[dim].items():
-        for robot, noise in zip(robots, NOISE):
+        for robot, noise in zip(robots, NOISE, strict=True):
             r = (math.dist(robot, beacon) + (noise if noisy else 0.0)) / scale
             rows.append(",".join([name, *map(repr, robot), repr(r)]))
     return "\n".join(rows) + "\n"
