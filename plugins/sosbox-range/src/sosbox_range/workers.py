@@ -13,15 +13,28 @@ exception, Ctrl-C and SIGTERM included).
 
 One manager thread starts the children, hands them tasks, waits for their
 results and sets the futures; children ignore SIGINT (the parent handles
-Ctrl-C and stops them) and die on SIGTERM.
+Ctrl-C and stops them) and die on SIGTERM.  Whatever ends the manager
+thread, every future it was given is settled: an exception in it sets
+:class:`PoolBrokenError` on each.
 
 Children are started with an explicit start method (:func:`pool_context`):
 forkserver where the platform has it, spawn otherwise, never the platform's
 default (fork is unsafe with threads and is no longer Linux's default from
 Python 3.14).  The fork server imports :data:`PRELOAD` once, so every child
 forks from a warm process that has the engine imported and the range
-templates built.  Both methods import the parent's ``__main__`` module in
-each child: a script that maps beacons in parallel needs an ``if __name__ ==
+templates built.  A fork server that dies (killed, or the out-of-memory
+killer) is started again by multiprocessing at the next start of a child,
+once the dead one can be reaped; until then, a few milliseconds, starts fail
+with EOFError or ConnectionRefusedError.  A child that cannot be started is
+therefore tried again after :data:`START_RETRY_DELAYS`; a task never reaches
+a child that was not started, so trying again cannot run it twice.  If no
+child starts, the pool is broken: that task gets :class:`PoolBrokenError`,
+the children alive take the queued tasks, and once none is left the queued
+tasks get :class:`PoolBrokenError` too.  The children running meanwhile are
+not affected (they talk to the parent through their own pipes).
+
+Both methods import the parent's ``__main__`` module in each child: a
+script that maps beacons in parallel needs an ``if __name__ ==
 "__main__":`` guard, and without one the mapping stops with
 :class:`UnguardedMainError` (:func:`exit_if_bootstrapping`).
 """
@@ -31,22 +44,32 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
-import signal
-import sys
 import threading
 from collections import deque
 from collections.abc import Callable
-from concurrent.futures import CancelledError, Executor, Future
+from concurrent.futures import CancelledError, Executor, Future, InvalidStateError
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from multiprocessing.context import BaseContext
 from multiprocessing.process import BaseProcess
 from typing import Any, ParamSpec, TypeVar, cast
 
-from sosbox.plugin_api import ConfigError, SosboxError
+from sosbox.plugin_api import ConfigError
+from sosbox_range.worker_process import (
+    UNGUARDED_MAIN_EXIT,
+    PoolBrokenError,
+    UnguardedMainError,
+    WorkerError,
+    WorkerLostError,
+    death,
+    exit_if_bootstrapping,
+    serve,
+)
 
 __all__ = [
     "PRELOAD",
+    "START_RETRY_DELAYS",
+    "PoolBrokenError",
     "ProcessPerTask",
     "UnguardedMainError",
     "WorkerError",
@@ -60,6 +83,13 @@ __all__ = [
 
 P = ParamSpec("P")
 T = TypeVar("T")
+
+#: Seconds waited before each new try to start a child that could not be started.
+START_RETRY_DELAYS = (0.01, 0.05, 0.2, 0.5, 1.0, 2.0)
+#: Start failures of a forkserver child that mean its fork server died.
+_SERVER_GONE = (EOFError, ConnectionError, FileNotFoundError, ChildProcessError)
+
+_Running = dict[Connection, tuple[Future[Any], "_Worker"]]
 
 
 def usable_cores() -> int:
@@ -87,13 +117,6 @@ def resolve_jobs(jobs: Any, where: str | None = None) -> int:
 
 #: Modules the fork server imports before it forks any task (see :mod:`sosbox_range.preload`).
 PRELOAD = ("sosbox_range.preload",)
-#: Exit status of a child that found the parent's ``__main__`` mapping beacons unguarded.
-UNGUARDED_MAIN_EXIT = 86
-_UNGUARDED = (
-    "map_beacons(jobs > 1) ran while a worker process imported the main module: "
-    'put the call under `if __name__ == "__main__":` (worker processes import the '
-    "script that started them)"
-)
 
 
 def pool_context() -> BaseContext:
@@ -108,42 +131,6 @@ def pool_context() -> BaseContext:
 def in_daemon() -> bool:
     """True in a daemonic process (a Dask or multiprocessing pool worker): it may not fork."""
     return bool(multiprocessing.current_process().daemon)
-
-
-def exit_if_bootstrapping() -> None:
-    """End this process with :data:`UNGUARDED_MAIN_EXIT` if it is a child importing ``__main__``.
-
-    A spawn or forkserver child imports the parent's main module before it
-    runs its task; a script whose module level maps beacons in parallel would
-    start a pool again there.  The child says why on stderr in one line and
-    exits at once (no traceback); :class:`ProcessPerTask` turns that status
-    into :class:`UnguardedMainError` in the parent.
-    """
-    if getattr(multiprocessing.current_process(), "_inheriting", False):
-        print(f"sosbox: error: {_UNGUARDED}", file=sys.stderr)
-        with contextlib.suppress(Exception):
-            sys.stdout.flush()
-            sys.stderr.flush()
-        os._exit(UNGUARDED_MAIN_EXIT)
-
-
-class WorkerError(SosboxError):
-    """A task's process could not be started or could not send its result back."""
-
-
-class UnguardedMainError(WorkerError):
-    """A worker process imported a ``__main__`` module that maps beacons without a guard."""
-
-    def __init__(self) -> None:
-        super().__init__(_UNGUARDED)
-
-
-class WorkerLostError(WorkerError):
-    """A task's process died before sending a result; ``how`` says how it ended."""
-
-    def __init__(self, how: str) -> None:
-        super().__init__(f"the worker process {how}")
-        self.how = how
 
 
 @dataclass
@@ -199,13 +186,27 @@ class ProcessPerTask(Executor):
         self._thread: threading.Thread | None = None
         self._closing = False
         self._stopping = False
+        self._halt = threading.Event()  # set by stop(): ends a wait between start tries
+        self._broken: PoolBrokenError | None = None  # no worker can be started
+        self._crashed: PoolBrokenError | None = None  # the manager thread failed
+        self._held: set[Future[Any]] = set()  # every future submitted and not yet done
+        self._held_lock = threading.Lock()
 
     def submit(self, fn: Callable[P, T], /, *args: P.args, **kwargs: P.kwargs) -> Future[T]:
-        """Schedule ``fn(*args, **kwargs)`` in a worker process."""
+        """Schedule ``fn(*args, **kwargs)`` in a worker process.
+
+        After its manager thread failed, the future returned has :class:`PoolBrokenError` set.
+        """
         future: Future[T] = Future()
         with self._lock:
             if self._closing:
-                raise RuntimeError("cannot submit to a shut-down ProcessPerTask")
+                if self._crashed is None:
+                    raise RuntimeError("cannot submit to a shut-down ProcessPerTask")
+                future.set_exception(self._crashed)
+                return future
+            with self._held_lock:
+                self._held.add(future)
+            future.add_done_callback(self._forget)
             self._todo.append(_Task(future, fn, args, kwargs))
             if self._thread is None:
                 self._thread = threading.Thread(target=self._manage, daemon=True)
@@ -228,24 +229,22 @@ class ProcessPerTask(Executor):
         with self._lock:
             self._closing = self._stopping = True
             self._cancel_pending()
+        self._halt.set()
         self._wake()
         self._join()
 
     # ------------------------------------------------------------------ manager thread
 
     def _manage(self) -> None:
-        running: dict[Connection, tuple[Future[Any], _Worker]] = {}
+        running: _Running = {}
         idle: list[_Worker] = []
+        failure: BaseException | None = None
         try:
             while True:
+                while (task := self._next(running, idle)) is not None:
+                    self._assign(task, idle, running)
                 with self._lock:
-                    if self._stopping:
-                        return
-                    while self._todo and len(running) < self._max:
-                        task = self._todo.popleft()
-                        if task.future.set_running_or_notify_cancel():
-                            self._assign(task, idle, running)
-                    if self._closing and not self._todo and not running:
+                    if self._stopping or (self._closing and not self._todo and not running):
                         return
                 for ready in wait([self._wake_r, *running]):
                     conn = cast(Connection, ready)
@@ -254,48 +253,72 @@ class ProcessPerTask(Executor):
                             conn.recv_bytes()
                         continue
                     future, worker = running.pop(conn)
-                    if _settle(future, worker):
+                    if self._settle(future, worker):
                         self._release(worker, idle)
+        except BaseException as exc:  # a bug or a dead resource: the futures must still end
+            failure = exc
         finally:
-            for _, worker in running.values():
-                worker.process.terminate()
-            for future, worker in running.values():
-                _close(worker)
-                future.set_exception(CancelledError())
-            for worker in idle:
-                _retire(worker)
             with self._lock:
                 self._closing = True
-                self._cancel_pending()
+                self._todo.clear()
+                if failure is not None:
+                    cause = f"{type(failure).__name__}: {failure}"
+                    self._crashed = PoolBrokenError(
+                        f"was lost: the pool's manager thread failed ({cause})"
+                    )
+            self._settle_held(self._crashed)
+            for _, worker in running.values():
+                worker.process.terminate()
+            for _, worker in running.values():
+                _close(worker)
+            for worker in idle:
+                _retire(worker)
             self._wake_r.close()
 
-    def _assign(
-        self,
-        task: _Task,
-        idle: list[_Worker],
-        running: dict[Connection, tuple[Future[Any], _Worker]],
-    ) -> None:
+    def _next(self, running: _Running, idle: list[_Worker]) -> _Task | None:
+        """The next task a worker can take now (an idle one, else a new one), or None.
+
+        A broken pool starts no worker: its tasks wait for an idle one, and
+        once no worker is left they get the pool's :class:`PoolBrokenError`.
+        """
+        with self._lock:
+            if self._stopping:
+                return None
+            if self._broken is not None and not running and not idle:
+                while self._todo:
+                    _fail(self._todo.popleft().future, self._broken)
+                return None
+            free = len(idle) if self._broken is not None else self._max - len(running)
+            while self._todo and free > 0:
+                task = self._todo.popleft()
+                if task.future.set_running_or_notify_cancel():
+                    return task
+            return None
+
+    def _assign(self, task: _Task, idle: list[_Worker], running: _Running) -> None:
         """Send ``task`` to an idle worker, else a new one; set its error if that fails.
 
         An idle worker that died meanwhile is replaced; a new worker that cannot
-        take the task is settled by its exit status (:func:`_settle`).
+        take the task is settled by its exit status (:meth:`_settle`).
         """
         while idle:
             worker = idle.pop()
             if self._send(task, worker, idle, running):
                 return
             _close(worker)  # it died while idle: the task goes to another
-        fresh = self._spawn(task.future)
-        if fresh is not None and not self._send(task, fresh, idle, running):
+        if self._broken is not None:
+            task.future.set_exception(self._broken)
+            return
+        try:
+            fresh = self._spawn()
+        except PoolBrokenError as exc:
+            self._broken = exc
+            task.future.set_exception(exc)
+            return
+        if not self._send(task, fresh, idle, running):
             running[fresh.conn] = (task.future, fresh)
 
-    def _send(
-        self,
-        task: _Task,
-        worker: _Worker,
-        idle: list[_Worker],
-        running: dict[Connection, tuple[Future[Any], _Worker]],
-    ) -> bool:
+    def _send(self, task: _Task, worker: _Worker, idle: list[_Worker], running: _Running) -> bool:
         """Hand ``task`` to ``worker``; False if its pipe is broken (the worker is gone)."""
         try:
             worker.conn.send((task.fn, task.args, task.kwargs))
@@ -308,20 +331,78 @@ class ProcessPerTask(Executor):
         running[worker.conn] = (task.future, worker)
         return True
 
-    def _spawn(self, future: Future[Any]) -> _Worker | None:
-        here, there = self._ctx.Pipe(duplex=True)
-        child = self._ctx.Process(  # type: ignore[attr-defined]
-            target=_serve, args=(there,), daemon=True
-        )
+    def _spawn(self) -> _Worker:
+        """A new worker, tried again after each of :data:`START_RETRY_DELAYS` if it fails.
+
+        Raises
+        ------
+        PoolBrokenError
+            No try started one (or :meth:`stop` was called meanwhile).
+        """
+        error: BaseException | None = None
+        for delay in (*START_RETRY_DELAYS, None):
+            here, there = self._ctx.Pipe(duplex=True)
+            child = self._ctx.Process(  # type: ignore[attr-defined]
+                target=serve, args=(there,), daemon=True
+            )
+            try:
+                child.start()
+            except (OSError, EOFError) as exc:
+                here.close()
+                error = exc
+            else:
+                return _Worker(child, here)
+            finally:
+                there.close()
+            if delay is None or self._halt.wait(delay):
+                break
+        raise PoolBrokenError(self._unstartable(error))
+
+    def _unstartable(self, error: BaseException | None) -> str:
+        """Why no worker could be started, for :class:`PoolBrokenError`."""
+        cause = f"{type(error).__name__}: {error}"
+        tries = len(START_RETRY_DELAYS) + 1
+        if self._ctx.get_start_method() == "forkserver" and isinstance(error, _SERVER_GONE):
+            return (
+                f"could not be started: its fork server died and no new one started "
+                f"in {tries} tries ({cause})"
+            )
+        return f"could not be started in {tries} tries ({cause})"
+
+    def _settle(self, future: Future[Any], worker: _Worker) -> bool:
+        """Set ``future`` from what ``worker`` sent; True if the worker lives on for the next task.
+
+        If the worker died first: :class:`UnguardedMainError` for its exit status
+        :data:`UNGUARDED_MAIN_EXIT`, else :class:`WorkerLostError`.
+        """
         try:
-            child.start()
-        except OSError as exc:
-            here.close()
-            future.set_exception(WorkerError(f"cannot start a worker process ({exc})"))
-            return None
-        finally:
-            there.close()
-        return _Worker(child, here)
+            ok, value = worker.conn.recv()
+        except (EOFError, OSError):
+            _close(worker)
+            code = worker.process.exitcode
+            if code == UNGUARDED_MAIN_EXIT:
+                future.set_exception(UnguardedMainError())
+            else:
+                forkserver = self._ctx.get_start_method() == "forkserver"
+                future.set_exception(WorkerLostError(death(code, forkserver)))
+            return False
+        if ok:
+            future.set_result(value)
+        else:
+            future.set_exception(value)
+        return True
+
+    def _settle_held(self, error: PoolBrokenError | None) -> None:
+        """End every future not done yet: with ``error``, else cancelled (the pool stopped)."""
+        with self._held_lock:
+            held = list(self._held)
+        for future in held:
+            if error is not None:
+                _fail(future, error)
+            elif future.running():
+                _fail(future, CancelledError())
+            else:
+                _cancel(future)
 
     def _release(self, worker: _Worker, idle: list[_Worker]) -> None:
         """Keep a worker that finished a task for the next one, or retire it at its limit."""
@@ -331,9 +412,13 @@ class ProcessPerTask(Executor):
         else:
             idle.append(worker)
 
+    def _forget(self, future: Future[Any]) -> None:
+        with self._held_lock:
+            self._held.discard(future)
+
     def _cancel_pending(self) -> None:
         while self._todo:
-            self._todo.popleft().future.cancel()
+            _cancel(self._todo.popleft().future)
 
     def _wake(self) -> None:
         with contextlib.suppress(OSError):
@@ -347,63 +432,18 @@ class ProcessPerTask(Executor):
             self._wake_w.close()
 
 
-def _serve(conn: Connection) -> None:
-    """In the child process: run tasks from ``conn`` until told to stop, sending each result.
-
-    Each result goes back as ``(True, value)`` or ``(False, error)``; ``None``
-    from the parent (or its end closed) ends the loop.
-    """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    try:
-        while True:
-            try:
-                task = conn.recv()
-            except (EOFError, OSError):
-                return
-            except Exception as exc:  # e.g. a class the parent defined in an unimportable module
-                error = WorkerError(f"cannot load the task in a worker process ({exc!r})")
-                conn.send((False, error))
-                continue
-            if task is None:
-                return
-            fn, args, kwargs = task
-            payload: tuple[bool, Any]
-            try:
-                payload = (True, fn(*args, **kwargs))
-            except Exception as exc:
-                payload = (False, exc)
-            try:
-                conn.send(payload)
-            except (OSError, EOFError):
-                return
-            except Exception as exc:  # an unpicklable result or exception (nothing was sent)
-                conn.send((False, WorkerError(f"cannot send the result back ({exc})")))
-    finally:
-        conn.close()
+def _fail(future: Future[Any], error: BaseException) -> None:
+    """Set ``error`` on ``future`` unless it is done (or a caller cancelled it meanwhile)."""
+    with contextlib.suppress(InvalidStateError):
+        if not future.done():
+            future.set_exception(error)
 
 
-def _settle(future: Future[Any], worker: _Worker) -> bool:
-    """Set ``future`` from what ``worker`` sent; True if the worker lives on for the next task.
-
-    If the worker died first: :class:`UnguardedMainError` for its exit status
-    :data:`UNGUARDED_MAIN_EXIT`, else :class:`WorkerLostError`.
-    """
-    try:
-        ok, value = worker.conn.recv()
-    except (EOFError, OSError):
-        _close(worker)
-        code = worker.process.exitcode
-        if code == UNGUARDED_MAIN_EXIT:
-            future.set_exception(UnguardedMainError())
-        else:
-            future.set_exception(WorkerLostError(_death(code)))
-        return False
-    if ok:
-        future.set_result(value)
-    else:
-        future.set_exception(value)
-    return True
+def _cancel(future: Future[Any]) -> None:
+    """Cancel a pending ``future`` and tell its waiters (``as_completed`` yields it)."""
+    if future.cancel():
+        with contextlib.suppress(RuntimeError):  # its waiters were told already
+            future.set_running_or_notify_cancel()
 
 
 def _retire(worker: _Worker) -> None:
@@ -420,15 +460,3 @@ def _close(worker: _Worker) -> None:
     """Join the worker's (ending) process and close its pipe."""
     worker.process.join()
     worker.conn.close()
-
-
-def _death(exitcode: int | None) -> str:
-    """How a child process ended, in words."""
-    if exitcode is None or exitcode >= 0:
-        return f"exited with status {exitcode} before sending a result"
-    try:
-        name = signal.Signals(-exitcode).name
-    except ValueError:
-        name = f"signal {-exitcode}"
-    hint = " (e.g. by the out-of-memory killer)" if -exitcode == signal.SIGKILL else ""
-    return f"was killed by {name}{hint}"
