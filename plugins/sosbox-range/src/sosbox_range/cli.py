@@ -237,6 +237,12 @@ def configure(p: argparse.ArgumentParser) -> None:
         "(default: none, a LocalCluster is started)",
     )
     r.add_argument(
+        "--connect-timeout",
+        type=float,
+        metavar="SECONDS",
+        help="--executor dask: seconds to reach the scheduler and hear it answer (default: 10)",
+    )
+    r.add_argument(
         "--fail-fast",
         action="store_true",
         help="stop at the first beacon whose search raises (default: record it as "
@@ -382,6 +388,7 @@ def run(args: argparse.Namespace) -> int:
         executor=args.executor,
         scheduler=args.scheduler,
         fail_fast=args.fail_fast or None,
+        connect_timeout=args.connect_timeout,
     )
     check_names(
         cfg.options.settings,
@@ -402,7 +409,10 @@ def run(args: argparse.Namespace) -> int:
     log = logging.getLogger("sosbox.range")
     result = None
     pool, close_pool, workers = start_executor(
-        cfg.executor, workers=cfg.jobs if cfg.jobs_given else None, scheduler=cfg.scheduler
+        cfg.executor,
+        workers=cfg.jobs if cfg.jobs_given else None,
+        scheduler=cfg.scheduler,
+        connect_timeout=cfg.connect_timeout,
     )
     try:
         with (

@@ -22,6 +22,7 @@ in a ``[map]`` table::
     executor = "dask"                 # or "process" (default: the built-in pool)
     scheduler = "tcp://host:8786"     # dask: an existing cluster (default: a LocalCluster)
     fail_fast = true                  # stop at the first beacon that raises
+    connect_timeout = 10.0            # dask: seconds to reach the scheduler
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from typing import Any
 
 from sosbox.plugin_api import FLAG_FOR, ConfigError, Settings, apply_overrides, load_toml
 from sosbox_range.data import MAX_ABS_VALUE
+from sosbox_range.executors import CONNECT_TIMEOUT
 from sosbox_range.mapping import AUTO_K, METHODS, MapOptions
 from sosbox_range.models import BoundedError, ExactRange, RangeModel, ScaledRange
 
@@ -61,6 +63,7 @@ MAP_KEYS = (
     "executor",
     "scheduler",
     "fail_fast",
+    "connect_timeout",
 )
 #: ``--model`` choices: the range model (exact or bounded error), the scale model.
 MODEL_NAMES = ("range", "scale")
@@ -100,6 +103,8 @@ class RunConfig:
     fail_fast: bool = False
     #: Whether ``jobs`` was given (by the flag or the file), not the default.
     jobs_given: bool = False
+    #: Dask: seconds to reach the scheduler and hear it answer.
+    connect_timeout: float = CONNECT_TIMEOUT
 
 
 def _box_from_numbers(numbers: Sequence[float], source: str) -> tuple[list[float], list[float]]:
@@ -268,6 +273,7 @@ def resolve(
     executor: str | None = None,
     scheduler: str | None = None,
     fail_fast: bool | None = None,
+    connect_timeout: float | None = None,
 ) -> RunConfig:
     """Merge defaults, the TOML file and the flags (None = flag not given).
 
@@ -332,7 +338,12 @@ def resolve(
     ids = None if chosen is None else tuple(str(b) for b in chosen)
     run = _run_options(extra, src, executor, scheduler, fail_fast)
     jobs_given = jobs is not None or "jobs" in extra
-    return RunConfig(options, n_jobs, ids, *run, jobs_given=jobs_given)
+    timeout = CONNECT_TIMEOUT
+    if "connect_timeout" in extra:
+        timeout = _positive(extra["connect_timeout"], src, "connect_timeout")
+    if connect_timeout is not None:
+        timeout = _positive(connect_timeout, "--connect-timeout", "connect_timeout")
+    return RunConfig(options, n_jobs, ids, *run, jobs_given=jobs_given, connect_timeout=timeout)
 
 
 def _run_options(

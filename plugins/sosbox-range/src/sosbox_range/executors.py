@@ -12,6 +12,14 @@ here and only when used (``pip install "sosbox[dask]"``).
 Dask workers load the plugins installed in their environment; plugins
 registered at run time in the client process do not reach them.  The tasks
 are pickled by Dask (cloudpickle), the results with the standard library.
+
+A scheduler address is first asked who it is (Dask's ``identity`` call, in
+an event loop of its own that is abandoned after ``connect_timeout``
+seconds): an address that is no Dask address, where nothing answers, or
+where something other than a Dask scheduler answers is one
+:class:`ExecutorError` (Dask's own client waits for ever on an HTTP server).
+A LocalCluster that does not start (a worker dies while starting) is one
+:class:`ExecutorError` too.
 """
 
 from __future__ import annotations
@@ -21,13 +29,23 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import Executor
 from typing import Any, NamedTuple, cast
 
-from sosbox.plugin_api import ConfigError
+from sosbox.plugin_api import ConfigError, SosboxError
 from sosbox_range.workers import usable_cores
 
-__all__ = ["EXECUTORS", "StartedExecutor", "check_executor", "open_executor", "start_executor"]
+__all__ = [
+    "CONNECT_TIMEOUT",
+    "EXECUTORS",
+    "ExecutorError",
+    "StartedExecutor",
+    "check_executor",
+    "open_executor",
+    "start_executor",
+]
 
 #: ``--executor`` choices.
 EXECUTORS = ("process", "dask")
+#: Seconds to reach a Dask scheduler and hear it answer (``--connect-timeout``).
+CONNECT_TIMEOUT = 10.0
 _INSTALL = 'Dask is not installed: pip install "sosbox[dask]"'
 
 
@@ -52,6 +70,10 @@ def check_executor(name: Any, scheduler: Any, where: str = "--executor") -> tupl
     return name, scheduler
 
 
+class ExecutorError(SosboxError):
+    """No Dask scheduler answers at the address given, or the LocalCluster does not start."""
+
+
 def _distributed() -> Any:
     try:
         import distributed
@@ -74,7 +96,11 @@ class StartedExecutor(NamedTuple):
 
 
 def start_executor(
-    name: str, *, workers: int | None = None, scheduler: str | None = None
+    name: str,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    connect_timeout: float = CONNECT_TIMEOUT,
 ) -> StartedExecutor:
     """The executor ``name`` (None: the built-in pool), the function that closes it, its workers.
 
@@ -87,22 +113,28 @@ def start_executor(
     scheduler
         Dask: the address of a running scheduler, used instead of a LocalCluster
         (closing disconnects; the cluster keeps running).
+    connect_timeout
+        Dask: seconds to reach the scheduler and hear it answer as one.
 
     Raises
     ------
     ConfigError
-        Dask is not installed, or the scheduler cannot be reached.
+        Dask is not installed, or ``scheduler`` is not an address Dask can use.
+    ExecutorError
+        No Dask scheduler answers at ``scheduler`` within ``connect_timeout``,
+        or the LocalCluster does not start.
     """
     check_executor(name, scheduler)
     if name == "process":
         return StartedExecutor(None, _nothing, None)
     distributed = _distributed()
     if scheduler is not None:
+        _ask_identity(distributed, scheduler, connect_timeout)
         try:
-            client = distributed.Client(scheduler)
-        except (OSError, TimeoutError) as exc:
-            raise ConfigError(f"--scheduler: cannot reach {scheduler} ({exc})") from None
-        count = len(client.scheduler_info().get("workers", {}))
+            client = distributed.Client(scheduler, timeout=connect_timeout)
+            count = len(client.scheduler_info().get("workers", {}))
+        except Exception as exc:
+            raise ExecutorError(f"--scheduler: cannot connect to {scheduler} ({exc})") from None
         return StartedExecutor(client.get_executor(), client.close, count)
     count = workers or usable_cores()
     stack = contextlib.ExitStack()  # closed in reverse: client, cluster, configuration
@@ -117,19 +149,95 @@ def start_executor(
                 scheduler_kwargs={"dashboard_address": ":0"},  # its HTTP routes on a free port
             )
         )
-        client = stack.enter_context(distributed.Client(cluster))
+        client = stack.enter_context(distributed.Client(cluster, timeout=connect_timeout))
+    except Exception as exc:
+        stack.close()
+        cause = "" if exc.__cause__ is None else f" ({exc.__cause__})"
+        raise ExecutorError(
+            f"--executor dask: the LocalCluster of {count} workers did not start: {exc}{cause}"
+        ) from None
     except BaseException:
         stack.close()
         raise
     return StartedExecutor(client.get_executor(), stack.close, count)
 
 
+def _ask_identity(distributed: Any, address: str, timeout: float) -> None:
+    """Return if a Dask scheduler at ``address`` says who it is within ``timeout`` seconds.
+
+    Raises
+    ------
+    ConfigError
+        ``address`` is not an address Dask can connect to.
+    ExecutorError
+        Nothing answers in time, or what answers is not a Dask scheduler.
+    """
+    import asyncio
+
+    try:
+        scheme, location = distributed.comm.parse_address(address)
+        distributed.comm.registry.get_backend(scheme)
+        if scheme in ("tcp", "tls"):
+            distributed.comm.parse_host_port(location)
+    except ValueError as exc:
+        raise ConfigError(
+            f"--scheduler: {address!r} is not a scheduler address ({exc}); "
+            "expected e.g. tcp://host:8786"
+        ) from None
+    args = distributed.Security().get_connection_args("client")
+
+    async def ask() -> Any:
+        # Dask's connect gives up at its deadline; its handshake and reads have none.
+        comm = await distributed.comm.connect(address, timeout=0.8 * timeout, **args)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    try:
+        answer = asyncio.run(asyncio.wait_for(ask(), timeout))
+    except TimeoutError:
+        raise ExecutorError(
+            f"--scheduler: no Dask scheduler answered at {address} within {timeout:g} s "
+            "(--connect-timeout)"
+        ) from None
+    except OSError as exc:
+        raise ExecutorError(
+            f"--scheduler: cannot reach {address} within {timeout:g} s ({_innermost(exc)})"
+        ) from None
+    except TypeError as exc:  # the connection's own arguments: tls:// without TLS settings
+        raise ExecutorError(f"--scheduler: cannot connect to {address} ({exc})") from None
+    except Exception as exc:  # e.g. bytes of another protocol read as Dask's frames
+        answer = exc
+    if not isinstance(answer, dict) or answer.get("type") != "Scheduler":
+        what = _innermost(answer) if isinstance(answer, Exception) else repr(answer)
+        raise ExecutorError(
+            f"--scheduler: what answers at {address} is not a Dask scheduler ({what[:100]})"
+        )
+
+
+def _innermost(exc: BaseException) -> str:
+    """``Type: message`` of the exception that caused ``exc`` in the first place."""
+    while (inner := exc.__cause__ or exc.__context__) is not None:
+        if not isinstance(inner, Exception):  # the cancellation of a timed-out try
+            break
+        exc = inner
+    return f"{type(exc).__name__}: {exc}".rstrip(": ")
+
+
 @contextlib.contextmanager
 def open_executor(
-    name: str, *, workers: int | None = None, scheduler: str | None = None
+    name: str,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    connect_timeout: float = CONNECT_TIMEOUT,
 ) -> Iterator[Executor | None]:
     """:func:`start_executor` for the duration of a ``with`` block, closed at its end."""
-    executor, close, _ = start_executor(name, workers=workers, scheduler=scheduler)
+    executor, close, _ = start_executor(
+        name, workers=workers, scheduler=scheduler, connect_timeout=connect_timeout
+    )
     try:
         yield executor
     finally:
