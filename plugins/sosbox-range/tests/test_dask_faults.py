@@ -24,6 +24,7 @@ from bad_input_support import (
     assert_refused_in_subprocess,
     write_file,
 )
+from test_help_defaults import OPTIONS, stated
 
 from sosbox.plugin_api import ConfigError
 from sosbox_range.config import resolve
@@ -176,6 +177,8 @@ def test_a_bad_connect_timeout_in_the_config_file_is_refused(
 
 def test_the_connect_timeout_flag_overrides_the_file_over_the_default(t: Path) -> None:
     assert resolve({}).connect_timeout == CONNECT_TIMEOUT == 10.0
+    assert float(stated("--connect-timeout")) == CONNECT_TIMEOUT  # what --help says
+    assert "seconds" in (OPTIONS["--connect-timeout"].help or "")
     config = write_file(t, "run.toml", "[map]\nconnect_timeout = 3\n")
     assert resolve({}, config).connect_timeout == 3.0
     assert resolve({}, config, connect_timeout=0.5).connect_timeout == 0.5
