@@ -21,11 +21,11 @@ import statistics
 import time
 
 from sosbox.plugin_api import Settings
-from sosbox_range.data import load_measurements, load_trajectory, load_truth, plaza1
-from sosbox_range.mapping import MapOptions, MappingResult, map_beacons
-from sosbox_range.models import ScaledRange
-from sosbox_range.plot import FORMATS, save_figure
-from sosbox_range.plot_parts import explored_boxes
+from sosbox_range.io.measurements import load_measurements, load_trajectory, load_truth, plaza1
+from sosbox_range.mapping.driver import MapOptions, MappingResult, map_beacons
+from sosbox_range.models.range_models import ScaledRange
+from sosbox_range.output.plot import FORMATS, save_figure
+from sosbox_range.output.plot_parts import explored_boxes
 
 
 def _map(record_explored: bool) -> tuple[MappingResult, float]:

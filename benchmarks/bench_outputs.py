@@ -29,11 +29,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from sosbox_range.data import load_measurements, load_truth, plaza1
-from sosbox_range.formats import FORMATS, render
-from sosbox_range.jsonl_stream import JsonlStream
-from sosbox_range.mapping import map_beacons
-from sosbox_range.output import to_dict
+from sosbox_range.io.measurements import load_measurements, load_truth, plaza1
+from sosbox_range.mapping.driver import map_beacons
+from sosbox_range.output.document import to_dict
+from sosbox_range.output.formats import FORMATS, render
+from sosbox_range.output.jsonl_stream import JsonlStream
 
 
 def median_time(fn: Callable[[], Any], runs: int) -> float:

@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 from sosbox_range import BeaconData, MapOptions, Measurements, load_measurements, map_beacons
-from sosbox_range.data import plaza1
+from sosbox_range.io.measurements import plaza1
 
 SETTINGS = {"outlier_fraction": 0.1, "min_size": 0.01}
 ERROR_BOUND = 4.0

@@ -33,8 +33,8 @@ import sosbox.engine.levels as levels_module
 from sosbox.cli.progress import ProgressDisplay, console
 from sosbox.engine.leaves import LeafSet
 from sosbox.engine.progress import LevelReport, LevelTally, ProgressCallback
-from sosbox_range.data import BeaconData, load_measurements, plaza1
-from sosbox_range.mapping import MapOptions, search_beacon
+from sosbox_range.io.measurements import BeaconData, load_measurements, plaza1
+from sosbox_range.mapping.driver import MapOptions, search_beacon
 
 MODES = ("none", "callback", "bar", "-v")
 

@@ -105,8 +105,8 @@ def worker(spec: dict[str, Any]) -> dict[str, Any]:
     """Run one search as ``spec`` says; the figures the parent prints."""
     from sosbox.plugin_api import LEAF_KINDS
     from sosbox_range import BeaconData, MapOptions, load_measurements, search_beacon
-    from sosbox_range.data import plaza1
-    from sosbox_range.models import BoundedError
+    from sosbox_range.io.measurements import plaza1
+    from sosbox_range.models.range_models import BoundedError
 
     if spec["data"] == "plaza1":
         beacon = load_measurements(plaza1().ranges).beacon(spec["beacon"])

@@ -39,7 +39,7 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-from sosbox_range.data import plaza1
+from sosbox_range.io.measurements import plaza1
 
 BEACON = "0"
 MAP_FLAGS = ["--beacon", BEACON, "--outliers", "0.1", "--error-bound", "4", "--quiet"]

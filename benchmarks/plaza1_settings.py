@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 
 from sosbox_range import MapOptions, load_measurements, load_truth, map_beacons
-from sosbox_range.data import plaza1
+from sosbox_range.io.measurements import plaza1
 
 OUTLIERS = (0.0, 0.05, 0.1, 0.2)
 ERROR_BOUNDS = (0.0, 2.0, 4.0, 6.0)

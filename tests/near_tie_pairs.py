@@ -14,7 +14,7 @@ Pairs (:func:`near_tie_pairs`, vectorised, fixed seed)
     ``d_max`` (the float distances from the robot to the box) and ``R`` the
     range ``r`` (``range2d``, ``range3d``) or, for the bounded families, the
     outer radius ``r + e`` or the inner radius ``r - e``.  The parameters of
-    the bounded families are built as ``sosbox_range.families.family_parameters``
+    the bounded families are built as ``sosbox_range.models.families.family_parameters``
     builds them, with a per-pair ``e``: ``r_lo = max(r - e, 0)`` in floating
     point.  Optionally the whole instance is multiplied by ``2**scale_exp``
     (exact unless it under- or overflows).
@@ -51,7 +51,7 @@ from numpy.typing import NDArray
 from sosbox.core.settings import Settings
 from sosbox.engine.context import SearchContext
 from sosbox.plugins.manager import get_registry
-from sosbox_range.families import build_family
+from sosbox_range.models.families import build_family
 
 #: The families whose geometry this module knows: a position unknown and a range
 #: (or a band around it).  Families with further unknowns need a generator of their own.
@@ -181,7 +181,7 @@ def near_tie_pairs(family: str, count: int, seed: int, scale_exp: int = 0) -> Ne
             radius = rng.integers(1, 3, K).astype(np.int8)  # 1: r + e, 2: r - e
             e = R * _log_uniform(rng, 1e-8, 1.0, K)
             r = np.where(radius == 1, R - e, R + e)
-            # As sosbox_range.families.family_parameters builds them (per-pair e).
+            # As sosbox_range.models.families.family_parameters builds them (per-pair e).
             theta = np.column_stack([p, r, e, np.maximum(r - e, 0.0)])
             ok = (r >= 0.0) & (e > 0.0)
         else:

@@ -17,7 +17,7 @@ from sosbox_paper.scenarios import (
     scenario3,
     scenario4,
 )
-from sosbox_range.data import load_measurements, load_truth
+from sosbox_range.io.measurements import load_measurements, load_truth
 
 SIZES = {
     "scenario1": (3, 15),

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from sosbox_range.baselines import (
+from sosbox_range.estimators.baselines import (
     BASELINES,
     circle_intersections,
     levenberg_marquardt,

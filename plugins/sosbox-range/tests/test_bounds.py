@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sosbox.errors import DataError
-from sosbox_range.bounds import check_enough_measurements, default_box
+from sosbox_range.models.bounds import check_enough_measurements, default_box
 
 
 def satisfied(points: np.ndarray, pos: np.ndarray, r: np.ndarray, e: float) -> np.ndarray:

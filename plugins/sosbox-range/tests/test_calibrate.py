@@ -1,4 +1,4 @@
-"""``sosbox calibrate`` and :mod:`sosbox_range.calibration`: a certified range scale.
+"""``sosbox calibrate`` and :mod:`sosbox_range.mapping.calibration`: a certified range scale.
 
 Synthetic data read with a known scale (noise within the error bound, gross
 outliers) must give an interval holding the true scale, never pruning it even
@@ -25,17 +25,17 @@ from bad_input_support import (
 from template_checks import assert_same_template
 
 from sosbox.plugin_api import DataError
-from sosbox_range.calibrate_cli import command
-from sosbox_range.calibration import (
+from sosbox_range.cli.calibrate_command import command
+from sosbox_range.hooks import sosbox_cli_commands
+from sosbox_range.io.measurements import Measurements, load_measurements, load_truth, plaza1
+from sosbox_range.mapping.calibration import (
     FORMAT,
     calibrate,
     calibrate_beacon,
     distance_bracket,
     load_calibration,
 )
-from sosbox_range.data import Measurements, load_measurements, load_truth, plaza1
-from sosbox_range.hooks import sosbox_cli_commands
-from sosbox_range.models import ScaledRange
+from sosbox_range.models.range_models import ScaledRange
 
 TRUE_SCALE = 0.934
 E = 0.3
@@ -361,6 +361,6 @@ def test_a_guard_stopping_the_search_keeps_the_interval_sound(tmp_path: Path) ->
 
 def test_the_calibration_tables_are_the_sympy_family() -> None:
     """The 1-D family is built from coefficient tables (no sympy at run time)."""
-    from sosbox_range.calibration import _template, declare
+    from sosbox_range.mapping.calibration import _template, declare
 
     assert_same_template(_template(), declare().template, np.random.default_rng(7))

@@ -18,7 +18,7 @@ import pytest
 import synthetic
 from cli_support import BEACONS_2D, Run
 
-from sosbox_range.data import plaza1
+from sosbox_range.io.measurements import plaza1
 
 PNG = b"\x89PNG\r\n\x1a\n"
 Cli = Callable[..., Run]
@@ -351,7 +351,7 @@ def test_unicode_line_breaks_and_quoted_newlines_stay_in_their_field(
 
 def _fork_workers(monkeypatch: pytest.MonkeyPatch) -> None:
     """Fork the built-in pool's workers from this process, so that a patch here reaches them."""
-    import sosbox_range.workers as workers
+    import sosbox_range.parallel.workers as workers
 
     if "fork" not in multiprocessing.get_all_start_methods():
         pytest.skip("the patch reaches the worker processes through fork")
@@ -360,7 +360,7 @@ def _fork_workers(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def _oom_for(beacon_id: str, monkeypatch: pytest.MonkeyPatch) -> None:
     """Make the worker that maps ``beacon_id`` die as the out-of-memory killer would kill it."""
-    import sosbox_range.mapping as mapping
+    import sosbox_range.mapping.driver as mapping
 
     _fork_workers(monkeypatch)
     real = mapping.map_beacon
@@ -402,8 +402,8 @@ def test_a_killed_worker_fails_its_beacon_and_keeps_the_others(
 
 def test_an_interrupt_stops_the_workers_at_once(data2d: tuple[Path, Path]) -> None:
     """SIGTERM/Ctrl-C (KeyboardInterrupt) does not wait for the running searches."""
-    import sosbox_range.mapping as mapping
-    from sosbox_range.data import load_measurements
+    import sosbox_range.mapping.driver as mapping
+    from sosbox_range.io.measurements import load_measurements
 
     real = mapping.map_beacon
 
@@ -450,7 +450,7 @@ def test_with_fail_fast_a_worker_error_is_one_line_and_stops_the_other_workers(
     monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    import sosbox_range.mapping as mapping
+    import sosbox_range.mapping.driver as mapping
     from sosbox.cli.main import main
     from sosbox.errors import DataError
 
@@ -476,7 +476,7 @@ def test_results_without_a_box_do_not_look_like_success(
 ) -> None:
     """Plaza1 with the defaults (exact ranges, no outlier): every beacon empty, exit 1, a hint."""
     from sosbox.cli.main import main
-    from sosbox_range.data import plaza1
+    from sosbox_range.io.measurements import plaza1
 
     out = tmp_path / "r.json"
     assert main(["map", str(plaza1().ranges), "-o", str(out), "--quiet"]) == 1

@@ -13,7 +13,7 @@ import synthetic
 import sosbox
 from sosbox.plugin_api import recentre, shift_outward
 from sosbox_range import BeaconData, MapOptions, map_beacon
-from sosbox_range.families import build_family, family_name, family_parameters
+from sosbox_range.models.families import build_family, family_name, family_parameters
 
 OFFSETS = {"utm": (5.0e5 + 0.37, 4.6e6 - 0.81), "ecef": (-3.7e6 + 0.21, 6.0e6 + 0.93)}
 

@@ -27,8 +27,8 @@ from bad_input_support import (
 from test_help_defaults import OPTIONS, stated
 
 from sosbox.plugin_api import ConfigError
-from sosbox_range.config import resolve
-from sosbox_range.executors import CONNECT_TIMEOUT, start_executor
+from sosbox_range.cli.map_config import resolve
+from sosbox_range.parallel.executors import CONNECT_TIMEOUT, start_executor
 
 distributed = pytest.importorskip("distributed")
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import sosbox
-from sosbox_range.bounds import default_box
-from sosbox_range.families import family_parameters
+from sosbox_range.models.bounds import default_box
+from sosbox_range.models.families import family_parameters
 
 TRUTH = np.array([3.0, 4.0])
 ROBOTS = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0], [10.0, 10.0], [5.0, -3.0]])

@@ -30,8 +30,8 @@ from bad_input_support import assert_refused, run_in_process, snapshot
 
 import sosbox.cli.files
 from sosbox.cli.main import main
-from sosbox_range.data import plaza1
-from sosbox_range.jsonl_stream import read_lines, read_stream
+from sosbox_range.io.measurements import plaza1
+from sosbox_range.output.jsonl_stream import read_lines, read_stream
 
 SOSBOX = str(Path(sys.executable).with_name("sosbox"))
 #: Twelve beacons whose JSON Lines lines take about 2.5 kB each.

@@ -15,9 +15,14 @@ import synthetic
 
 from sosbox.plugin_api import ConfigError
 from sosbox_range import BeaconData, Measurements, map_beacons
-from sosbox_range.mapping import BeaconResult, MappingResult, summary
-from sosbox_range.output import to_dict
-from sosbox_range.workers import ProcessPerTask, WorkerLostError, resolve_jobs, usable_cores
+from sosbox_range.mapping.driver import BeaconResult, MappingResult, summary
+from sosbox_range.output.document import to_dict
+from sosbox_range.parallel.workers import (
+    ProcessPerTask,
+    WorkerLostError,
+    resolve_jobs,
+    usable_cores,
+)
 
 BEACONS = np.array([[3.1, -2.2], [-6.4, 4.9], [14.3, 7.6], [0.4, 0.9]])
 

@@ -11,8 +11,8 @@ import pytest
 
 import sosbox
 from sosbox.plugins.manager import get_registry
-from sosbox_range.families import FAMILY_NAMES, build_family, family_name, family_parameters
-from sosbox_range.models import ScaledRange
+from sosbox_range.models.families import FAMILY_NAMES, build_family, family_name, family_parameters
+from sosbox_range.models.range_models import ScaledRange
 
 
 def quad_form(F: np.ndarray, x: np.ndarray) -> float:

@@ -18,8 +18,8 @@ from cli_support import BEACONS_2D, Run
 import sosbox
 import sosbox_range
 from sosbox.errors import ConfigError
-from sosbox_range.data import plaza1
-from sosbox_range.formats import check_crs, choose_format
+from sosbox_range.io.measurements import plaza1
+from sosbox_range.output.formats import check_crs, choose_format
 
 Cli = Callable[..., Run]
 ROOT = Path(__file__).resolve().parents[3]

@@ -12,11 +12,11 @@ import pytest
 from template_checks import assert_same_template
 
 from sosbox.symbolic.pregenerate import constraint_tables
-from sosbox_range import generate
-from sosbox_range.data import plaza1
-from sosbox_range.families import FAMILY_NAMES, build_family
-from sosbox_range.generated_families import FAMILIES
-from sosbox_range.models import owner_of
+from sosbox_range.io.measurements import plaza1
+from sosbox_range.models import generate
+from sosbox_range.models.families import FAMILY_NAMES, build_family
+from sosbox_range.models.generated_families import FAMILIES
+from sosbox_range.models.range_models import owner_of
 
 HEAVY = ("sympy", "scipy", "matplotlib", "tqdm", "clarabel", "scs", "cvxpy")
 
@@ -31,7 +31,7 @@ def test_tables_are_those_of_the_sympy_declaration(name: str) -> None:
     model, dim = owner_of(name)
     family = model.declare(dim)
     tables = FAMILIES[name]
-    hint = "stale tables: run python -m sosbox_range.generate"
+    hint = "stale tables: run python -m sosbox_range.models.generate"
     assert tables["variables"] == tuple(map(str, family.variables)), hint
     assert tables["parameters"] == tuple(map(str, family.parameters)), hint
     derived = constraint_tables(family)
@@ -53,7 +53,7 @@ def test_template_matches_the_sympy_derivation_entry_by_entry(name: str) -> None
 
 
 def test_the_generator_writes_the_committed_module(tmp_path: Path) -> None:
-    """``python -m sosbox_range.generate`` writes tables equal to the committed ones."""
+    """``python -m sosbox_range.models.generate`` writes tables equal to the committed ones."""
     namespace: dict[str, object] = {}
     exec(compile(generate.source(), "generated", "exec"), namespace)
     fresh = namespace["FAMILIES"]
@@ -74,7 +74,7 @@ def test_families_and_sosbox_map_need_no_sympy() -> None:
     code = (
         "import sys, tempfile, os\n"
         "from sosbox.cli.main import main\n"
-        "from sosbox_range.families import FAMILY_NAMES, build_family\n"
+        "from sosbox_range.models.families import FAMILY_NAMES, build_family\n"
         "for name in FAMILY_NAMES:\n"
         "    build_family(name)\n"
         "out = os.path.join(tempfile.mkdtemp(), 'o.json')\n"

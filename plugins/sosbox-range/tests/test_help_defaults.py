@@ -14,8 +14,8 @@ import re
 import pytest
 
 from sosbox.cli.main import build_parser
-from sosbox_range.config import ModelFlags, resolve
-from sosbox_range.models import ExactRange, ScaledRange
+from sosbox_range.cli.map_config import ModelFlags, resolve
+from sosbox_range.models.range_models import ExactRange, ScaledRange
 
 _DEFAULT = re.compile(r"default: ([^,;)]+)")
 

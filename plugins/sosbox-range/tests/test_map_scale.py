@@ -17,7 +17,7 @@ from sosbox.core.box import Box
 from sosbox.engine.result import LEAF_KINDS, SearchResult, SearchStats
 from sosbox.plugin_api import Settings
 from sosbox_range import BeaconData, MapOptions
-from sosbox_range.mapping import (
+from sosbox_range.mapping.driver import (
     _position_clusters,
     _status,
     auto_tolerated,
@@ -27,7 +27,7 @@ from sosbox_range.mapping import (
     tuned_budget,
     with_model_resolution,
 )
-from sosbox_range.models import BoundedError, ExactRange, ScaledRange
+from sosbox_range.models.range_models import BoundedError, ExactRange, ScaledRange
 
 FloatArray = NDArray[np.float64]
 SCALE = 0.93  # the ranges read 7 % long: d = s r

@@ -11,9 +11,9 @@ import pytest
 from cli_support import BEACONS_2D, Run
 
 from sosbox.errors import ConfigError
-from sosbox_range.data import load_measurements, load_truth
-from sosbox_range.mapping import METHODS, MapOptions, map_beacons
-from sosbox_range.output import to_dict
+from sosbox_range.io.measurements import load_measurements, load_truth
+from sosbox_range.mapping.driver import METHODS, MapOptions, map_beacons
+from sosbox_range.output.document import to_dict
 
 
 @pytest.mark.parametrize("method", METHODS)

@@ -8,9 +8,9 @@ import synthetic
 
 from sosbox.errors import ConfigError
 from sosbox_range import MapOptions
-from sosbox_range.bounds import default_box
-from sosbox_range.families import FAMILY_NAMES, build_family, family_name, family_parameters
-from sosbox_range.models import BoundedError, ExactRange, ScaledRange, Unknown
+from sosbox_range.models.bounds import default_box
+from sosbox_range.models.families import FAMILY_NAMES, build_family, family_name, family_parameters
+from sosbox_range.models.range_models import BoundedError, ExactRange, ScaledRange, Unknown
 
 
 def test_models_own_the_registered_families() -> None:

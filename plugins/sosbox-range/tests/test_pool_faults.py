@@ -26,9 +26,9 @@ from typing import Any
 
 import pytest
 
-import sosbox_range.workers as workers
+import sosbox_range.parallel.workers as workers
 from sosbox_range import map_beacons
-from sosbox_range.workers import PoolBrokenError, ProcessPerTask, WorkerLostError
+from sosbox_range.parallel.workers import PoolBrokenError, ProcessPerTask, WorkerLostError
 
 ROOT = Path(__file__).resolve().parents[3]
 GUARD = 60.0  # seconds: a future not done by then is taken for one pending for ever

@@ -27,8 +27,8 @@ from cli_support import BEACONS_2D
 
 import sosbox
 import sosbox_range
-from sosbox_range.fingerprint import canonical, digest
-from sosbox_range.jsonl_stream import REQUIRED, read_stream
+from sosbox_range.output.fingerprint import canonical, digest
+from sosbox_range.output.jsonl_stream import REQUIRED, read_stream
 
 ROOT = Path(__file__).resolve().parents[3]
 SCHEMA = json.loads((ROOT / "docs" / "schema" / "sosbox-range-map.schema.json").read_text())

@@ -14,10 +14,10 @@ from numpy.typing import NDArray
 from sosbox.errors import ConfigError
 from sosbox.plugin_api import get_registry
 from sosbox_range import BeaconData, MapOptions, map_beacon
-from sosbox_range.families import FAMILY_NAMES, build_family
-from sosbox_range.mapping import BeaconResult, search_beacon
-from sosbox_range.models import ScaledRange
-from sosbox_range.output import beacon_to_dict
+from sosbox_range.mapping.driver import BeaconResult, search_beacon
+from sosbox_range.models.families import FAMILY_NAMES, build_family
+from sosbox_range.models.range_models import ScaledRange
+from sosbox_range.output.document import beacon_to_dict
 
 FloatArray = NDArray[np.float64]
 SCALE = 0.934  # Plaza1: the radios read about 7 % long, d = s r

@@ -26,9 +26,9 @@ import pytest
 
 from sosbox.plugin_api import DataError
 from sosbox_range import Measurements, map_beacons
-from sosbox_range.mapping import BeaconError, MappingResult
-from sosbox_range.output import to_dict
-from sosbox_range.workers import (
+from sosbox_range.mapping.driver import BeaconError, MappingResult
+from sosbox_range.output.document import to_dict
+from sosbox_range.parallel.workers import (
     ProcessPerTask,
     UnguardedMainError,
     WorkerLostError,
@@ -84,7 +84,7 @@ def serial() -> MappingResult:
 
 
 def _preloaded() -> bool:
-    return "sosbox_range.preload" in sys.modules
+    return "sosbox_range.parallel.preload" in sys.modules
 
 
 def test_the_pool_starts_workers_by_forkserver_from_a_warm_server_else_spawn() -> None:
@@ -142,7 +142,7 @@ class _OnlyInTheParent:
 
 
 def test_a_task_a_worker_cannot_load_is_one_error_and_the_worker_goes_on() -> None:
-    from sosbox_range.workers import WorkerError
+    from sosbox_range.parallel.workers import WorkerError
 
     with ProcessPerTask(1) as pool:
         before = pool.submit(_pid).result()
@@ -226,7 +226,7 @@ def test_jobs_2_in_a_daemonic_process_maps_there_with_one_warning(serial: Mappin
 #: file, which the workers import) with the built-in pool's start method forced.
 LAUNCHER = """
 import multiprocessing, runpy, sys
-import sosbox_range.workers as workers
+import sosbox_range.parallel.workers as workers
 method, script = sys.argv[1], sys.argv[2]
 workers.pool_context = lambda: multiprocessing.get_context(method)
 sys.argv = [script]
@@ -335,7 +335,7 @@ def test_a_users_sympy_family_pickles_and_searches_alike_in_a_spawned_worker() -
 
 
 def test_the_range_templates_pickle_as_their_tables() -> None:
-    from sosbox_range.models import MODELS
+    from sosbox_range.models.range_models import MODELS
 
     theta = np.array([[1.0, 2.0, 3.0, 0.5, 2.5, 0.9]])
     for model in MODELS:
@@ -351,7 +351,7 @@ def test_the_range_templates_pickle_as_their_tables() -> None:
 def test_the_cli_records_an_error_and_exits_1_with_the_hint(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    import sosbox_range.mapping as mapping
+    import sosbox_range.mapping.driver as mapping
     from sosbox.cli.main import main
 
     ranges, _ = GEN.write(GEN.generate(3, seed=3), tmp_path / "data")
@@ -386,7 +386,7 @@ def test_the_cli_records_an_error_and_exits_1_with_the_hint(
 
 def test_the_executor_flags_and_keys_are_checked(tmp_path: Path) -> None:
     from sosbox.plugin_api import ConfigError
-    from sosbox_range.config import resolve
+    from sosbox_range.cli.map_config import resolve
 
     assert resolve({}).executor == "process" and resolve({}).scheduler is None
     cfg = resolve({}, executor="dask", scheduler="tcp://10.0.0.1:8786", fail_fast=True)
@@ -409,8 +409,9 @@ def test_the_executor_flags_and_keys_are_checked(tmp_path: Path) -> None:
 def test_dask_is_imported_only_when_the_dask_executor_starts() -> None:
     code = (
         "import sys\n"
-        "from sosbox_range.executors import open_executor\n"
-        "import sosbox_range.cli, sosbox_range.config, sosbox_range.mapping\n"
+        "from sosbox_range.parallel.executors import open_executor\n"
+        "import sosbox_range.cli.map_command, sosbox_range.cli.map_config\n"
+        "import sosbox_range.mapping.driver\n"
         "with open_executor('process') as pool:\n"
         "    assert pool is None\n"
         "print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')))\n"

@@ -17,9 +17,9 @@ import pytest
 from test_scale_out import GEN, OPTIONS, _data, _json, _with_bad_beacon
 
 from sosbox_range import map_beacons
-from sosbox_range.executors import open_executor
-from sosbox_range.mapping import BeaconError, MappingResult
-from sosbox_range.workers import usable_cores
+from sosbox_range.mapping.driver import BeaconError, MappingResult
+from sosbox_range.parallel.executors import open_executor
+from sosbox_range.parallel.workers import usable_cores
 
 pytest.importorskip("distributed")
 

@@ -24,7 +24,7 @@ from sosbox_range import (
     search_beacon,
     search_beacon_split,
 )
-from sosbox_range.data import BeaconData
+from sosbox_range.io.measurements import BeaconData
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,7 @@ import synthetic
 from cli_support import BEACONS_2D, Run
 
 from sosbox.errors import DataError
-from sosbox_range.data import (
+from sosbox_range.io.measurements import (
     Trajectory,
     interpolate_positions,
     load_measurements,

@@ -16,9 +16,9 @@ import pytest
 import synthetic
 
 from sosbox_range import BeaconData, MapOptions, map_beacons
-from sosbox_range.data import Measurements
-from sosbox_range.mapping import BeaconResult
-from sosbox_range.models import BoundedError, ScaledRange
+from sosbox_range.io.measurements import Measurements
+from sosbox_range.mapping.driver import BeaconResult
+from sosbox_range.models.range_models import BoundedError, ScaledRange
 
 BEACON = {2: np.array([3.1, -2.3]), 3: np.array([3.1, -2.3, 1.1])}
 

@@ -1,7 +1,7 @@
 """The figures of the report: final boxes per scenario, the sweep, the estimates.
 
 * :func:`box_figure`: the final boxes of one table run, like the paper's
-  Figures 2-9 (drawn by :func:`sosbox_range.plot.render`);
+  Figures 2-9 (drawn by :func:`sosbox_range.output.plot.render`);
 * :func:`sweep_figure`: Figure 10, the position error of beacon 1 against the
   injected outlier fraction;
 * :func:`estimates_figure`: Figure 11, every method's estimates at 20 %.
@@ -22,7 +22,7 @@ from sosbox_paper.paper import NOISE_LABEL, STYLE
 
 if TYPE_CHECKING:
     from sosbox_paper.runs import SweepPanel, TableRun
-    from sosbox_range.mapping import BeaconOutcome
+    from sosbox_range.mapping.driver import BeaconOutcome
 
 __all__ = ["box_figure", "estimates_figure", "sweep_figure"]
 
@@ -45,7 +45,7 @@ def _figure(*args: Any, **kwargs: Any) -> Any:
 
 def box_figure(path: Path, run: TableRun) -> Path:
     """Final (and explored) boxes of one table run, like the paper's Figures 2-9."""
-    from sosbox_range.plot import render
+    from sosbox_range.output.plot import render
 
     fig = render(run.result, run.scenario.robot, run.scenario.trajectory)
     fig.suptitle(

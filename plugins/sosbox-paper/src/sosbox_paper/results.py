@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from sosbox_range.output import beacon_to_dict
+from sosbox_range.output.document import beacon_to_dict
 
 if TYPE_CHECKING:
     from sosbox_paper.runs import Reproduction
-    from sosbox_range.mapping import BeaconOutcome
+    from sosbox_range.mapping.driver import BeaconOutcome
 
 __all__ = ["results_dict"]
 

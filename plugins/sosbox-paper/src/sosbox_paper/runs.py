@@ -30,8 +30,8 @@ from sosbox_paper.paper import (
     PaperRow,
 )
 from sosbox_paper.scenarios import NOISE_LEVELS, Scenario, inject_outliers, make_scenario, scenario4
-from sosbox_range.families import build_family
-from sosbox_range.mapping import BeaconOutcome, BeaconResult, MappingResult, map_beacons
+from sosbox_range.mapping.driver import BeaconOutcome, BeaconResult, MappingResult, map_beacons
+from sosbox_range.models.families import build_family
 
 __all__ = [
     "Reproduction",

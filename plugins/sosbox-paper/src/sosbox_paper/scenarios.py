@@ -49,7 +49,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sosbox.plugin_api import read_records
-from sosbox_range.data import BeaconData, Dataset, Measurements, plaza1
+from sosbox_range.io.measurements import BeaconData, Dataset, Measurements, plaza1
 
 __all__ = [
     "NOISE_LEVELS",
@@ -183,7 +183,7 @@ class Scenario:
         return replace(self, range=r, noise=noise, outlier=mask)
 
     def to_measurements(self) -> Measurements:
-        """The ranges as sosbox-range's :class:`~sosbox_range.data.Measurements`."""
+        """The ranges as sosbox-range's :class:`~sosbox_range.io.measurements.Measurements`."""
         beacons = tuple(BeaconData(b, *self.beacon(b)) for b in self.ids)
         return Measurements(self.label, self.dim, beacons)
 
@@ -414,7 +414,7 @@ def scenario4(
     """Scenario 4: the real Plaza1 data (4 beacons, 3 529 ranges), three configurations.
 
     Read from the copy bundled with sosbox-range
-    (:func:`sosbox_range.data.plaza1`): robot
+    (:func:`sosbox_range.io.measurements.plaza1`): robot
     positions are the ground-truth path interpolated at the range times,
     ``true_range`` the distance to the surveyed beacon.  Search box the
     90 m x 90 m square ``[-60, 30] x [-20, 70]`` around path and beacons.

@@ -21,8 +21,8 @@ from typing import TYPE_CHECKING
 from sosbox.plugin_api import lazy_exports
 
 if TYPE_CHECKING:
-    from sosbox_range.bounds import default_box
-    from sosbox_range.data import (
+    from sosbox_range.estimators.registry import ESTIMATORS, EstimateResult, Estimator
+    from sosbox_range.io.measurements import (
         BeaconData,
         Dataset,
         Measurements,
@@ -35,9 +35,7 @@ if TYPE_CHECKING:
         load_truth,
         plaza1,
     )
-    from sosbox_range.estimators import ESTIMATORS, EstimateResult, Estimator
-    from sosbox_range.families import build_family, family_name, family_parameters
-    from sosbox_range.mapping import (
+    from sosbox_range.mapping.driver import (
         BeaconOutcome,
         BeaconResult,
         MapOptions,
@@ -47,42 +45,44 @@ if TYPE_CHECKING:
         search_beacon,
         search_beacon_split,
     )
-    from sosbox_range.models import BoundedError, ExactRange, RangeModel
-    from sosbox_range.workers import ProcessPerTask
+    from sosbox_range.models.bounds import default_box
+    from sosbox_range.models.families import build_family, family_name, family_parameters
+    from sosbox_range.models.range_models import BoundedError, ExactRange, RangeModel
+    from sosbox_range.parallel.workers import ProcessPerTask
 
 __version__ = "0.1.0"
 
 _LAZY = {
-    "default_box": "sosbox_range.bounds",
-    "ESTIMATORS": "sosbox_range.estimators",
-    "EstimateResult": "sosbox_range.estimators",
-    "Estimator": "sosbox_range.estimators",
-    "BeaconData": "sosbox_range.data",
-    "Dataset": "sosbox_range.data",
-    "Measurements": "sosbox_range.data",
-    "bundled_dataset": "sosbox_range.data",
-    "load_measurements": "sosbox_range.data",
-    "load_trajectory": "sosbox_range.data",
-    "Trajectory": "sosbox_range.data",
-    "interpolate_positions": "sosbox_range.data",
-    "load_timed_trajectory": "sosbox_range.data",
-    "load_truth": "sosbox_range.data",
-    "plaza1": "sosbox_range.data",
-    "build_family": "sosbox_range.families",
-    "family_name": "sosbox_range.families",
-    "family_parameters": "sosbox_range.families",
-    "BeaconResult": "sosbox_range.mapping",
-    "MapOptions": "sosbox_range.mapping",
-    "MappingResult": "sosbox_range.mapping",
-    "map_beacon": "sosbox_range.mapping",
-    "map_beacons": "sosbox_range.mapping",
-    "search_beacon": "sosbox_range.mapping",
-    "search_beacon_split": "sosbox_range.mapping",
-    "BeaconOutcome": "sosbox_range.mapping",
-    "BoundedError": "sosbox_range.models",
-    "ExactRange": "sosbox_range.models",
-    "RangeModel": "sosbox_range.models",
-    "ProcessPerTask": "sosbox_range.workers",
+    "default_box": "sosbox_range.models.bounds",
+    "ESTIMATORS": "sosbox_range.estimators.registry",
+    "EstimateResult": "sosbox_range.estimators.registry",
+    "Estimator": "sosbox_range.estimators.registry",
+    "BeaconData": "sosbox_range.io.measurements",
+    "Dataset": "sosbox_range.io.measurements",
+    "Measurements": "sosbox_range.io.measurements",
+    "bundled_dataset": "sosbox_range.io.measurements",
+    "load_measurements": "sosbox_range.io.measurements",
+    "load_trajectory": "sosbox_range.io.measurements",
+    "Trajectory": "sosbox_range.io.measurements",
+    "interpolate_positions": "sosbox_range.io.measurements",
+    "load_timed_trajectory": "sosbox_range.io.measurements",
+    "load_truth": "sosbox_range.io.measurements",
+    "plaza1": "sosbox_range.io.measurements",
+    "build_family": "sosbox_range.models.families",
+    "family_name": "sosbox_range.models.families",
+    "family_parameters": "sosbox_range.models.families",
+    "BeaconResult": "sosbox_range.mapping.driver",
+    "MapOptions": "sosbox_range.mapping.driver",
+    "MappingResult": "sosbox_range.mapping.driver",
+    "map_beacon": "sosbox_range.mapping.driver",
+    "map_beacons": "sosbox_range.mapping.driver",
+    "search_beacon": "sosbox_range.mapping.driver",
+    "search_beacon_split": "sosbox_range.mapping.driver",
+    "BeaconOutcome": "sosbox_range.mapping.driver",
+    "BoundedError": "sosbox_range.models.range_models",
+    "ExactRange": "sosbox_range.models.range_models",
+    "RangeModel": "sosbox_range.models.range_models",
+    "ProcessPerTask": "sosbox_range.parallel.workers",
 }
 
 __all__ = [

@@ -2,7 +2,7 @@
 
 The ``sosbox`` command imports this module at every start, so it imports
 nothing heavy: matplotlib and the mapping code load on first use (the families
-need no sympy at all, see :mod:`sosbox_range.generated_families`).
+need no sympy at all, see :mod:`sosbox_range.models.generated_families`).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ __all__ = ["sosbox_cli_commands", "sosbox_constraint_families"]
 @hookimpl
 def sosbox_constraint_families() -> list[ConstraintFamilySpec]:
     """``range2d``, ``range3d`` and their bounded-error variants (built lazily)."""
-    from sosbox_range.families import family_specs
+    from sosbox_range.models.families import family_specs
 
     return family_specs()
 
@@ -28,7 +28,7 @@ def sosbox_constraint_families() -> list[ConstraintFamilySpec]:
 @hookimpl
 def sosbox_cli_commands() -> list[CliCommand]:
     """The ``sosbox map`` and ``sosbox calibrate`` subcommands."""
-    from sosbox_range import calibrate_cli
-    from sosbox_range.cli import command
+    from sosbox_range.cli import calibrate_command
+    from sosbox_range.cli.map_command import command
 
-    return [command(), calibrate_cli.command()]
+    return [command(), calibrate_command.command()]

@@ -2,10 +2,10 @@
 
 The JSON format is described in docs/range-mapping.md and by the JSON Schema
 docs/schema/sosbox-range-map.schema.json; the other formats (CSV, GeoJSON,
-JSON Lines) are made from it (:mod:`sosbox_range.formats`).  Files are written
+JSON Lines) are made from it (:mod:`sosbox_range.output.formats`).  Files are written
 with sosbox's atomic writer (:mod:`sosbox.plugin_api`): ``prepare`` each file
 of a group, then ``commit`` them (or :func:`write_together`).  A baseline's
-result (:class:`~sosbox_range.estimators.EstimateResult`) has no search: its
+result (:class:`~sosbox_range.estimators.registry.EstimateResult`) has no search: its
 entry holds the same keys, with no clusters, leaves or statistics.
 """
 
@@ -16,8 +16,8 @@ from typing import Any
 
 from sosbox.plugin_api import LEAF_KINDS, commit, discard, dumps, prepare, write_together
 from sosbox.plugin_api import write_atomically as atomic_write
-from sosbox_range.estimators import EstimateResult
-from sosbox_range.mapping import BeaconOutcome, BeaconResult, MappingResult
+from sosbox_range.estimators.registry import EstimateResult
+from sosbox_range.mapping.driver import BeaconOutcome, BeaconResult, MappingResult
 
 __all__ = [
     "atomic_write",

@@ -1,6 +1,6 @@
 """``sosbox calibrate``: certify the range scale from beacons whose positions are surveyed.
 
-A thin layer over :func:`sosbox_range.calibration.calibrate`; loaded at every
+A thin layer over :func:`sosbox_range.mapping.calibration.calibrate`; loaded at every
 ``sosbox`` start, so only argparse is imported at module level.
 """
 
@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from sosbox.plugin_api import CliCommand
-    from sosbox_range.calibration import Calibration
+    from sosbox_range.mapping.calibration import Calibration
 
 __all__ = ["command", "configure", "run"]
 
@@ -43,7 +43,7 @@ _SEARCH_HELP = {
 def configure(p: argparse.ArgumentParser) -> None:
     """Add the arguments of ``sosbox calibrate``."""
     from sosbox.plugin_api import add_search_flags, float_flag
-    from sosbox_range.calibration import DEFAULT_RESOLUTION
+    from sosbox_range.mapping.calibration import DEFAULT_RESOLUTION
 
     p.epilog = EXAMPLES
     p.add_argument(
@@ -101,7 +101,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 def _check_options(args: argparse.Namespace) -> None:
     """Refuse bad values naming their flag, before any file is read."""
     from sosbox.plugin_api import ConfigError, positive
-    from sosbox_range.models import ScaledRange
+    from sosbox_range.models.range_models import ScaledRange
 
     try:
         ScaledRange(args.error_bound)
@@ -143,8 +143,8 @@ def run(args: argparse.Namespace) -> int:
         settings_overrides,
         write_atomically,
     )
-    from sosbox_range.calibration import calibrate
-    from sosbox_range.data import load_measurements, load_truth
+    from sosbox_range.io.measurements import load_measurements, load_truth
+    from sosbox_range.mapping.calibration import calibrate
 
     check_distinct(
         {"-o": args.output}, {"RANGES.csv": args.measurements, "--beacons": args.beacons}

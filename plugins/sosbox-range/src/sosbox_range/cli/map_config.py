@@ -47,10 +47,10 @@ from sosbox.plugin_api import (
     syntax_note,
     unknown_name,
 )
-from sosbox_range.data import MAX_ABS_VALUE
-from sosbox_range.executors import CONNECT_TIMEOUT
-from sosbox_range.mapping import AUTO_K, METHODS, MapOptions
-from sosbox_range.models import BoundedError, ExactRange, RangeModel, ScaledRange
+from sosbox_range.io.measurements import MAX_ABS_VALUE
+from sosbox_range.mapping.driver import AUTO_K, METHODS, MapOptions
+from sosbox_range.models.range_models import BoundedError, ExactRange, RangeModel, ScaledRange
+from sosbox_range.parallel.executors import CONNECT_TIMEOUT
 
 __all__ = [
     "FLAG_FOR",
@@ -108,7 +108,7 @@ class RunConfig:
     options: MapOptions
     jobs: int
     beacons: tuple[str, ...] | None
-    #: ``process`` (the built-in pool) or ``dask`` (see :mod:`sosbox_range.executors`).
+    #: ``process`` (the built-in pool) or ``dask`` (see :mod:`sosbox_range.parallel.executors`).
     executor: str = "process"
     #: A Dask scheduler's address (None: a LocalCluster).
     scheduler: str | None = None
@@ -155,7 +155,7 @@ def _normal_corners(
 
 
 def _jobs(value: Any, source: str) -> int:
-    from sosbox_range.workers import resolve_jobs
+    from sosbox_range.parallel.workers import resolve_jobs
 
     return resolve_jobs(value, source)
 
@@ -219,7 +219,7 @@ def _calibrated_interval(path: Any, source: str, dim: int | None) -> tuple[float
     """The scale interval of a calibration file (loaded lazily: a module of its own)."""
     if not isinstance(path, str):
         raise ConfigError(f"{source}: calibration must be a file path, got {path!r}")
-    from sosbox_range.calibration import load_calibration
+    from sosbox_range.mapping.calibration import load_calibration
 
     lo, hi = load_calibration(path, dim or 2)
     return _scale_interval([lo, hi], f"{source} {path}")
@@ -378,7 +378,7 @@ def _run_options(
     fail_fast: bool | None,
 ) -> tuple[str, str | None, bool]:
     """``(executor, scheduler, fail_fast)``: a flag over the file's ``[map]`` key."""
-    from sosbox_range.executors import check_executor
+    from sosbox_range.parallel.executors import check_executor
 
     name, name_src = extra.get("executor", "process"), f"{src} executor"
     if executor is not None:

@@ -1,7 +1,7 @@
 """The point-estimate baselines as mapping methods: a small registry of estimators.
 
 Every method other than ``sosbox`` (``method=`` / ``--method``) is an
-:class:`Estimator`: a function of :mod:`sosbox_range.baselines` with the
+:class:`Estimator`: a function of :mod:`sosbox_range.estimators.baselines` with the
 options it accepts.  :meth:`Estimator.estimate` runs it on one beacon and
 returns an :class:`EstimateResult`: the point estimate, the method's region
 where it has one (OccGrid: the winning cell; a vote count, not a guarantee),
@@ -27,7 +27,7 @@ from typing import Any, get_args
 import numpy as np
 
 from sosbox.plugin_api import ConfigError, real, to_jsonable
-from sosbox_range.baselines import (
+from sosbox_range.estimators.baselines import (
     BaselineEstimate,
     RobustLoss,
     levenberg_marquardt,
@@ -35,8 +35,8 @@ from sosbox_range.baselines import (
     robust_least_squares,
     trilaterate,
 )
-from sosbox_range.data import BeaconData
-from sosbox_range.models import Corners
+from sosbox_range.io.measurements import BeaconData
+from sosbox_range.models.range_models import Corners
 
 __all__ = [
     "ESTIMATORS",

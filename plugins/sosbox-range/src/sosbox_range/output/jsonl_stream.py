@@ -1,8 +1,8 @@
 """JSON Lines output of ``sosbox map``: one beacon object per line, streamed and resumable.
 
 Each line is one entry of the JSON result's ``beacons`` list
-(:func:`sosbox_range.output.beacon_to_dict`) plus, when ``sosbox map`` writes
-it, a ``fingerprint`` member (:mod:`sosbox_range.fingerprint`), compact,
+(:func:`sosbox_range.output.document.beacon_to_dict`) plus, when ``sosbox map`` writes
+it, a ``fingerprint`` member (:mod:`sosbox_range.output.fingerprint`), compact,
 ending in a newline.  :class:`JsonlStream` appends a beacon's line and syncs
 it to disk as soon as the beacon is mapped, so a run that is killed leaves
 every finished beacon; a write that fails (a full disk) takes its partial line
@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from sosbox.plugin_api import ConfigError, DataError, json_bytes, write_fully
-from sosbox_range.fingerprint import member_problem
+from sosbox_range.output.fingerprint import member_problem
 
 __all__ = [
     "REQUIRED",

@@ -1,4 +1,4 @@
-"""What runs in a worker process of :class:`~sosbox_range.workers.ProcessPerTask`, and its errors.
+"""What runs in a worker of :class:`~sosbox_range.parallel.workers.ProcessPerTask`; its errors.
 
 :func:`serve` is the worker's loop; :func:`exit_if_bootstrapping` ends a
 worker that imports an unguarded ``__main__``; the errors are those the

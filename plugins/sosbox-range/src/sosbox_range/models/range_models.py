@@ -11,13 +11,13 @@ unknowns).  Two models exist:
 * :class:`BoundedError`: the beacon lies at a distance in ``[r - e, r + e]``.
 
 A new model is one subclass listed in :data:`MODELS`; its families are then
-registered with sosbox and :func:`~sosbox_range.mapping.map_beacon` searches
-with it when :class:`~sosbox_range.mapping.MapOptions` carries it.
+registered with sosbox and :func:`~sosbox_range.mapping.driver.map_beacon` searches
+with it when :class:`~sosbox_range.mapping.driver.MapOptions` carries it.
 
 The sympy declarations (:meth:`RangeModel.declare`) define the families, but
 the numeric templates are built from their Gram coefficient tables,
-pre-generated into :mod:`sosbox_range.generated_families` (``python -m
-sosbox_range.generate`` after changing a declaration), so using a family
+pre-generated into :mod:`sosbox_range.models.generated_families` (``python -m
+sosbox_range.models.generate`` after changing a declaration), so using a family
 needs no sympy.  A family without tables there is derived with sympy.
 """
 
@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sosbox.plugin_api import ConfigError, non_negative, normal, positive
-from sosbox_range.bounds import default_box
+from sosbox_range.models.bounds import default_box
 
 if TYPE_CHECKING:
     from sosbox.plugin_api import ConstraintFamily, FamilyTemplate
@@ -369,7 +369,7 @@ def _check_scale(interval: Any) -> tuple[float, float]:
 def _template(model: type[RangeModel], dim: int) -> FamilyTemplate:
     """The family's template from its pre-generated tables, or derived by sympy without them."""
     from sosbox import polynomial_family
-    from sosbox_range.generated_families import FAMILIES
+    from sosbox_range.models.generated_families import FAMILIES
 
     name = model.family_for(dim)
     tables = FAMILIES.get(name)

@@ -21,8 +21,8 @@ from typing import TYPE_CHECKING, Any
 from sosbox.plugin_api import FLAG_FOR, ConfigError, to_jsonable
 
 if TYPE_CHECKING:
-    from sosbox_range.data import BeaconData, Measurements
-    from sosbox_range.mapping import MapOptions
+    from sosbox_range.io.measurements import BeaconData, Measurements
+    from sosbox_range.mapping.driver import MapOptions
 
 __all__ = [
     "KEYS",
@@ -102,7 +102,7 @@ def run_settings(options: MapOptions, leaves: bool) -> dict[str, Any]:
     ``leaves`` and the software versions.  Progress, verbosity, jobs, the
     executor, the beacon selection and file paths are not in it.
     """
-    from sosbox_range.output import software
+    from sosbox_range.output.document import software
 
     out = {k: v for k, v in options.to_dict().items() if k not in _NO_EFFECT}
     out.setdefault("model", "range")

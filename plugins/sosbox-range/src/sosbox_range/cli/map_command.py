@@ -1,4 +1,4 @@
-"""``sosbox map``: a thin command-line layer over :mod:`sosbox_range.mapping`.
+"""``sosbox map``: a thin command-line layer over :mod:`sosbox_range.mapping.driver`.
 
 Loaded at every ``sosbox`` start (to add the subcommand), so only argparse is
 imported at module level; the work happens in :func:`run`.
@@ -13,14 +13,14 @@ from typing import IO, TYPE_CHECKING
 
 if TYPE_CHECKING:
     from sosbox.plugin_api import CliCommand, LevelReport, Writer
-    from sosbox_range.data import Measurements
-    from sosbox_range.mapping import BeaconOutcome, MappingResult
+    from sosbox_range.io.measurements import Measurements
+    from sosbox_range.mapping.driver import BeaconOutcome, MappingResult
 
 __all__ = ["PLOT_SUFFIXES", "check_outputs", "command", "configure", "describe_outcome", "run"]
 
 HELP = "map range-only beacons: a guaranteed box per beacon from range measurements"
 
-#: The suffixes ``--plot`` accepts, each naming its format (sosbox_range.plot.FORMATS).
+#: The suffixes ``--plot`` accepts, each naming its format (sosbox_range.output.plot.FORMATS).
 PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 
 #: The examples ending ``sosbox map --help``.
@@ -290,7 +290,7 @@ def check_outputs(args: argparse.Namespace) -> None:
 
 def _warn_outside_span(data: Measurements, trajectory: str | None) -> None:
     """One warning line for the ranges refused outside the trajectory's time span."""
-    from sosbox_range.data import seconds
+    from sosbox_range.io.measurements import seconds
 
     if data.outside_span and data.span is not None:
         total = data.n_measurements + data.outside_span
@@ -354,12 +354,12 @@ def run(args: argparse.Namespace) -> int:
         settings_overrides,
         verbosity,
     )
-    from sosbox_range import output
-    from sosbox_range.config import ModelFlags, parse_outliers, resolve
-    from sosbox_range.data import load_measurements, load_trajectory, load_truth
-    from sosbox_range.executors import start_executor
-    from sosbox_range.map_output import OutputPlan
-    from sosbox_range.mapping import check_names, map_beacons
+    from sosbox_range.cli.map_config import ModelFlags, parse_outliers, resolve
+    from sosbox_range.io.measurements import load_measurements, load_trajectory, load_truth
+    from sosbox_range.mapping.driver import check_names, map_beacons
+    from sosbox_range.output import document as output
+    from sosbox_range.output.plan import OutputPlan
+    from sosbox_range.parallel.executors import start_executor
 
     check_outputs(args)
     plan = OutputPlan.from_args(args)
@@ -458,7 +458,7 @@ def run(args: argparse.Namespace) -> int:
     }
     files: list[tuple[str, Writer]] = plan.files(result, inputs, selected.ids)
     if args.plot and result is not None:
-        from sosbox_range.plot import save_figure
+        from sosbox_range.output.plot import save_figure
 
         positions = selected.robot_positions
         fmt = Path(args.plot).suffix.lower()[1:]

@@ -1,19 +1,20 @@
 """The range-only constraint families, registered with sosbox and built lazily.
 
-Every :class:`~sosbox_range.models.RangeModel` of :data:`~sosbox_range.models.MODELS`
+Every :class:`~sosbox_range.models.range_models.RangeModel` of
+:data:`~sosbox_range.models.range_models.MODELS`
 declares one family per dimension:
 
-* ``range2d`` / ``range3d`` (:class:`~sosbox_range.models.ExactRange`)::
+* ``range2d`` / ``range3d`` (:class:`~sosbox_range.models.range_models.ExactRange`)::
 
       f(x; p, r) = r^2 - |x - p|^2 = 0
 
 * ``range2d-bounded`` / ``range3d-bounded``
-  (:class:`~sosbox_range.models.BoundedError`, error ``e >= 0``)::
+  (:class:`~sosbox_range.models.range_models.BoundedError`, error ``e >= 0``)::
 
       (r + e)^2 - |x - p|^2 >= 0   and   |x - p|^2 - r_lo^2 >= 0,
       r_lo = max(r - e, 0)
 
-* ``range2d-scale`` / ``range3d-scale`` (:class:`~sosbox_range.models.ScaledRange`,
+* ``range2d-scale`` / ``range3d-scale`` (:class:`~sosbox_range.models.range_models.ScaledRange`,
   unknowns ``(x, s)``, the scale ``s`` in ``[s_min, s_max]``, ``s_min > 0``)::
 
       (s r + e)^2 - |x - p|^2 >= 0   and   |x - p|^2 - (a s - b)^2 >= 0,
@@ -21,7 +22,7 @@ declares one family per dimension:
 
 Every family is separable (no cross terms ``x_i x_j``), so the default ``auto``
 backend decides it exactly in closed form.  Templates are built on first use,
-from the pre-generated tables of :mod:`sosbox_range.generated_families`
+from the pre-generated tables of :mod:`sosbox_range.models.generated_families`
 (no sympy), and cached per process.
 """
 
@@ -32,7 +33,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sosbox_range.models import MODELS, model_for, owner_of, subtract_rounded_down
+from sosbox_range.models.range_models import MODELS, model_for, owner_of, subtract_rounded_down
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray

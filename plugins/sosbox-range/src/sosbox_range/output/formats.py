@@ -1,9 +1,9 @@
 """Choosing the output format of ``sosbox map`` and rendering a result in it.
 
-Formats: ``json`` (the whole result, :func:`sosbox_range.output.to_dict`),
-``jsonl`` (one beacon object per line, :mod:`sosbox_range.jsonl_stream`),
-``csv`` (one row per beacon, :mod:`sosbox_range.csv_output`) and ``geojson``
-(box polygons and centres, :mod:`sosbox_range.geojson_output`).  Every format
+Formats: ``json`` (the whole result, :func:`sosbox_range.output.document.to_dict`),
+``jsonl`` (one beacon object per line, :mod:`sosbox_range.output.jsonl_stream`),
+``csv`` (one row per beacon, :mod:`sosbox_range.output.csv_format`) and ``geojson``
+(box polygons and centres, :mod:`sosbox_range.output.geojson_format`).  Every format
 is made from the JSON document, so they agree by construction.
 """
 
@@ -80,7 +80,7 @@ def check_crs(crs: str | None, fmt: str) -> str | None:
 
 
 def render(doc: dict[str, Any], fmt: str, crs: str | None = None) -> bytes:
-    """The JSON document ``doc`` of :func:`~sosbox_range.output.to_dict` in format ``fmt``.
+    """The JSON document ``doc`` of :func:`~sosbox_range.output.document.to_dict` in format ``fmt``.
 
     Raises
     ------
@@ -92,11 +92,11 @@ def render(doc: dict[str, Any], fmt: str, crs: str | None = None) -> bytes:
     if fmt == "jsonl":
         return b"".join(json_bytes(b, "-o", indent=None) for b in doc["beacons"])
     if fmt == "csv":
-        from sosbox_range.csv_output import csv_text
+        from sosbox_range.output.csv_format import csv_text
 
         return csv_text(doc).encode()
     if fmt == "geojson":
-        from sosbox_range.geojson_output import feature_collection
+        from sosbox_range.output.geojson_format import feature_collection
 
         return json_bytes(feature_collection(doc, crs), "-o")
     raise ConfigError(f"unknown output format {fmt!r}; choose from {', '.join(FORMATS)}")

@@ -35,11 +35,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sosbox.plugin_api import DataError, positive, real
-from sosbox_range.models import ScaledRange
+from sosbox_range.models.range_models import ScaledRange
 
 if TYPE_CHECKING:
     from sosbox.plugin_api import ConstraintFamily, FamilyTemplate, SearchResult, Settings
-    from sosbox_range.data import Measurements
+    from sosbox_range.io.measurements import Measurements
 
 __all__ = [
     "FAMILY",
@@ -336,9 +336,9 @@ def calibrate(
     Parameters
     ----------
     measurements
-        The ranges (:func:`~sosbox_range.data.load_measurements`).
+        The ranges (:func:`~sosbox_range.io.measurements.load_measurements`).
     surveyed
-        Beacon id -> surveyed position (:func:`~sosbox_range.data.load_truth`).
+        Beacon id -> surveyed position (:func:`~sosbox_range.io.measurements.load_truth`).
     beacons
         The surveyed beacons to use (default: all of ``surveyed``).
     resolution

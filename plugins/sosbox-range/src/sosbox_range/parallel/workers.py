@@ -55,7 +55,7 @@ from multiprocessing.process import BaseProcess
 from typing import Any, ParamSpec, TypeVar, cast
 
 from sosbox.plugin_api import ConfigError
-from sosbox_range.worker_process import (
+from sosbox_range.parallel.worker_process import (
     UNGUARDED_MAIN_EXIT,
     PoolBrokenError,
     UnguardedMainError,
@@ -115,8 +115,9 @@ def resolve_jobs(jobs: Any, where: str | None = None) -> int:
     return jobs or usable_cores()
 
 
-#: Modules the fork server imports before it forks any task (see :mod:`sosbox_range.preload`).
-PRELOAD = ("sosbox_range.preload",)
+#: Modules the fork server imports before it forks any task
+#: (see :mod:`sosbox_range.parallel.preload`).
+PRELOAD = ("sosbox_range.parallel.preload",)
 
 
 def pool_context() -> BaseContext:

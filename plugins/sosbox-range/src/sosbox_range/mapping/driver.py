@@ -7,9 +7,9 @@
 >>> [(b.id, b.size, b.contains_truth) for b in result.beacons]      # doctest: +SKIP
 
 Each beacon is one :func:`sosbox.search` over its own measurements with the
-:class:`~sosbox_range.models.RangeModel` of the options, started from the
+:class:`~sosbox_range.models.range_models.RangeModel` of the options, started from the
 model's default box (or a given box); a baseline ``method`` is run by its
-:class:`~sosbox_range.estimators.Estimator` instead.  Searches are
+:class:`~sosbox_range.estimators.registry.Estimator` instead.  Searches are
 deterministic, so mapping the beacons in parallel (``jobs > 1``: worker
 processes, or any ``executor``) gives the same results.
 
@@ -56,15 +56,15 @@ from sosbox.plugin_api import (
     search,
     search_split,
 )
-from sosbox_range.bounds import (
+from sosbox_range.estimators.registry import ESTIMATORS, EstimateResult, Start, get_estimator
+from sosbox_range.io.measurements import BeaconData, Measurements
+from sosbox_range.models.bounds import (
     check_distinct_positions,
     check_enough_measurements,
     min_measurements,
 )
-from sosbox_range.data import BeaconData, Measurements
-from sosbox_range.estimators import ESTIMATORS, EstimateResult, Start, get_estimator
-from sosbox_range.models import Corners, RangeModel, model_for
-from sosbox_range.workers import (
+from sosbox_range.models.range_models import Corners, RangeModel, model_for
+from sosbox_range.parallel.workers import (
     ProcessPerTask,
     UnguardedMainError,
     WorkerError,
@@ -106,7 +106,7 @@ class BeaconError(SosboxError):
 _NAMED = {"backend": "backends", "split": "splits", "fallback_split": "splits"}
 
 #: Mapping methods: the sosbox search and the point-estimate baselines of
-#: :data:`sosbox_range.estimators.ESTIMATORS`.
+#: :data:`sosbox_range.estimators.registry.ESTIMATORS`.
 METHODS = ("sosbox", *ESTIMATORS)
 
 
@@ -119,9 +119,9 @@ class MapOptions:
     settings
         The search settings (backend, split, outlier fraction, min_size, guards).
     model
-        The range model searched: :class:`~sosbox_range.models.ExactRange` (the
-        reference paper's), :class:`~sosbox_range.models.BoundedError` or
-        :class:`~sosbox_range.models.ScaledRange` (an unknown scale ``s``).  By
+        The range model searched: :class:`~sosbox_range.models.range_models.ExactRange` (the
+        reference paper's), :class:`~sosbox_range.models.range_models.BoundedError` or
+        :class:`~sosbox_range.models.range_models.ScaledRange` (an unknown scale ``s``).  By
         default the one ``error_bound`` selects: bounded error when ``e > 0``.
     box
         Initial position box ``(lo, hi)`` for every beacon, or None for the
@@ -136,7 +136,7 @@ class MapOptions:
         A known scale ``S``: every range is multiplied by ``S`` before the
         (exact or bounded) model sees it.  The result is then guaranteed only
         conditionally on ``s = S``; None (default) leaves the ranges as read.
-        Not with :class:`~sosbox_range.models.ScaledRange`, which searches ``s``.
+        Not with :class:`~sosbox_range.models.range_models.ScaledRange`, which searches ``s``.
     auto_outliers
         ``K`` of the data-tuned outlier budget (``--outliers auto:K``), or None
         for ``settings.outlier_fraction``: see :func:`tuned_budget`.
@@ -356,7 +356,7 @@ class MappingResult:
 
     ``total`` is the search time summed over beacons; ``wall`` the elapsed
     wall-clock time of :func:`map_beacons` (smaller than ``total`` with jobs).
-    The JSON form is :func:`sosbox_range.output.to_dict`.
+    The JSON form is :func:`sosbox_range.output.document.to_dict`.
     """
 
     source: str
@@ -496,7 +496,7 @@ def search_beacon(
 ) -> BeaconResult:
     """Search one beacon's box with ``options.model`` (whatever ``options.method``).
 
-    The model's resolution (:meth:`~sosbox_range.models.RangeModel.min_width`)
+    The model's resolution (:meth:`~sosbox_range.models.range_models.RangeModel.min_width`)
     applies unless the settings set ``min_width``; the ranges are multiplied
     by ``options.range_scale`` if given; with ``options.auto_outliers`` the
     budget is tuned on the data first (:func:`tuned_budget`).  ``progress``
@@ -862,7 +862,7 @@ def map_beacons(
     Parameters
     ----------
     data
-        Measurements from :func:`~sosbox_range.data.load_measurements`.
+        Measurements from :func:`~sosbox_range.io.measurements.load_measurements`.
     options
         Mapping options; ``overrides`` (``error_bound``, ``model``, ``box``,
         ``method``, ``method_options`` or any Settings field such as
@@ -875,13 +875,13 @@ def map_beacons(
         Beacons mapped in parallel processes (same results as ``jobs=1``; 0:
         as many as the cores this process may use), each beacon in a worker
         process of its own, which then takes the next
-        (:class:`~sosbox_range.workers.ProcessPerTask`).
+        (:class:`~sosbox_range.parallel.workers.ProcessPerTask`).
         A beacon whose process dies (the out-of-memory killer) gets
         ``status="failed"``; the others are kept.  The processes are started
         by forkserver (spawn where there is none, see
-        :func:`~sosbox_range.workers.pool_context`): a script calls this under
+        :func:`~sosbox_range.parallel.workers.pool_context`): a script calls this under
         ``if __name__ == "__main__":``, or the mapping stops with
-        :class:`~sosbox_range.workers.UnguardedMainError`.  In a daemonic
+        :class:`~sosbox_range.parallel.workers.UnguardedMainError`.  In a daemonic
         process (a Dask task), which may not start processes, the beacons are
         mapped in this process with a RuntimeWarning.
     executor

@@ -1,6 +1,6 @@
 """The pieces of the map figure: what each panel draws, from one beacon's result.
 
-:mod:`sosbox_range.plot` lays the panels out; this module draws into a given
+:mod:`sosbox_range.output.plot` lays the panels out; this module draws into a given
 matplotlib ``Axes``: the overview (path, box outlines, estimates, truths and a
 tag per beacon placed clear of the ticks and of the other tags), the zoom of one
 beacon (its box, the leaves of its best cluster, the other clusters, the truth)
@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from sosbox_range.estimators import EstimateResult
-from sosbox_range.mapping import BeaconOutcome, BeaconResult
+from sosbox_range.estimators.registry import EstimateResult
+from sosbox_range.mapping.driver import BeaconOutcome, BeaconResult
 
 __all__ = [
     "COLOURS",

@@ -7,7 +7,7 @@ each beacon's id, placed inside the axes clear of the other tags.  Beside it, a
 zoom per beacon (3D: top and side) shows at a readable scale, with its own
 scale bar, the leaves of its best cluster, its box and centre, its other
 clusters and its truth; its title gives the id, the box size, the error to the
-truth and the outlier counts (see :func:`sosbox_range.plot_parts.zoom_title`).
+truth and the outlier counts (see :func:`sosbox_range.output.plot_parts.zoom_title`).
 The boxes the search explored are drawn only when asked for.
 
 Rendering uses matplotlib's Agg canvas (no display needed), imported only
@@ -23,8 +23,8 @@ from typing import IO, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from sosbox_range.mapping import MappingResult
-from sosbox_range.plot_parts import (
+from sosbox_range.mapping.driver import MappingResult
+from sosbox_range.output.plot_parts import (
     colour,
     draw_overview,
     draw_zoom,

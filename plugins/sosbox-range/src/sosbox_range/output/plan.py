@@ -2,7 +2,7 @@
 
 :meth:`OutputPlan.from_args` checks the output flags before any work (and
 reads the file to resume); :meth:`OutputPlan.remaining` refuses a file to
-resume that another run wrote (:mod:`sosbox_range.fingerprint`);
+resume that another run wrote (:mod:`sosbox_range.output.fingerprint`);
 :meth:`OutputPlan.on_result` streams a JSON Lines file as beacons finish;
 :meth:`OutputPlan.files` and :meth:`OutputPlan.emit` write the result at the
 end.  A JSON Lines file written in place holds the lines in completion order
@@ -20,14 +20,14 @@ from dataclasses import dataclass, field
 from typing import IO, TYPE_CHECKING, Any
 
 from sosbox.plugin_api import ConfigError, Writer, standard_output, write_fully
-from sosbox_range.fingerprint import RunFingerprint
-from sosbox_range.formats import STDOUT, check_crs, choose_format, render
-from sosbox_range.jsonl_stream import JsonlStream, Resumed, abandon, read_stream
-from sosbox_range.mapping import BeaconOutcome, MapOptions, MappingResult
-from sosbox_range.output import beacon_to_dict, to_dict
+from sosbox_range.mapping.driver import BeaconOutcome, MapOptions, MappingResult
+from sosbox_range.output.document import beacon_to_dict, to_dict
+from sosbox_range.output.fingerprint import RunFingerprint
+from sosbox_range.output.formats import STDOUT, check_crs, choose_format, render
+from sosbox_range.output.jsonl_stream import JsonlStream, Resumed, abandon, read_stream
 
 if TYPE_CHECKING:
-    from sosbox_range.data import Measurements
+    from sosbox_range.io.measurements import Measurements
 
 __all__ = ["OutputPlan"]
 
@@ -41,7 +41,7 @@ class OutputPlan:
     path
         ``-o``: a file, ``"-"`` (standard output) or None (no result written).
     fmt
-        One of :data:`~sosbox_range.formats.FORMATS`.
+        One of :data:`~sosbox_range.output.formats.FORMATS`.
     crs
         The declared ``EPSG:CODE`` (GeoJSON only).
     leaves
@@ -70,7 +70,7 @@ class OutputPlan:
         Raises
         ------
         ConfigError
-            Contradicting flags (see :func:`~sosbox_range.formats.choose_format`),
+            Contradicting flags (see :func:`~sosbox_range.output.formats.choose_format`),
             ``--leaves`` with csv or geojson, ``--resume`` without a JSON Lines
             file (or with ``--plot``).
         DataError
@@ -116,7 +116,7 @@ class OutputPlan:
         """The beacons of ``data`` still to map; refuse a resumed file another run wrote.
 
         A JSON Lines output gets the run's fingerprint
-        (:class:`~sosbox_range.fingerprint.RunFingerprint`): every resumed line's
+        (:class:`~sosbox_range.output.fingerprint.RunFingerprint`): every resumed line's
         must equal it, and every new line carries it.  A warning line on stderr
         lists the resumed lines not kept.
 

@@ -1,7 +1,7 @@
 """The executors ``sosbox map`` maps beacons with: the built-in pool or a Dask cluster.
 
-``process`` (the default) is :class:`~sosbox_range.workers.ProcessPerTask`,
-which :func:`~sosbox_range.mapping.map_beacons` starts itself from ``jobs``.
+``process`` (the default) is :class:`~sosbox_range.parallel.workers.ProcessPerTask`,
+which :func:`~sosbox_range.mapping.driver.map_beacons` starts itself from ``jobs``.
 ``dask`` runs one task per beacon on a `dask.distributed
 <https://distributed.dask.org>`_ cluster through ``Client.get_executor()``:
 a :class:`~distributed.LocalCluster` of worker processes with one thread each
@@ -30,7 +30,7 @@ from concurrent.futures import Executor
 from typing import Any, NamedTuple, cast
 
 from sosbox.plugin_api import ConfigError, SosboxError
-from sosbox_range.workers import usable_cores
+from sosbox_range.parallel.workers import usable_cores
 
 __all__ = [
     "CONNECT_TIMEOUT",

@@ -1,0 +1,1 @@
+"""The plugin's commands: ``sosbox map`` and ``sosbox calibrate``."""

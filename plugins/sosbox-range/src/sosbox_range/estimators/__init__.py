@@ -1,0 +1,1 @@
+"""Point-estimate baselines and the registry of estimation methods."""

@@ -1,0 +1,1 @@
+"""Readers of the plugin's input files: measurements, trajectories, truths, bundled data."""

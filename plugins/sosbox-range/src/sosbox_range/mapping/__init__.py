@@ -1,0 +1,1 @@
+"""Beacon mapping: options, the per-beacon search, the batch over executors, calibration."""

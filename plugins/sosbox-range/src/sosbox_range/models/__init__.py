@@ -1,0 +1,1 @@
+"""Range models, their constraint families and the generated family tables."""

@@ -1,0 +1,1 @@
+"""The results written: the JSON document, the formats, JSON Lines streaming, the figure."""

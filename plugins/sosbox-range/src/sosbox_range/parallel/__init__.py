@@ -1,0 +1,1 @@
+"""Running beacons in parallel: the process pool, its workers, the executors."""
