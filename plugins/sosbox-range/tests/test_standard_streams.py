@@ -96,3 +96,15 @@ def test_the_full_output_is_larger_than_a_pipe_buffer(tmp_path: Path) -> None:
         check=True,
     )
     assert len(proc.stdout) > 4 * (os.sysconf("SC_PAGE_SIZE") * 16)
+
+
+@pytest.mark.parametrize("argv", [["plugins"], ["--version"]])
+def test_a_full_standard_output_is_one_line_and_exit_2(argv: list[str]) -> None:
+    with open("/dev/full", "w") as full:
+        proc = subprocess.run(
+            [SOSBOX, *argv], stdout=full, stderr=subprocess.PIPE, text=True, timeout=120
+        )
+    assert proc.returncode == 2
+    assert proc.stderr.splitlines() == [
+        "sosbox: error: cannot write to standard output (No space left on device)"
+    ]

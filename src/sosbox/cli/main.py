@@ -29,7 +29,7 @@ from types import FrameType
 from typing import TYPE_CHECKING, Any, NoReturn
 
 from sosbox import __version__
-from sosbox.cli.streams import guard_standard_streams, silence_stdout
+from sosbox.cli.streams import flush_stdout, guard_standard_streams, silence_stdout
 from sosbox.core.suggest import close_match, did_you_mean
 from sosbox.errors import SosboxError
 
@@ -315,9 +315,31 @@ def _sigterm_unwinds() -> Iterator[None]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit status."""
+    """Run the command line; returns the exit status.
+
+    Standard output that cannot take what a command prints (a full disk, a
+    reader that left) is one line on stderr and exit status 2, flushed here
+    so that it is not lost in the interpreter's last flush.
+    """
     guard_standard_streams()
-    arguments = list(sys.argv[1:] if argv is None else argv)
+    try:
+        try:
+            status = _run(list(sys.argv[1:] if argv is None else argv))
+        except SystemExit:  # argparse's --help, usage errors
+            flush_stdout()
+            raise
+        flush_stdout()
+        return status
+    except OSError as exc:
+        silence_stdout()
+        print(
+            f"sosbox: error: cannot write to standard output ({exc.strerror or exc})",
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
+
+
+def _run(arguments: list[str]) -> int:
     version, disabled = _global_options(arguments)
     if version:
         print(f"sosbox {__version__}")
@@ -330,12 +352,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             return status
     except SosboxError as exc:
         print(f"sosbox: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except BrokenPipeError:
-        silence_stdout()
-        print(
-            "sosbox: error: standard output closed before the result was written", file=sys.stderr
-        )
         return EXIT_USAGE
     except Terminated:
         print("sosbox: terminated", file=sys.stderr)

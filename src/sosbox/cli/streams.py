@@ -24,7 +24,13 @@ from typing import IO
 
 from sosbox.errors import ConfigError
 
-__all__ = ["guard_standard_streams", "silence_stdout", "standard_output", "write_fully"]
+__all__ = [
+    "flush_stdout",
+    "guard_standard_streams",
+    "silence_stdout",
+    "standard_output",
+    "write_fully",
+]
 
 _closed_at_start: set[int] = set()
 
@@ -62,6 +68,12 @@ def standard_output(flag: str = "-o -") -> IO[bytes]:
         raise ConfigError(f"{flag}: standard output is closed; write the result to a file instead")
     buffer: IO[bytes] = sys.stdout.buffer
     return buffer
+
+
+def flush_stdout() -> None:
+    """Flush the text standard output, if there is one (an OSError when it cannot take it)."""
+    if sys.stdout is not None:
+        sys.stdout.flush()
 
 
 def silence_stdout() -> None:
