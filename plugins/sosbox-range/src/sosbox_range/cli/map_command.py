@@ -106,29 +106,33 @@ def _add_model_flags(g: argparse._ArgumentGroup) -> None:
 
 
 def _add_output_flags(p: argparse.ArgumentParser) -> None:
+    from sosbox_range.output.formats import DEFAULT, FORMATS, listed, names_with
+
+    suffixes = "/".join(f.suffixes[0] for f in FORMATS.values())
+    streams = names_with("streams")
     p.add_argument(
         "--format",
-        choices=("json", "jsonl", "csv", "geojson"),
-        help="format of -o (default: the one its suffix .json/.jsonl/.csv/.geojson names, "
-        "else json); jsonl streams one beacon per line as beacons finish",
+        choices=tuple(FORMATS),
+        help=f"format of -o (default: the one its suffix {suffixes} names, "
+        f"else {DEFAULT}); {listed(streams, 'or')} streams one beacon per line as beacons finish",
     )
     p.add_argument(
         "--crs",
         metavar="EPSG:CODE",
-        help="--format geojson: declare the coordinates' reference system (e.g. EPSG:32633) "
-        "(default: none declared)",
+        help=f"--format {listed(names_with('crs'), 'or')}: declare the coordinates' reference "
+        "system (e.g. EPSG:32633) (default: none declared)",
     )
     p.add_argument(
         "--leaves",
         action="store_true",
-        help="json/jsonl: write every leaf of each beacon's search (its box and kind) "
-        "(default: off)",
+        help=f"{'/'.join(names_with('leaves'))}: write every leaf of each beacon's search "
+        "(its box and kind) (default: off)",
     )
     p.add_argument(
         "--resume",
         action="store_true",
-        help="jsonl: keep the beacons already in -o FILE.jsonl (of a killed run), map the rest "
-        "(default: off)",
+        help=f"{'/'.join(streams)}: keep the beacons already in -o "
+        f"FILE{FORMATS[streams[0]].suffixes[0]} (of a killed run), map the rest (default: off)",
     )
 
 

@@ -22,7 +22,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["columns", "csv_text", "row"]
+from sosbox_range.output.format_record import OutputFormat
+
+__all__ = ["CSV", "columns", "csv_text", "row"]
 
 _AXES = ("x", "y", "z")
 
@@ -93,3 +95,11 @@ def csv_text(doc: dict[str, Any]) -> str:
     for b in beacons:
         writer.writerow(row(b, dim, with_scale, with_truth))
     return out.getvalue()
+
+
+def _render(doc: dict[str, Any], crs: str | None) -> bytes:
+    return csv_text(doc).encode()
+
+
+#: The record of the format.
+CSV = OutputFormat("csv", (".csv",), _render)

@@ -1,10 +1,15 @@
 """Choosing the output format of ``sosbox map`` and rendering a result in it.
 
-Formats: ``json`` (the whole result, :func:`sosbox_range.output.document.to_dict`),
-``jsonl`` (one beacon object per line, :mod:`sosbox_range.output.jsonl_stream`),
-``csv`` (one row per beacon, :mod:`sosbox_range.output.csv_format`) and ``geojson``
-(box polygons and centres, :mod:`sosbox_range.output.geojson_format`).  Every format
-is made from the JSON document, so they agree by construction.
+:data:`FORMATS` is the table of the formats, each an
+:class:`~sosbox_range.output.format_record.OutputFormat` defined in a module of
+its own: ``json`` (the whole result, :func:`sosbox_range.output.document.to_dict`;
+:mod:`~sosbox_range.output.json_format`), ``jsonl`` (one beacon object per line,
+:mod:`~sosbox_range.output.jsonl_format`, streamed by
+:mod:`~sosbox_range.output.jsonl_stream`), ``csv`` (one row per beacon,
+:mod:`~sosbox_range.output.csv_format`) and ``geojson`` (box polygons and centres,
+:mod:`~sosbox_range.output.geojson_format`).  The ``--format`` choices, the suffixes,
+the help and the checks of ``--crs``, ``--leaves`` and ``--resume`` read the
+records.  Every format is made from the JSON document, so they agree by construction.
 """
 
 from __future__ import annotations
@@ -13,21 +18,33 @@ import re
 from pathlib import Path
 from typing import Any
 
-from sosbox.plugin_api import ConfigError, json_bytes
+from sosbox.plugin_api import ConfigError
+from sosbox_range.output.csv_format import CSV
+from sosbox_range.output.format_record import OutputFormat
+from sosbox_range.output.geojson_format import GEOJSON
+from sosbox_range.output.json_format import JSON
+from sosbox_range.output.jsonl_format import JSONL
 
-__all__ = ["FORMATS", "SUFFIXES", "check_crs", "choose_format", "render"]
+__all__ = [
+    "FORMATS",
+    "SUFFIXES",
+    "OutputFormat",
+    "check_crs",
+    "choose_format",
+    "get_format",
+    "listed",
+    "names_with",
+    "render",
+]
 
-#: The output formats, the default first.
-FORMATS = ("json", "jsonl", "csv", "geojson")
+#: Format name -> its record, the default first (``--format`` choices, in this order).
+FORMATS: dict[str, OutputFormat] = {f.name: f for f in (JSON, JSONL, CSV, GEOJSON)}
 
 #: The file suffixes that name a format when ``--format`` is not given.
-SUFFIXES = {
-    ".json": "json",
-    ".jsonl": "jsonl",
-    ".ndjson": "jsonl",
-    ".csv": "csv",
-    ".geojson": "geojson",
-}
+SUFFIXES: dict[str, str] = {suffix: f.name for f in FORMATS.values() for suffix in f.suffixes}
+
+#: The format of ``-o`` without ``--format`` and without a suffix naming one.
+DEFAULT = next(iter(FORMATS))
 
 #: Standard output as an output path.
 STDOUT = "-"
@@ -46,7 +63,7 @@ def choose_format(fmt: str | None, output: str | None) -> str:
     """
     by_suffix = None if output in (None, STDOUT) else SUFFIXES.get(Path(str(output)).suffix.lower())
     if fmt is None:
-        return by_suffix or "json"
+        return by_suffix or DEFAULT
     if fmt not in FORMATS:
         raise ConfigError(f"--format: unknown format {fmt!r}; choose from {', '.join(FORMATS)}")
     if output is None:
@@ -54,7 +71,7 @@ def choose_format(fmt: str | None, output: str | None) -> str:
     if by_suffix is not None and by_suffix != fmt:
         raise ConfigError(
             f"--format {fmt}: -o {output} names a {by_suffix} file; "
-            f"use a .{fmt} name or --format {by_suffix}"
+            f"use a {FORMATS[fmt].suffixes[0]} name or --format {by_suffix}"
         )
     return fmt
 
@@ -74,9 +91,30 @@ def check_crs(crs: str | None, fmt: str) -> str | None:
         raise ConfigError(
             f"--crs: {crs!r} is not of the form EPSG:CODE (e.g. EPSG:32633, UTM zone 33N)"
         )
-    if fmt != "geojson":
-        raise ConfigError(f"--crs applies to --format geojson only (the format is {fmt})")
+    if not get_format(fmt).crs:
+        crs_formats = listed(names_with("crs"), "or")
+        raise ConfigError(f"--crs applies to --format {crs_formats} only (the format is {fmt})")
     return f"EPSG:{match.group(1)}"
+
+
+def get_format(fmt: str) -> OutputFormat:
+    """The record of format ``fmt`` (ConfigError listing the formats)."""
+    try:
+        return FORMATS[fmt]
+    except KeyError:
+        raise ConfigError(
+            f"unknown output format {fmt!r}; choose from {', '.join(FORMATS)}"
+        ) from None
+
+
+def names_with(feature: str) -> tuple[str, ...]:
+    """The formats whose record has ``feature`` set (``streams``, ``leaves``, ``crs``)."""
+    return tuple(name for name, f in FORMATS.items() if getattr(f, feature))
+
+
+def listed(names: tuple[str, ...], word: str) -> str:
+    """``a``, ``a and b``, ``a, b or c``: ``names`` in a sentence, joined by ``word``."""
+    return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} {word} {names[-1]}"
 
 
 def render(doc: dict[str, Any], fmt: str, crs: str | None = None) -> bytes:
@@ -84,19 +122,9 @@ def render(doc: dict[str, Any], fmt: str, crs: str | None = None) -> bytes:
 
     Raises
     ------
+    ConfigError
+        An unknown format.
     DataError
         The result holds a non-finite number (nothing should be written).
     """
-    if fmt == "json":
-        return json_bytes(doc, "-o")
-    if fmt == "jsonl":
-        return b"".join(json_bytes(b, "-o", indent=None) for b in doc["beacons"])
-    if fmt == "csv":
-        from sosbox_range.output.csv_format import csv_text
-
-        return csv_text(doc).encode()
-    if fmt == "geojson":
-        from sosbox_range.output.geojson_format import feature_collection
-
-        return json_bytes(feature_collection(doc, crs), "-o")
-    raise ConfigError(f"unknown output format {fmt!r}; choose from {', '.join(FORMATS)}")
+    return get_format(fmt).render(doc, crs)

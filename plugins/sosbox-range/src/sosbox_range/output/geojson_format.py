@@ -15,7 +15,10 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["feature_collection", "features", "properties"]
+from sosbox.plugin_api import json_bytes
+from sosbox_range.output.format_record import OutputFormat
+
+__all__ = ["GEOJSON", "feature_collection", "features", "properties"]
 
 
 def _crs(crs: str) -> dict[str, Any]:
@@ -92,3 +95,11 @@ def feature_collection(doc: dict[str, Any], crs: str | None = None) -> dict[str,
         "settings": doc["settings"],
     }
     return out
+
+
+def _render(doc: dict[str, Any], crs: str | None) -> bytes:
+    return json_bytes(feature_collection(doc, crs), "-o")
+
+
+#: The record of the format.
+GEOJSON = OutputFormat("geojson", (".geojson",), _render, crs=True)

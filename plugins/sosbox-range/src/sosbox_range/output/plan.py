@@ -23,7 +23,15 @@ from sosbox.plugin_api import ConfigError, Writer, standard_output, write_fully
 from sosbox_range.mapping.driver import BeaconOutcome, MapOptions, MappingResult
 from sosbox_range.output.document import beacon_to_dict, to_dict
 from sosbox_range.output.fingerprint import RunFingerprint
-from sosbox_range.output.formats import STDOUT, check_crs, choose_format, render
+from sosbox_range.output.formats import (
+    STDOUT,
+    check_crs,
+    choose_format,
+    get_format,
+    listed,
+    names_with,
+    render,
+)
 from sosbox_range.output.jsonl_stream import JsonlStream, Resumed, abandon, read_stream
 
 if TYPE_CHECKING:
@@ -49,7 +57,7 @@ class OutputPlan:
     resumed
         The beacons of the file resumed (empty without ``--resume``).
     stream
-        The JSON Lines stream (``jsonl`` output only).
+        The JSON Lines stream (a streaming format only: ``jsonl``).
     fingerprint
         The run's fingerprint, added to every JSON Lines line (None: no
         ``fingerprint`` member; set by :meth:`remaining`).
@@ -71,7 +79,7 @@ class OutputPlan:
         ------
         ConfigError
             Contradicting flags (see :func:`~sosbox_range.output.formats.choose_format`),
-            ``--leaves`` with csv or geojson, ``--resume`` without a JSON Lines
+            ``--leaves`` with a format without leaves, ``--resume`` without a JSON Lines
             file (or with ``--plot``).
         DataError
             The file to resume is not a JSON Lines result.
@@ -81,15 +89,18 @@ class OutputPlan:
         path = args.output
         fmt = choose_format(args.format, path)
         crs = check_crs(args.crs, fmt)
-        if args.leaves and fmt not in ("json", "jsonl"):
-            raise ConfigError(f"--leaves: leaves are written in json and jsonl only, not {fmt}")
+        record = get_format(fmt)
+        if args.leaves and not record.leaves:
+            leafy = listed(names_with("leaves"), "and")
+            raise ConfigError(f"--leaves: leaves are written in {leafy} only, not {fmt}")
         plan = cls(path, fmt, crs, bool(args.leaves))
         if args.resume:
-            if fmt != "jsonl" or path in (None, STDOUT):
+            if not record.streams or path in (None, STDOUT):
                 given = "no -o" if path is None else f"-o {path} ({fmt})"
+                stream = get_format(names_with("streams")[0])
                 raise ConfigError(
-                    f"--resume continues a JSON Lines file: use -o FILE.jsonl "
-                    f"(or --format jsonl -o FILE); {given} given"
+                    f"--resume continues a JSON Lines file: use -o FILE{stream.suffixes[0]} "
+                    f"(or --format {stream.name} -o FILE); {given} given"
                 )
             if args.plot:
                 raise ConfigError(
@@ -97,7 +108,7 @@ class OutputPlan:
                     "drop --plot"
                 )
             plan.resumed = read_stream(path)
-        if fmt == "jsonl" and path is not None:
+        if record.streams and path is not None:
             target: Any = standard_output() if path == STDOUT else path
             plan.stream = JsonlStream(target, plan.resumed.kept)
         return plan
@@ -185,7 +196,7 @@ class OutputPlan:
 
     def emit(self, result: MappingResult | None, inputs: dict[str, Any]) -> None:
         """Write the result to standard output with ``-o -`` (JSON Lines were streamed)."""
-        if self.to_stdout and self.fmt != "jsonl" and result is not None:
+        if self.to_stdout and not get_format(self.fmt).streams and result is not None:
             out = standard_output()
             data = self._content(result, inputs, ())
             try:
@@ -231,7 +242,7 @@ class OutputPlan:
     def _content(
         self, result: MappingResult | None, inputs: dict[str, Any], order: Sequence[str]
     ) -> bytes:
-        if self.fmt == "jsonl":
+        if get_format(self.fmt).streams:
             assert self.stream is not None
             lines = {**self.resumed.lines, **self.stream.lines}
             return b"".join(lines[i] for i in order if i in lines)
