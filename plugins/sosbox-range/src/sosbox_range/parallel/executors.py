@@ -27,6 +27,7 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Callable, Iterator
 from concurrent.futures import Executor
+from dataclasses import dataclass
 from typing import Any, NamedTuple, cast
 
 from sosbox.plugin_api import ConfigError, SosboxError
@@ -36,27 +37,27 @@ __all__ = [
     "CONNECT_TIMEOUT",
     "EXECUTORS",
     "ExecutorError",
+    "ExecutorKind",
     "StartedExecutor",
     "check_executor",
+    "executor_help",
     "open_executor",
     "start_executor",
 ]
 
-#: ``--executor`` choices.
-EXECUTORS = ("process", "dask")
 #: Seconds to reach a Dask scheduler and hear it answer (``--connect-timeout``).
 CONNECT_TIMEOUT = 10.0
 _INSTALL = 'Dask is not installed: pip install "sosbox[dask]"'
 
 
 def check_executor(name: Any, scheduler: Any, where: str = "--executor") -> tuple[str, str | None]:
-    """``(name, scheduler)`` checked: a name of :data:`EXECUTORS`; a scheduler only with dask.
+    """``(name, scheduler)`` checked: a name of :data:`EXECUTORS`; a scheduler only if it takes one.
 
     Raises
     ------
     ConfigError
         An unknown name, a scheduler that is not a string, or a scheduler
-        without the dask executor.
+        for an executor that takes none (process).
     """
     if name not in EXECUTORS:
         raise ConfigError(f"{where}: unknown executor {name!r}; choose from {', '.join(EXECUTORS)}")
@@ -65,8 +66,9 @@ def check_executor(name: Any, scheduler: Any, where: str = "--executor") -> tupl
             raise ConfigError(
                 f"--scheduler: expected an address such as tcp://host:8786, got {scheduler!r}"
             )
-        if name != "dask":
-            raise ConfigError("--scheduler: a scheduler address needs --executor dask")
+        if not EXECUTORS[name].scheduler:
+            users = " or ".join(n for n, e in EXECUTORS.items() if e.scheduler)
+            raise ConfigError(f"--scheduler: a scheduler address needs --executor {users}")
     return name, scheduler
 
 
@@ -107,7 +109,7 @@ def start_executor(
     Parameters
     ----------
     name
-        ``process`` or ``dask`` (see :data:`EXECUTORS`).
+        A name of :data:`EXECUTORS` (``process``, ``dask``).
     workers
         Dask: the LocalCluster's worker processes (default: :func:`usable_cores`).
     scheduler
@@ -125,8 +127,20 @@ def start_executor(
         or the LocalCluster does not start.
     """
     check_executor(name, scheduler)
-    if name == "process":
-        return StartedExecutor(None, _nothing, None)
+    return EXECUTORS[name].start(workers, scheduler, connect_timeout)
+
+
+def _start_process(
+    workers: int | None, scheduler: str | None, connect_timeout: float
+) -> StartedExecutor:
+    """The built-in pool: nothing to start, ``map_beacons`` builds it from ``jobs``."""
+    return StartedExecutor(None, _nothing, None)
+
+
+def _start_dask(
+    workers: int | None, scheduler: str | None, connect_timeout: float
+) -> StartedExecutor:
+    """A Dask client of the cluster at ``scheduler``, or of a LocalCluster started here."""
     distributed = _distributed()
     if scheduler is not None:
         _ask_identity(distributed, scheduler, connect_timeout)
@@ -264,3 +278,49 @@ def _worker_environ() -> contextlib.AbstractContextManager[Any]:
 
 def _nothing() -> None:
     """Close the built-in pool's stand-in: map_beacons closes its own pool."""
+
+
+#: ``(workers, scheduler, connect_timeout) -> StartedExecutor``.
+Start = Callable[[int | None, str | None, float], StartedExecutor]
+
+
+@dataclass(frozen=True)
+class ExecutorKind:
+    """An ``--executor`` choice.
+
+    Attributes
+    ----------
+    name
+        The ``--executor`` choice.
+    help
+        What it runs the beacons on (``--executor`` help; the default's in parentheses).
+    start
+        Starts it (see :func:`start_executor`).
+    scheduler
+        Whether it takes ``--scheduler``.
+    """
+
+    name: str
+    help: str
+    start: Start
+    scheduler: bool = False
+
+
+#: ``process``: the built-in pool of :mod:`sosbox_range.parallel.workers`.
+PROCESS = ExecutorKind("process", "--jobs processes on this machine", _start_process)
+#: ``dask``: a Dask LocalCluster, or the cluster of a scheduler.
+DASK = ExecutorKind(
+    "dask",
+    "a Dask LocalCluster of --jobs workers (default: one per core), or the cluster of --scheduler",
+    _start_dask,
+    scheduler=True,
+)
+#: Executor name -> its record, the default first (``--executor`` choices, in this order).
+EXECUTORS: dict[str, ExecutorKind] = {e.name: e for e in (PROCESS, DASK)}
+
+
+def executor_help() -> str:
+    """The ``--executor`` help: every choice with its help, the default first."""
+    first, *rest = EXECUTORS.values()
+    parts = [f"{first.name} (default: {first.help})", *(f"{e.name}: {e.help}" for e in rest)]
+    return parts[0] if not rest else f"{', '.join(parts[:-1])} or {parts[-1]}"
