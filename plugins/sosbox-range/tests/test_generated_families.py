@@ -16,7 +16,7 @@ from sosbox_range.io.measurements import plaza1
 from sosbox_range.models import generate
 from sosbox_range.models.families import FAMILY_NAMES, build_family
 from sosbox_range.models.generated_families import FAMILIES
-from sosbox_range.models.range_models import owner_of
+from sosbox_range.models.registry import owner_of
 
 HEAVY = ("sympy", "scipy", "matplotlib", "tqdm", "clarabel", "scs", "cvxpy")
 

@@ -335,10 +335,10 @@ def test_a_users_sympy_family_pickles_and_searches_alike_in_a_spawned_worker() -
 
 
 def test_the_range_templates_pickle_as_their_tables() -> None:
-    from sosbox_range.models.range_models import MODELS
+    from sosbox_range.models.registry import MODEL_CLASSES
 
     theta = np.array([[1.0, 2.0, 3.0, 0.5, 2.5, 0.9]])
-    for model in MODELS:
+    for model in MODEL_CLASSES:
         template = model.template(2)
         copy = _pickled(template)
         rows = theta[:, : template.n_parameters]

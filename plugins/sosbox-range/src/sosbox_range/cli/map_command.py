@@ -70,13 +70,9 @@ _FIELDS = (
 
 def _add_model_flags(g: argparse._ArgumentGroup) -> None:
     from sosbox.plugin_api import float_flag
+    from sosbox_range.models.registry import MODELS, model_help
 
-    g.add_argument(
-        "--model",
-        choices=("range", "scale"),
-        help="range: exact, or bounded with --error-bound; or scale: an unknown range "
-        "scale s searched with the position, |s r - d| <= E (default: range)",
-    )
+    g.add_argument("--model", choices=tuple(MODELS), help=model_help())
     g.add_argument(
         "--scale-interval",
         type=float_flag,
@@ -139,6 +135,8 @@ def _add_output_flags(p: argparse.ArgumentParser) -> None:
 def configure(p: argparse.ArgumentParser) -> None:
     """Add the arguments of ``sosbox map``."""
     from sosbox.plugin_api import add_search_flags, add_verbosity_flags, float_flag, int_flag
+    from sosbox_range.estimators.registry import estimator_list
+    from sosbox_range.parallel.executors import EXECUTORS, executor_help
 
     p.epilog = EXAMPLES
     p.add_argument(
@@ -185,8 +183,8 @@ def configure(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--method",
         metavar="NAME",
-        help="sosbox (guaranteed boxes) or a point-estimate baseline: trilat, lm, occgrid, "
-        "robust-lm (robust fit started from the sosbox box) (default: sosbox)",
+        help="sosbox (guaranteed boxes) or a point-estimate baseline: "
+        f"{estimator_list()} (default: sosbox)",
     )
     g.add_argument(
         "--error-bound",
@@ -230,12 +228,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help="beacons searched in parallel processes; 0: one per core (default: 1)",
     )
-    r.add_argument(
-        "--executor",
-        choices=("process", "dask"),
-        help="process (default: --jobs processes on this machine) or dask: a Dask "
-        "LocalCluster of --jobs workers (default: one per core), or the cluster of --scheduler",
-    )
+    r.add_argument("--executor", choices=tuple(EXECUTORS), help=executor_help())
     r.add_argument(
         "--scheduler",
         metavar="ADDRESS",

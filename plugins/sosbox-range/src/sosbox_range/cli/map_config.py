@@ -50,12 +50,12 @@ from sosbox.plugin_api import (
 from sosbox_range.io.measurements import MAX_ABS_VALUE
 from sosbox_range.mapping.driver import AUTO_K, METHODS, MapOptions
 from sosbox_range.models.range_models import BoundedError, ExactRange, RangeModel, ScaledRange
+from sosbox_range.models.registry import MODELS
 from sosbox_range.parallel.executors import CONNECT_TIMEOUT
 
 __all__ = [
     "FLAG_FOR",
     "MAP_KEYS",
-    "MODEL_NAMES",
     "ModelFlags",
     "RunConfig",
     "parse_outliers",
@@ -78,8 +78,6 @@ MAP_KEYS = (
     "fail_fast",
     "connect_timeout",
 )
-#: ``--model`` choices: the range model (exact or bounded error), the scale model.
-MODEL_NAMES = ("range", "scale")
 #: The ``[map]`` key of each model option -> its flag.
 _MODEL_FLAG = {
     "model": "--model",
@@ -231,11 +229,9 @@ def _model(
     """The range model and the known scale (None) the options select."""
     given = _merged(flags, extra, src)
     name, name_src = given.get("model", ("range", "--model"))
-    if name not in MODEL_NAMES:
+    if name not in MODELS:
         head = f"{name_src}: unknown model {name!r}"
-        raise ConfigError(
-            unknown_name(head, name, MODEL_NAMES, f"choose from {', '.join(MODEL_NAMES)}")
-        )
+        raise ConfigError(unknown_name(head, name, MODELS, f"choose from {', '.join(MODELS)}"))
     if "scale" in given:
         clash = [given[k][1] for k in ("scale_interval", "calibration") if k in given]
         if name == "scale":

@@ -22,7 +22,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, get_args
+from typing import TYPE_CHECKING, Any, get_args
 
 import numpy as np
 
@@ -35,14 +35,17 @@ from sosbox_range.estimators.baselines import (
     robust_least_squares,
     trilaterate,
 )
-from sosbox_range.io.measurements import BeaconData
 from sosbox_range.models.range_models import Corners
+
+if TYPE_CHECKING:
+    from sosbox_range.io.measurements import BeaconData
 
 __all__ = [
     "ESTIMATORS",
     "EstimateResult",
     "Estimator",
     "Start",
+    "estimator_list",
     "get_estimator",
 ]
 
@@ -128,12 +131,15 @@ class Estimator:
         Option name -> check of its value (an error text, or None if valid).
     refines
         Whether the method needs a start point ``x0``.
+    note
+        A few words after its name in the ``--method`` help (``""``: none).
     """
 
     name: str
     function: Callable[..., BaselineEstimate]
     options: Mapping[str, Check] = field(default_factory=dict)
     refines: bool = False
+    note: str = ""
 
     def check(self, options: Mapping[str, Any], dim: int | None = None) -> dict[str, Any]:
         """``options`` as keyword arguments; ConfigError naming the first invalid one."""
@@ -265,9 +271,15 @@ ESTIMATORS: dict[str, Estimator] = {
             robust_least_squares,
             {"x0": _point, "loss": _loss, "f_scale": _positive, "max_nfev": _evaluations},
             refines=True,
+            note="robust fit started from the sosbox box",
         ),
     )
 }
+
+
+def estimator_list() -> str:
+    """The estimators' names for the ``--method`` help, each with its note."""
+    return ", ".join(f"{e.name} ({e.note})" if e.note else e.name for e in ESTIMATORS.values())
 
 
 def get_estimator(name: str) -> Estimator:

@@ -1,7 +1,7 @@
 """The range-only constraint families, registered with sosbox and built lazily.
 
 Every :class:`~sosbox_range.models.range_models.RangeModel` of
-:data:`~sosbox_range.models.range_models.MODELS`
+:data:`~sosbox_range.models.registry.MODEL_CLASSES`
 declares one family per dimension:
 
 * ``range2d`` / ``range3d`` (:class:`~sosbox_range.models.range_models.ExactRange`)::
@@ -33,7 +33,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sosbox_range.models.range_models import MODELS, model_for, owner_of, subtract_rounded_down
+from sosbox_range.models.range_models import model_for, subtract_rounded_down
+from sosbox_range.models.registry import MODEL_CLASSES, owner_of
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
@@ -49,7 +50,7 @@ __all__ = [
     "subtract_rounded_down",
 ]
 
-FAMILY_NAMES = tuple(name for model in MODELS for name in model.family_names())
+FAMILY_NAMES = tuple(name for model in MODEL_CLASSES for name in model.family_names())
 
 
 def family_name(dim: int, error_bound: float) -> str:

@@ -1,7 +1,7 @@
 """``python -m sosbox_range.models.generate [--check]``: rewrite the pre-generated family tables.
 
 :mod:`sosbox_range.models.generated_families` holds the Gram coefficient tables of
-every family of :data:`~sosbox_range.models.range_models.MODELS`, derived by sympy from
+every family of :data:`~sosbox_range.models.registry.MODEL_CLASSES`, derived by sympy from
 :meth:`~sosbox_range.models.range_models.RangeModel.declare`.  Run this after changing a
 model's declaration (or adding a model); ``--check`` only reports whether the
 committed module is what the declarations give now (exit status 1 if not).
@@ -35,9 +35,10 @@ derivation entry by entry.
 def source() -> str:
     """The module's source as the declarations give it now (imports sympy)."""
     from sosbox import template_module
-    from sosbox_range.models.range_models import DIMS, MODELS
+    from sosbox_range.models.range_models import DIMS
+    from sosbox_range.models.registry import MODEL_CLASSES
 
-    families = [model.declare(dim) for model in MODELS for dim in DIMS]
+    families = [model.declare(dim) for model in MODEL_CLASSES for dim in DIMS]
     return template_module(families, DOCSTRING)
 
 

@@ -10,9 +10,11 @@ unknowns).  Two models exist:
 * :class:`ExactRange` (the reference paper's): ``r^2 - |x - p|^2 = 0``;
 * :class:`BoundedError`: the beacon lies at a distance in ``[r - e, r + e]``.
 
-A new model is one subclass listed in :data:`MODELS`; its families are then
-registered with sosbox and :func:`~sosbox_range.mapping.driver.map_beacon` searches
-with it when :class:`~sosbox_range.mapping.driver.MapOptions` carries it.
+A new model is one subclass and its :class:`ModelKind` record (a module of its
+own can hold both), listed in :data:`sosbox_range.models.registry.MODELS`; its
+families are then registered with sosbox, ``--model`` offers it and
+:func:`~sosbox_range.mapping.driver.map_beacon` searches with it when
+:class:`~sosbox_range.mapping.driver.MapOptions` carries it.
 
 The sympy declarations (:meth:`RangeModel.declare`) define the families, but
 the numeric templates are built from their Gram coefficient tables,
@@ -40,14 +42,15 @@ if TYPE_CHECKING:
     from sosbox.plugin_api import ConstraintFamily, FamilyTemplate
 
 __all__ = [
-    "MODELS",
+    "RANGE",
+    "SCALE",
     "BoundedError",
     "ExactRange",
+    "ModelKind",
     "RangeModel",
     "ScaledRange",
     "Unknown",
     "model_for",
-    "owner_of",
     "subtract_rounded_down",
 ]
 
@@ -419,19 +422,34 @@ def subtract_rounded_down(a: FloatArray, b: FloatArray) -> FloatArray:
     return np.where(err < 0.0, np.nextafter(diff, -np.inf), diff)
 
 
-#: Every model; their families are registered with sosbox in this order.
-MODELS: tuple[type[RangeModel], ...] = (ExactRange, BoundedError, ScaledRange)
-
-
 def model_for(error_bound: float) -> RangeModel:
     """The model an error bound selects: bounded error when ``error_bound > 0``."""
     return BoundedError(float(error_bound)) if error_bound > 0 else ExactRange()
 
 
-def owner_of(family: str) -> tuple[type[RangeModel], int]:
-    """The model class that registers ``family`` and its dimension (KeyError if none)."""
-    for model in MODELS:
-        for dim in DIMS:
-            if model.family_for(dim) == family:
-                return model, dim
-    raise KeyError(family)
+@dataclass(frozen=True)
+class ModelKind:
+    """A ``--model`` choice (an entry of :data:`sosbox_range.models.registry.MODELS`).
+
+    Attributes
+    ----------
+    name
+        The ``--model`` choice (``[map] model``).
+    help
+        What it assumes of the ranges (``--model`` help).
+    classes
+        The :class:`RangeModel` classes it searches with; their families are
+        registered with sosbox.
+    """
+
+    name: str
+    help: str
+    classes: tuple[type[RangeModel], ...]
+
+
+#: ``range``: exact ranges, or bounded error with ``--error-bound`` (:func:`model_for`).
+RANGE = ModelKind("range", "exact, or bounded with --error-bound", (ExactRange, BoundedError))
+#: ``scale``: :class:`ScaledRange`.
+SCALE = ModelKind(
+    "scale", "an unknown range scale s searched with the position, |s r - d| <= E", (ScaledRange,)
+)

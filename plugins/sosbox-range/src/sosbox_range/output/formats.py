@@ -61,7 +61,8 @@ def choose_format(fmt: str | None, output: str | None) -> str:
         ``fmt`` without an output, an unknown ``fmt``, or a suffix naming
         another format than ``fmt`` (``--format csv -o out.json``).
     """
-    by_suffix = None if output in (None, STDOUT) else SUFFIXES.get(Path(str(output)).suffix.lower())
+    suffix = None if output in (None, STDOUT) else Path(str(output)).suffix.lower()
+    by_suffix = next((n for n, f in FORMATS.items() if suffix in f.suffixes), None)
     if fmt is None:
         return by_suffix or DEFAULT
     if fmt not in FORMATS:

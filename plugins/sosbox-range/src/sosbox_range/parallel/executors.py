@@ -31,7 +31,6 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple, cast
 
 from sosbox.plugin_api import ConfigError, SosboxError
-from sosbox_range.parallel.workers import usable_cores
 
 __all__ = [
     "CONNECT_TIMEOUT",
@@ -111,7 +110,8 @@ def start_executor(
     name
         A name of :data:`EXECUTORS` (``process``, ``dask``).
     workers
-        Dask: the LocalCluster's worker processes (default: :func:`usable_cores`).
+        Dask: the LocalCluster's worker processes (default:
+        :func:`~sosbox_range.parallel.workers.usable_cores`).
     scheduler
         Dask: the address of a running scheduler, used instead of a LocalCluster
         (closing disconnects; the cluster keeps running).
@@ -150,6 +150,8 @@ def _start_dask(
         except Exception as exc:
             raise ExecutorError(f"--scheduler: cannot connect to {scheduler} ({exc})") from None
         return StartedExecutor(client.get_executor(), client.close, count)
+    from sosbox_range.parallel.workers import usable_cores
+
     count = workers or usable_cores()
     stack = contextlib.ExitStack()  # closed in reverse: client, cluster, configuration
     try:

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 from sosbox.plugin_api import get_registry, search
 from sosbox_range.mapping.driver import map_beacon
-from sosbox_range.models.range_models import DIMS, MODELS
+from sosbox_range.models.range_models import DIMS
+from sosbox_range.models.registry import MODEL_CLASSES
 
 __all__ = ["map_beacon", "search"]
 
 get_registry()
-for _model in MODELS:
+for _model in MODEL_CLASSES:
     for _dim in DIMS:
         _model.template(_dim)
