@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 from suite_support import range_family
 
 import sosbox
-from sosbox import BackendError, ConfigError, PluginError, QuadraticConstraint, hookimpl
+from sosbox import BackendError, ConfigError, QuadraticConstraint, hookimpl
 from sosbox.backends.base import BackendResolver, BackendSpec
 from sosbox.backends.clarabel_backend import make_clarabel
 from sosbox.backends.options import OptionSpec, validate_options
@@ -87,7 +87,7 @@ def test_batched_finds_a_fallback_registered_only_in_the_search_registry() -> No
 
     registry = _private(BackendSpec("private-counting", factory))
     options = {"max_iter": 0, "fallback": "private-counting"}
-    with pytest.raises(PluginError, match="unknown backend 'private-counting'"):
+    with pytest.raises(ConfigError, match="'batched': unknown fallback 'private-counting'"):
         sosbox.search(
             _bilinear(), _bilinear_theta(), BOX, backend="batched", backend_options=options, **FAST
         )

@@ -14,8 +14,10 @@ from hypothesis import strategies as st
 import sosbox
 from sosbox.api import as_box, split_strategy
 from sosbox.backends.auto import make_auto
+from sosbox.backends.base import registry_resolver
 from sosbox.backends.batched import BatchedBackend, make_batched
 from sosbox.backends.clarabel_backend import ClarabelBackend
+from sosbox.backends.scs_backend import ScsBackend
 from sosbox.backends.separable import SeparableBackend
 from sosbox.core.certificate import verify_batch
 from sosbox.core.decisions import Decisions, Status
@@ -34,6 +36,10 @@ TIGHT = {
     "tol_feas": 1e-10,
     "max_iter": 200,
 }
+
+
+#: Fallbacks resolved in the process registry, as a search does.
+RESOLVE = registry_resolver(get_registry().backends)
 
 
 def range_template(dim: int) -> FamilyTemplate:
@@ -254,11 +260,11 @@ def test_options_and_fallback() -> None:
         make_batched(CALRANGE, {"max_iter": -1})
     with pytest.raises(ConfigError, match="recurse"):
         make_batched(CALRANGE, {"fallback": "batched"})
-    spec = get_registry().backends.get("batched")
-    backend = spec.factory(
-        CALRANGE,
-        {"max_iter": 0, "fallback": "clarabel"},
-    )
+    with pytest.raises(ConfigError, match="'clarabel' needs a registry"):
+        make_batched(CALRANGE, {"fallback": "clarabel"})  # a direct call: no registry
+    with pytest.raises(ConfigError, match=r"unknown fallback 'clarabl'; did you mean 'clarabel'\?"):
+        make_batched(CALRANGE, {"fallback": "clarabl"}, resolve=RESOLVE)
+    backend = make_batched(CALRANGE, {"max_iter": 0, "fallback": "clarabel"}, resolve=RESOLVE)
     rng = np.random.default_rng(2)
     A = rng.standard_normal((20, 5, 5))
     P = 0.5 * (A + A.transpose(0, 2, 1)) + 2.0 * np.eye(5)
@@ -269,7 +275,24 @@ def test_options_and_fallback() -> None:
 
 def test_auto_chooses() -> None:
     assert isinstance(make_auto(range_template(2), {}), SeparableBackend)
-    auto = make_auto(CALRANGE, {})
+    auto = make_auto(CALRANGE, {}, resolve=RESOLVE)
     assert isinstance(auto, BatchedBackend)
     assert isinstance(auto.fallback, ClarabelBackend)
     assert make_auto(CALRANGE, {"fallback": "none"}).fallback is None  # type: ignore[union-attr]
+
+
+def test_auto_s_fallbacks_come_from_the_registry() -> None:
+    solvers = ", ".join(RESOLVE.solvers())
+    assert {"clarabel", "scs", "cvxpy"} <= set(RESOLVE.solvers())
+    assert not {"auto", "batched", "separable"} & set(RESOLVE.solvers())
+    for family in (range_template(2), CALRANGE):  # checked for separable families too
+        with pytest.raises(ConfigError) as error:
+            make_auto(family, {"fallback": "mosek"}, resolve=RESOLVE)
+        assert str(error.value) == (
+            f"backend 'auto': unknown fallback 'mosek'; choose one of {solvers} or 'none'"
+        )
+    with pytest.raises(ConfigError, match=r"'sc'; did you mean 'scs'\? \(choose one of "):
+        make_auto(CALRANGE, {"fallback": "sc"}, resolve=RESOLVE)
+    assert isinstance(
+        make_auto(CALRANGE, {"fallback": "scs"}, resolve=RESOLVE).fallback, ScsBackend
+    )

@@ -2,9 +2,9 @@
 
 ``auto`` picks ``separable`` (the closed form) for separable families and
 ``batched`` otherwise, with the fallback its options default to; it may fall
-back to the solvers of its own table ``FALLBACKS`` only.  Each passage below
-must name those backends, and the passages that list the fallbacks must list
-exactly ``FALLBACKS``.
+back to any solver backend of the registry.  Each passage below must name
+those backends, and the passages that list the fallbacks must list exactly the
+built-in registry's solver backends.
 """
 
 from __future__ import annotations
@@ -14,12 +14,15 @@ from pathlib import Path
 
 import pytest
 
-from sosbox.backends.auto import FALLBACKS, OPTIONS
+from sosbox.backends.auto import DEFAULT_FALLBACK
+from sosbox.backends.base import registry_resolver
 from sosbox.core.settings import Settings
 from sosbox.plugins.manager import Registry, build_plugin_manager
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_FALLBACK = next(o.default for o in OPTIONS if o.name == "fallback")
+BUILT_IN = Registry(build_plugin_manager(load_entry_points=False))
+#: The fallbacks ``auto`` may name in a registry of the built-ins alone.
+SOLVERS = registry_resolver(BUILT_IN.backends).solvers()
 
 
 def _row(document: str, start: str) -> str:
@@ -37,7 +40,7 @@ def _paragraph(document: str, containing: str) -> str:
 
 @pytest.fixture(scope="module")
 def backends() -> set[str]:
-    return set(Registry(build_plugin_manager(load_entry_points=False)).backends.origins)
+    return set(BUILT_IN.backends.origins)
 
 
 def _named(text: str, backends: set[str]) -> set[str]:
@@ -58,15 +61,14 @@ DESCRIBING = {
 
 def test_auto_is_the_default_and_falls_back_to_clarabel() -> None:
     assert Settings().backend == "auto"
-    assert DEFAULT_FALLBACK == "clarabel" and DEFAULT_FALLBACK in FALLBACKS
+    assert DEFAULT_FALLBACK == "clarabel" and DEFAULT_FALLBACK in SOLVERS
+    assert SOLVERS == ["clarabel", "cvxpy", "scs"]
 
 
 @pytest.mark.parametrize("name", sorted(LISTING))
-def test_the_passages_listing_the_fallbacks_list_auto_s_table(
-    name: str, backends: set[str]
-) -> None:
+def test_the_passages_listing_the_fallbacks_list_the_solvers(name: str, backends: set[str]) -> None:
     text = _row(*LISTING[name])
-    assert _named(text, backends) == {"auto", "separable", "batched", *FALLBACKS}
+    assert _named(text, backends) == {"auto", "separable", "batched", *SOLVERS}
     default = DEFAULT_FALLBACK
     assert re.search(rf"`{default}` by default|defaulting to `\"{default}\"`", text), text
 
@@ -79,5 +81,5 @@ def test_every_description_names_separable_batched_and_the_fallback(
 
 
 def test_the_registry_description_says_the_same(backends: set[str]) -> None:
-    spec = Registry(build_plugin_manager(load_entry_points=False)).backends.get("auto")
+    spec = BUILT_IN.backends.get("auto")
     assert {"separable", "batched", DEFAULT_FALLBACK} <= _named(spec.description, backends)

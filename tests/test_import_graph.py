@@ -78,15 +78,6 @@ NUMERIC_PREFIXES = ("sosbox.engine", "sosbox.core")
 #: The only sosbox modules a plugin may import.
 PLUGIN_SURFACE = frozenset({"sosbox", "sosbox.plugin_api"})
 
-#: Edges allowed to close a cycle, each a function-level import with its reason.
-ALLOWED_CYCLE_EDGES = {
-    ("sosbox.plugins.builtins", "sosbox.plugins.manager"): (
-        "make_batched_registered called directly, outside any search, has no registry "
-        "to resolve its fallback in but the process one; the manager registers the "
-        "built-ins, so the built-ins can reach it only lazily"
-    ),
-}
-
 
 @dataclass(frozen=True)
 class Edge:
@@ -208,14 +199,11 @@ def internal_edges(graph: Graph) -> list[Edge]:
     return [e for e in graph.edges if e.target in graph.modules and e.target != e.source]
 
 
-def find_cycles(
-    graph: Graph, allowed: Mapping[tuple[str, str], str] | None = None
-) -> list[list[Edge]]:
-    """One cycle of edges per strongly connected component (Tarjan), allowed edges left out."""
+def find_cycles(graph: Graph) -> list[list[Edge]]:
+    """One cycle of edges per strongly connected component (Tarjan)."""
     out: dict[str, list[Edge]] = {}
     for edge in internal_edges(graph):
-        if (edge.source, edge.target) not in (allowed or {}):
-            out.setdefault(edge.source, []).append(edge)
+        out.setdefault(edge.source, []).append(edge)
     return [_cycle_in(component, out) for component in _components(out) if len(component) > 1]
 
 
@@ -364,15 +352,9 @@ def test_every_package_is_parsed(graph: Graph) -> None:
 
 
 def test_no_import_cycles(graph: Graph) -> None:
-    cycles = find_cycles(graph, ALLOWED_CYCLE_EDGES)
+    """No cycle at all, lazy and type-only imports included (none is allowed)."""
+    cycles = find_cycles(graph)
     assert not cycles, _report([" => ".join(map(str, cycle)) for cycle in cycles])
-
-
-def test_the_allowed_cycle_edges_are_lazy_and_still_needed(graph: Graph) -> None:
-    for source, target in ALLOWED_CYCLE_EDGES:
-        edges = [e for e in graph.edges if (e.source, e.target) == (source, target)]
-        assert edges and all(e.lazy for e in edges), (source, target)
-    assert find_cycles(graph), "an allowed cycle edge no longer closes a cycle: drop it"
 
 
 def test_every_sosbox_module_has_a_layer(graph: Graph) -> None:

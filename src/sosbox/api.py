@@ -296,7 +296,7 @@ def make_backend(
     backends = (registry or get_registry()).backends
     spec = backends.get(settings.backend)
     options = options_for(settings.backend, settings.backend_options, backends.records)
-    return build_backend(spec, template, options, backends.get)
+    return build_backend(spec, template, options, backends)
 
 
 def check_backend_options(settings: Settings, registry: Registry | None = None) -> None:

@@ -2,9 +2,9 @@
 
 Separable families are decided by the closed form (:mod:`sosbox.backends.separable`);
 every other family by :mod:`sosbox.backends.batched`, whose undecided problems
-(near-ties, rare) go to a fallback SDP solver, Clarabel by default.  The
-result's ``backend_info["chosen"]`` says which (``separable`` or
-``batched+clarabel``).
+(near-ties, rare) go to a fallback solver backend of the search's registry,
+Clarabel by default.  The result's ``backend_info["chosen"]`` says which
+(``separable`` or ``batched+clarabel``).
 """
 
 from __future__ import annotations
@@ -13,33 +13,25 @@ import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
-from sosbox.backends.base import Backend, BackendFactory
+from sosbox.backends.base import Backend, BackendResolver, fallback_factory
 from sosbox.backends.batched import OPTIONS as BATCHED_OPTIONS
-from sosbox.backends.batched import make_batched
-from sosbox.backends.clarabel_backend import make_clarabel
-from sosbox.backends.cvxpy_backend import make_cvxpy
+from sosbox.backends.batched import with_fallback
 from sosbox.backends.options import validate_options
-from sosbox.backends.scs_backend import make_scs
 from sosbox.backends.separable import make_separable
 from sosbox.core.template import FamilyTemplate
-from sosbox.errors import ConfigError
 
-__all__ = ["FALLBACKS", "OPTIONS", "make_auto"]
+__all__ = ["DEFAULT_FALLBACK", "OPTIONS", "make_auto"]
 
-#: Solver backends ``auto`` can send undecided problems to (option ``fallback``).
-FALLBACKS: dict[str, BackendFactory] = {
-    "clarabel": make_clarabel,
-    "scs": make_scs,
-    "cvxpy": make_cvxpy,
-}
+#: The solver backend ``auto`` sends undecided problems to unless told otherwise.
+DEFAULT_FALLBACK = "clarabel"
 
-#: ``batched``'s options, with ``fallback`` defaulting to ``"clarabel"``.
+#: ``batched``'s options, with ``fallback`` defaulting to :data:`DEFAULT_FALLBACK`.
 OPTIONS = tuple(
     dataclasses.replace(
         option,
-        default="clarabel",
+        default=DEFAULT_FALLBACK,
         allow_none=True,
-        help=f"solver for the undecided problems: {', '.join(FALLBACKS)} or none",
+        help="registered solver backend for the undecided problems; none: no fallback",
     )
     if option.name == "fallback"
     else option
@@ -47,25 +39,20 @@ OPTIONS = tuple(
 )
 
 
-def _resolve(name: str) -> BackendFactory:
-    try:
-        return FALLBACKS[name]
-    except KeyError:
-        raise ConfigError(
-            f"backend 'auto': unknown fallback {name!r}; choose one of "
-            f"{', '.join(sorted(FALLBACKS))} or 'none'"
-        ) from None
-
-
-def make_auto(family: FamilyTemplate, options: Mapping[str, Any]) -> Backend:
+def make_auto(
+    family: FamilyTemplate, options: Mapping[str, Any], resolve: BackendResolver | None = None
+) -> Backend:
     """``separable`` for separable families, otherwise ``batched`` with a fallback.
 
     ``options`` (see :data:`OPTIONS`) go to the ``batched`` backend; for
-    separable families they are checked, then unused (the closed form takes none).
+    separable families they are checked, then unused (the closed form takes
+    none).  The fallback is looked up by ``resolve`` in the search's registry
+    (:func:`~sosbox.backends.base.fallback_factory`); without ``resolve`` (a
+    direct call) a separable family needs none.
     """
     values, _ = validate_options("auto", OPTIONS, options)
-    if values["fallback"] not in (None, "", "none"):
-        _resolve(values["fallback"])
     if family.separable:
+        if resolve is not None:
+            fallback_factory("backend 'auto'", values["fallback"], resolve)
         return make_separable(family, {})
-    return make_batched(family, values, resolve=_resolve)
+    return with_fallback("auto", family, values, resolve)

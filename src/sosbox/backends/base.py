@@ -26,6 +26,7 @@ from typing import Any, Protocol, cast, runtime_checkable
 from sosbox.backends.options import OptionSpec
 from sosbox.core.box import FloatArray
 from sosbox.core.decisions import Decisions
+from sosbox.core.suggest import unknown_name
 from sosbox.core.template import FamilyTemplate
 from sosbox.errors import BackendError, ConfigError, SosboxError
 
@@ -34,10 +35,12 @@ __all__ = [
     "BackendFactory",
     "BackendResolver",
     "BackendSpec",
+    "SpecTable",
     "backend_failure",
     "backend_label",
     "backend_name",
     "build_backend",
+    "fallback_factory",
     "registry_resolver",
     "run_description",
 ]
@@ -62,11 +65,43 @@ class Backend(Protocol):
 
 
 BackendFactory = Callable[[FamilyTemplate, Mapping[str, Any]], Backend]
-#: ``resolve(name)``: a factory building the backend registered as ``name`` in the
-#: running search's registry (checked like the search's own backend).
-BackendResolver = Callable[[str], BackendFactory]
-#: ``lookup(name)``: the record registered as ``name`` (``registry.backends.get``).
-SpecLookup = Callable[[str], Any]
+
+
+class SpecTable(Protocol):
+    """The registered backend records (``registry.backends``)."""
+
+    def get(self, name: str) -> Any:
+        """The record registered as ``name`` (an error naming the choices otherwise)."""
+        ...
+
+    def __contains__(self, name: object) -> bool: ...
+
+    def names(self) -> list[str]:
+        """The usable names, sorted."""
+        ...
+
+
+class BackendResolver(Protocol):
+    """``resolve(name)``: a factory building the backend registered as ``name``.
+
+    Resolvers are built by the core over the running search's registry
+    (:func:`registry_resolver`); the backend it builds is checked like the
+    search's own.
+    """
+
+    def __call__(self, name: str) -> BackendFactory: ...
+
+    def __contains__(self, name: object) -> bool:
+        """Whether ``name`` is registered."""
+        ...
+
+    def solvers(self) -> list[str]:
+        """The registered backends a fallback may name, sorted.
+
+        Those that build no fallback themselves (no ``wants_resolver``) and
+        apply to every family (not ``separable_only``).
+        """
+        ...
 
 
 @dataclass(frozen=True)
@@ -173,9 +208,9 @@ def backend_failure(who: str, exc: Exception) -> BackendError:
 
 
 def build_backend(
-    spec: BackendSpec, family: FamilyTemplate, options: Mapping[str, Any], lookup: SpecLookup
+    spec: BackendSpec, family: FamilyTemplate, options: Mapping[str, Any], table: SpecTable
 ) -> Backend:
-    """Build ``spec``'s backend for ``family``; fallbacks are looked up with ``lookup``.
+    """Build ``spec``'s backend for ``family``; fallbacks are looked up in ``table``.
 
     ``spec`` may be any record with ``name`` and ``factory`` (the other
     fields default as in :class:`BackendSpec`).  A factory that raises
@@ -188,7 +223,7 @@ def build_backend(
     factory = cast(Callable[..., Any], spec.factory)
     try:
         if getattr(spec, "wants_resolver", False):
-            backend = factory(family, options, resolve=registry_resolver(lookup))
+            backend = factory(family, options, resolve=registry_resolver(table))
         else:
             backend = factory(family, options)
     except SosboxError:
@@ -218,18 +253,68 @@ def _check_applies(spec: BackendSpec, family: FamilyTemplate) -> None:
         )
 
 
-def registry_resolver(lookup: SpecLookup) -> BackendResolver:
-    """``resolve(name)`` building registered backends with :func:`build_backend`."""
+def registry_resolver(table: SpecTable) -> BackendResolver:
+    """A :class:`BackendResolver` building the backends of ``table`` with :func:`build_backend`."""
+    return _RegistryResolver(table)
 
-    def resolve(name: str) -> BackendFactory:
-        spec = lookup(name)
+
+@dataclass(frozen=True)
+class _RegistryResolver:
+    table: SpecTable
+
+    def __call__(self, name: str) -> BackendFactory:
+        spec = self.table.get(name)
+        table = self.table
 
         def factory(family: FamilyTemplate, options: Mapping[str, Any]) -> Backend:
-            return build_backend(spec, family, options, lookup)
+            return build_backend(spec, family, options, table)
 
         return factory
 
-    return resolve
+    def __contains__(self, name: object) -> bool:
+        return name in self.table
+
+    def solvers(self) -> list[str]:
+        specs = ((name, self.table.get(name)) for name in self.table.names())
+        return [
+            name
+            for name, spec in specs
+            if not getattr(spec, "wants_resolver", False)
+            and not getattr(spec, "separable_only", False)
+        ]
+
+
+#: Backends that build a fallback themselves: naming one as a fallback would recurse.
+_RECURSIVE = ("auto", "batched")
+
+
+def fallback_factory(
+    who: str, name: str | None, resolve: BackendResolver | None
+) -> BackendFactory | None:
+    """The factory of the fallback ``name`` (None for no fallback), checked for ``who``.
+
+    Raises
+    ------
+    ConfigError
+        ``name`` would recurse, is not registered (the message lists
+        :meth:`BackendResolver.solvers`, with a did-you-mean), or there is no
+        registry to look it up in (``resolve`` is None: the factory was called
+        directly; :func:`sosbox.api.make_backend` passes one).
+    """
+    if name is None or name in ("", "none"):
+        return None
+    if name in _RECURSIVE:
+        raise ConfigError(f"{who}: fallback {name!r} would recurse")
+    if resolve is None:
+        raise ConfigError(
+            f"{who}: fallback {name!r} needs a registry to look it up "
+            "(build the backend with make_backend or sosbox.search)"
+        )
+    if name not in resolve:
+        solvers = resolve.solvers()
+        rest = f"choose one of {', '.join(solvers)} or 'none'" if solvers else "choose 'none'"
+        raise ConfigError(unknown_name(f"{who}: unknown fallback {name!r}", name, solvers, rest))
+    return resolve(name)
 
 
 def run_description(backend: object) -> dict[str, Any]:

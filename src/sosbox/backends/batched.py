@@ -79,14 +79,15 @@ from sosbox.backends.base import (
     backend_failure,
     backend_label,
     backend_name,
+    fallback_factory,
 )
 from sosbox.backends.options import OptionSpec, validate_options
 from sosbox.core.box import FloatArray
 from sosbox.core.decisions import Decisions, Status, checked_decisions
 from sosbox.core.template import FamilyTemplate
-from sosbox.errors import BackendError, ConfigError
+from sosbox.errors import BackendError
 
-__all__ = ["OPTIONS", "BatchedBackend", "make_batched"]
+__all__ = ["OPTIONS", "BatchedBackend", "make_batched", "with_fallback"]
 
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
@@ -525,21 +526,26 @@ def make_batched(
 ) -> BatchedBackend:
     """Factory of the ``batched`` backend.
 
-    Options: see :data:`OPTIONS`; ``fallback`` names a backend for the
-    undecided problems, built by ``resolve`` with ``fallback_options``.
+    Options: see :data:`OPTIONS`; ``fallback`` names a registered backend for
+    the undecided problems, built by ``resolve`` (the search's registry) with
+    ``fallback_options`` (:func:`~sosbox.backends.base.fallback_factory`).
     """
     values, _ = validate_options("batched", OPTIONS, options)
+    return with_fallback("batched", family, values, resolve)
+
+
+def with_fallback(
+    who: str, family: FamilyTemplate, values: Mapping[str, Any], resolve: BackendResolver | None
+) -> BatchedBackend:
+    """A :class:`BatchedBackend` from validated ``values``, its fallback built by ``resolve``."""
     fallback: Backend | None = None
     name = values["fallback"]
-    if name not in (None, "", "none"):
-        if name in ("batched", "auto"):
-            raise ConfigError(f"backend 'batched': fallback {name!r} would recurse")
-        if resolve is None:
-            raise ConfigError("backend 'batched': a fallback needs a registry to look it up")
-        fallback = resolve(name)(family, values["fallback_options"] or {})
+    factory = fallback_factory(f"backend {who!r}", name, resolve)
+    if factory is not None:
+        fallback = factory(family, values["fallback_options"] or {})
         if not callable(getattr(fallback, "decide", None)):
             raise BackendError(
-                f"backend 'batched': fallback {name!r} built "
+                f"backend {who!r}: fallback {name!r} built "
                 f"{type(fallback).__name__!r}, which has no decide() method"
             )
     return BatchedBackend(

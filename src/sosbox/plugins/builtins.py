@@ -2,32 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any
-
 from sosbox.backends import auto, batched, clarabel_backend, cvxpy_backend, scs_backend
-from sosbox.backends.base import BackendResolver, BackendSpec, registry_resolver
+from sosbox.backends.base import BackendSpec
 from sosbox.backends.separable import make_separable
-from sosbox.core.template import FamilyTemplate
 from sosbox.plugins.hookspecs import hookimpl
 from sosbox.splitting.strategies import BUILTIN_STRATEGIES, SplitStrategy
 
-__all__ = ["make_batched_registered", "sosbox_backends", "sosbox_split_strategies"]
-
-
-def make_batched_registered(
-    family: FamilyTemplate, options: Mapping[str, Any], resolve: BackendResolver | None = None
-) -> batched.BatchedBackend:
-    """``batched`` whose ``fallback`` option may name any registered backend.
-
-    The search passes ``resolve`` over its own registry; called without one
-    (directly, as ``factory(family, options)``), the process registry is used.
-    """
-    if resolve is None:
-        from sosbox.plugins.manager import get_registry
-
-        resolve = registry_resolver(get_registry().backends.get)
-    return batched.make_batched(family, options, resolve=resolve)
+__all__ = ["sosbox_backends", "sosbox_split_strategies"]
 
 
 @hookimpl
@@ -39,6 +20,7 @@ def sosbox_backends() -> list[BackendSpec]:
             auto.make_auto,
             "separable where it applies, otherwise batched with a clarabel fallback (default)",
             options=auto.OPTIONS,
+            wants_resolver=True,
         ),
         BackendSpec(
             "separable",
@@ -49,7 +31,7 @@ def sosbox_backends() -> list[BackendSpec]:
         ),
         BackendSpec(
             "batched",
-            make_batched_registered,
+            batched.make_batched,
             "batched numpy interior points for any tiny LMI (option fallback=NAME)",
             options=batched.OPTIONS,
             wants_resolver=True,

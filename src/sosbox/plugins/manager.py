@@ -235,6 +235,10 @@ class NameTable(Generic[T]):
     def names(self) -> list[str]:
         return sorted(self.records)
 
+    def __contains__(self, name: object) -> bool:
+        """Whether ``name`` is registered (usable or in conflict)."""
+        return name in self.records or name in self.conflicts
+
 
 #: What one plugin's hooks returned (or the error they raised), by hook name.
 Contribution = dict[str, Any]
