@@ -14,9 +14,17 @@ from suite_support import range_family
 
 import sosbox
 from sosbox import BackendError, ConfigError, QuadraticConstraint, hookimpl
-from sosbox.backends.base import BackendResolver, BackendSpec
+from sosbox.backends.base import (
+    BackendBase,
+    BackendResolver,
+    BackendSpec,
+    decides_by_closed_form,
+    own_solver_errors,
+    run_description,
+)
 from sosbox.backends.clarabel_backend import make_clarabel
 from sosbox.backends.options import OptionSpec, validate_options
+from sosbox.backends.separable import SeparableBackend
 from sosbox.core.decisions import Decisions
 from sosbox.core.template import FamilyTemplate
 from sosbox.plugins.manager import Registry, build_plugin_manager, get_registry
@@ -171,7 +179,7 @@ def test_the_result_names_the_backend_auto_chose() -> None:
 
 
 def test_a_plain_backend_is_named_and_a_broken_describe_run_is_reported() -> None:
-    class Odd(Counting):
+    class Odd(Counting, BackendBase):
         name = "odd"
 
         def describe_run(self) -> dict[str, Any]:
@@ -182,6 +190,51 @@ def test_a_plain_backend_is_named_and_a_broken_describe_run_is_reported() -> Non
         _bilinear(), _bilinear_theta(), BOX, backend="odd", registry=registry, **FAST
     )
     assert result.backend_info == {"chosen": "odd", "describe_run_error": "KeyError: 'nope'"}
+
+
+def test_only_declared_capabilities_are_read() -> None:
+    """Optional members count when declared by deriving from BackendBase, and are checked."""
+
+    class Undeclared(Counting):  # the same members, not declared
+        closed_form = True
+        solver_errors = 7
+
+        def describe_run(self) -> dict[str, Any]:
+            return {"chosen": "nobody"}
+
+    class Declared(Counting, BackendBase):
+        solver_errors = 7
+
+        def describe_run(self) -> dict[str, Any]:
+            return {"calls": self.problems}
+
+    class Junk(Counting, BackendBase):
+        closed_form = 1  # type: ignore[assignment]
+        solver_errors = -3
+
+    template = range_family(2).template
+    plain = Undeclared(template, {})
+    assert not decides_by_closed_form(plain) and own_solver_errors(plain) == 0
+    assert run_description(plain) == {"chosen": "private-counting"}
+    declared = Declared(template, {})
+    assert own_solver_errors(declared) == 7
+    assert run_description(declared) == {"chosen": "private-counting", "calls": 0}
+    assert (
+        not decides_by_closed_form(Junk(template, {}))
+        and own_solver_errors(Junk(template, {})) == 0
+    )
+    assert decides_by_closed_form(SeparableBackend())
+    for backend in (Declared, Undeclared):
+        result = sosbox.search(
+            range_family(2),
+            range_parameters(ROBOTS, ranges(TRUTH, ROBOTS)),
+            BOX,
+            backend="private",
+            registry=_private(BackendSpec("private", backend)),
+            **FAST,
+        )
+        assert result.stats.solver_errors == (7 if backend is Declared else 0)
+        assert result.stats.solves > 0  # no fused closed form: the problems were sent
 
 
 # --------------------------------------------------------------------------

@@ -7,13 +7,15 @@ plugin needs is re-exported here, from where it lives::
     from sosbox.plugin_api import CliCommand, add_search_flags, hookimpl, settings_overrides
 
 * hooks and records: :data:`hookimpl`, :class:`CliCommand`,
-  :class:`ConstraintFamilySpec`, :class:`BackendSpec`, :class:`SplitStrategy`;
+  :class:`ConstraintFamilySpec`, :class:`BackendSpec`, :class:`BackendBase` (a
+  backend's declared capabilities), :class:`SplitStrategy`;
 * families: :class:`QuadraticConstraint`, :class:`ConstraintFamily`,
   :class:`FamilyTemplate`, :class:`GramTemplate`, :class:`PointCheck` (what
   ``check_point`` returns);
 * searching: :func:`search`, :func:`search_split` (one search split into
   subtrees on an executor), :func:`get_registry`, :class:`Settings`,
   :func:`load_toml`, :class:`SearchResult`, :class:`Cluster`,
+  :class:`LeafKind` (the codes of ``SearchResult.leaf_kinds``),
   :data:`LEAF_KINDS`, :class:`Box`, :func:`points_in_boxes`;
 * re-centring far from the origin: :func:`recentre` (giving a
   :class:`Recentred`), :func:`exact_origin`, :func:`shift_parameters`,
@@ -62,7 +64,7 @@ from sosbox.lazy import lazy_exports
 
 if TYPE_CHECKING:
     from sosbox.api import check_backend_options, make_backend, search, search_split
-    from sosbox.backends.base import BackendSpec
+    from sosbox.backends.base import BackendBase, BackendSpec
     from sosbox.cli.files import (
         Writer,
         check_distinct,
@@ -112,7 +114,7 @@ if TYPE_CHECKING:
     from sosbox.core.template import FamilyTemplate, GramTemplate
     from sosbox.engine.progress import LevelReport, ProgressCallback
     from sosbox.engine.resolution import check_resolution
-    from sosbox.engine.result import LEAF_KINDS, Cluster, SearchResult
+    from sosbox.engine.result import LEAF_KINDS, Cluster, LeafKind, SearchResult
     from sosbox.jsonio import dumps, json_bytes, to_jsonable
     from sosbox.plugins.hookspecs import hookimpl
     from sosbox.plugins.manager import get_registry
@@ -126,6 +128,7 @@ _LAZY = {
     "CliCommand": "sosbox.plugins.records",
     "ConstraintFamilySpec": "sosbox.plugins.records",
     "BackendSpec": "sosbox.backends.base",
+    "BackendBase": "sosbox.backends.base",
     "SplitStrategy": "sosbox.splitting.strategies",
     "QuadraticConstraint": "sosbox.symbolic.quadratic",
     "ConstraintFamily": "sosbox.symbolic.quadratic",
@@ -137,6 +140,7 @@ _LAZY = {
     "SearchResult": "sosbox.engine.result",
     "Cluster": "sosbox.engine.result",
     "LEAF_KINDS": "sosbox.engine.result",
+    "LeafKind": "sosbox.engine.result",
     "LevelReport": "sosbox.engine.progress",
     "ProgressCallback": "sosbox.engine.progress",
     "search": "sosbox.api",
@@ -197,6 +201,7 @@ __all__ = [
     "FLAG_FOR",
     "LEAF_KINDS",
     "SEARCH_FLAGS",
+    "BackendBase",
     "BackendError",
     "BackendSpec",
     "Box",
@@ -208,6 +213,7 @@ __all__ = [
     "DataError",
     "FamilyTemplate",
     "GramTemplate",
+    "LeafKind",
     "LevelReport",
     "PluginError",
     "PointCheck",

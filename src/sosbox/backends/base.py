@@ -11,9 +11,12 @@ leaves the batch undecided (setting ``on_backend_error``).  With a
 ``time_budget``, ``decide`` runs in a worker thread (one per search, not the
 one that built the backend) and is abandoned at the deadline.
 
-A backend may also have ``describe_run() -> dict``: what it did during the
-search (which backend really decided, fallback counts); the engine copies it
-into ``SearchResult.backend_info`` (:func:`run_description`).
+A backend needs only ``name`` and ``decide``.  Its optional capabilities are
+declared by deriving from :class:`BackendBase`, whose members default to "not
+used": ``closed_form``, ``solver_errors`` and ``describe_run``.  The engine
+reads them through :func:`decides_by_closed_form`, :func:`own_solver_errors`
+and :func:`run_description`, which check what a backend declares before using
+it; a backend that does not derive from :class:`BackendBase` has the defaults.
 """
 
 from __future__ import annotations
@@ -21,7 +24,9 @@ from __future__ import annotations
 import importlib.util
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Protocol, cast, runtime_checkable
+from typing import Any, ClassVar, Protocol, cast, runtime_checkable
+
+import numpy as np
 
 from sosbox.backends.options import OptionSpec
 from sosbox.core.box import FloatArray
@@ -32,6 +37,7 @@ from sosbox.errors import BackendError, ConfigError, SosboxError
 
 __all__ = [
     "Backend",
+    "BackendBase",
     "BackendFactory",
     "BackendResolver",
     "BackendSpec",
@@ -40,7 +46,9 @@ __all__ = [
     "backend_label",
     "backend_name",
     "build_backend",
+    "decides_by_closed_form",
     "fallback_factory",
+    "own_solver_errors",
     "registry_resolver",
     "run_description",
 ]
@@ -48,20 +56,46 @@ __all__ = [
 
 @runtime_checkable
 class Backend(Protocol):
-    """Decides batches of positivity problems.
-
-    A backend may also set ``closed_form = True`` when it decides by
-    :func:`sosbox.core.closed_form.separable_certificates` and nothing else
-    (the ``separable`` backend): the engine then evaluates that closed form
-    itself, fused with the verification of its certificates, instead of
-    building and sending the problems (same verdicts, same certificates).
-    """
+    """Decides batches of positivity problems (the optional members: :class:`BackendBase`)."""
 
     name: str
 
     def decide(self, problems: FloatArray) -> Decisions:
         """Decide ``p_k > 0 on [-1, 1]^n`` for each Gram matrix ``problems[k]``."""
         ...
+
+
+class BackendBase:
+    """Optional base class of a backend: its declared capabilities, with their defaults.
+
+    A backend derives from it to declare any of these (the others keep
+    their defaults); the engine checks each before using it.
+
+    Attributes
+    ----------
+    closed_form
+        ``True`` when the backend decides by
+        :func:`sosbox.core.closed_form.separable_certificates` and nothing else
+        (the ``separable`` backend): for a separable family and ``"margin"``
+        verification the engine then evaluates that closed form itself, fused
+        with the verification of its certificates, instead of building and
+        sending the problems (same verdicts, same certificates).
+    solver_errors
+        Solves that raised so far (each left its problem undecided); added
+        to ``SearchStats.solver_errors``.
+    """
+
+    name: str = ""
+    closed_form: ClassVar[bool] = False
+    solver_errors: int = 0
+
+    def describe_run(self) -> Mapping[str, Any]:
+        """What the backend did during the search (JSON-ready), for ``backend_info``.
+
+        E.g. which backend really decided (key ``chosen``) and fallback
+        counts; :func:`run_description` copies it into the result.
+        """
+        return {}
 
 
 BackendFactory = Callable[[FamilyTemplate, Mapping[str, Any]], Backend]
@@ -317,17 +351,30 @@ def fallback_factory(
     return resolve(name)
 
 
-def run_description(backend: object) -> dict[str, Any]:
+def decides_by_closed_form(backend: Backend) -> bool:
+    """Whether ``backend`` declares :attr:`BackendBase.closed_form` (exactly ``True``)."""
+    return isinstance(backend, BackendBase) and backend.closed_form is True
+
+
+def own_solver_errors(backend: Backend) -> int:
+    """The backend's declared :attr:`BackendBase.solver_errors` (0 unless a count >= 0)."""
+    if not isinstance(backend, BackendBase):
+        return 0
+    count = backend.solver_errors
+    valid = isinstance(count, int | np.integer) and not isinstance(count, bool) and count >= 0
+    return int(count) if valid else 0
+
+
+def run_description(backend: Backend) -> dict[str, Any]:
     """``{"chosen": name, **backend.describe_run()}``, for the result.
 
     A ``describe_run`` that raises or returns no mapping is reported, not raised:
     the search's answer does not depend on it.
     """
     info: dict[str, Any] = {"chosen": backend_name(backend)}
-    describe = getattr(backend, "describe_run", None)
-    if callable(describe):
+    if isinstance(backend, BackendBase):
         try:
-            info.update(dict(describe()))
+            info.update(dict(backend.describe_run()))
         except Exception as exc:
             info["describe_run_error"] = f"{type(exc).__name__}: {exc}"
     return info

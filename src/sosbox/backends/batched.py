@@ -75,11 +75,13 @@ from numpy.typing import NDArray
 
 from sosbox.backends.base import (
     Backend,
+    BackendBase,
     BackendResolver,
     backend_failure,
     backend_label,
     backend_name,
     fallback_factory,
+    own_solver_errors,
 )
 from sosbox.backends.options import OptionSpec, validate_options
 from sosbox.core.box import FloatArray
@@ -390,7 +392,7 @@ def _line_search(
 # --------------------------------------------------------------------------
 
 
-class BatchedBackend:
+class BatchedBackend(BackendBase):
     """Decides whole batches of tiny LMIs at once; see the module docstring.
 
     Parameters
@@ -476,7 +478,7 @@ class BatchedBackend:
             "fallback_decided": self.fallback_decided,
             "fallback_undecided": self.fallback_undecided,
             "fallback_failed": self.fallback_failed,
-            "fallback_solver_errors": _solver_errors(self.fallback),
+            "fallback_solver_errors": own_solver_errors(self.fallback),
         }
 
     def _decide_chunk(self, P: FloatArray, out: Decisions, offset: int) -> None:
@@ -513,12 +515,6 @@ class BatchedBackend:
                 self.dual_threshold,
                 res,
             )
-
-
-def _solver_errors(backend: object) -> int:
-    """A backend's own count of solves that raised (0 when it keeps none)."""
-    count = getattr(backend, "solver_errors", 0)
-    return int(count) if isinstance(count, int | np.integer) else 0
 
 
 def make_batched(

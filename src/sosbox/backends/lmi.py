@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from sosbox.backends.base import BackendBase
 from sosbox.core.box import FloatArray
 from sosbox.core.decisions import Decisions, Status
 from sosbox.errors import BackendError, ConfigError
@@ -70,7 +71,7 @@ def conic_matrix(n: int, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     return A
 
 
-class LmiBackend(ABC):
+class LmiBackend(BackendBase, ABC):
     """Loops over problems, scales them and turns solver answers into decisions.
 
     Subclasses solve one scaled problem with :meth:`_solve` and return

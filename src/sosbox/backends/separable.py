@@ -5,16 +5,17 @@ u_j``); its exact minimum over ``[-1, 1]^n`` is a sum of one-dimensional
 minima, and the S-procedure certificate follows from the minimisers.  The
 engine evaluates the same closed form fused with verification, without
 building the problems, when the backend says it is this one
-(:attr:`SeparableBackend.closed_form`).
+(it declares :attr:`~sosbox.backends.base.BackendBase.closed_form`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
+from sosbox.backends.base import BackendBase
 from sosbox.backends.options import validate_options
 from sosbox.core.box import FloatArray
 from sosbox.core.closed_form import separable_certificates
@@ -25,13 +26,13 @@ from sosbox.errors import ConfigError
 __all__ = ["SeparableBackend", "make_separable"]
 
 
-class SeparableBackend:
+class SeparableBackend(BackendBase):
     """Exact verdicts and closed-form certificates, vectorised over the batch."""
 
     name = "separable"
     #: Decides by :func:`~sosbox.core.closed_form.separable_certificates` and
     #: nothing else, so the engine may evaluate that fused with verification.
-    closed_form = True
+    closed_form: ClassVar[bool] = True
 
     def decide(self, problems: FloatArray) -> Decisions:
         """See :class:`~sosbox.backends.base.Backend`."""

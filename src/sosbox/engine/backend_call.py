@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from sosbox.backends.base import Backend, backend_failure, backend_label
+from sosbox.backends.base import Backend, backend_failure, backend_label, own_solver_errors
 from sosbox.core.box import FloatArray
 from sosbox.core.decisions import Decisions, checked_decisions
 from sosbox.core.settings import Settings
@@ -157,12 +157,9 @@ class BackendCall:
             raise StopSearch("time_budget")
 
     def solver_errors(self) -> int:
-        """Solves that raised: the backend's own count (0 if it keeps none) plus :attr:`failed`."""
-        try:
-            own = int(getattr(self.backend, "solver_errors", 0))
-        except Exception:
-            own = 0
-        return own + self.failed
+        """Solves that raised: the backend's declared count (:func:`own_solver_errors`)
+        plus :attr:`failed`."""
+        return own_solver_errors(self.backend) + self.failed
 
     def close(self) -> None:
         """End the worker thread (if any) once its current call returns."""

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from sosbox.backends.base import Backend
+from sosbox.backends.base import Backend, decides_by_closed_form
 from sosbox.core.box import FloatArray
 from sosbox.core.certificate import VerifyMode
 from sosbox.core.settings import Settings
@@ -69,7 +69,8 @@ class SearchContext:
     test_pairs
         The per-pair test: :class:`~sosbox.engine.separable_test.SeparablePairTest`
         (closed form fused with verification) for a separable family, a
-        backend that decides by that closed form (``closed_form = True``) and
+        backend that declares it decides by that closed form
+        (:func:`~sosbox.backends.base.decides_by_closed_form`) and
         ``"margin"`` verification; :class:`~sosbox.engine.pair_test.PairTest`
         otherwise.
     """
@@ -91,7 +92,7 @@ class SearchContext:
         self.stats = SearchStats()
         verify: VerifyMode = "exact" if settings.verify == "exact" else "margin"
         self.test_pairs: PairTest | SeparablePairTest
-        if family.separable and verify == "margin" and getattr(backend, "closed_form", False):
+        if family.separable and verify == "margin" and decides_by_closed_form(backend):
             self.test_pairs = SeparablePairTest(family, parameters, self.stats)
         else:
             self.test_pairs = PairTest(family, parameters, self.call.decide, verify, self.stats)
