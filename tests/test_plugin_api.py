@@ -15,7 +15,8 @@ import sosbox.plugin_api as api
 EXPECTED = {
     "hookimpl", "CliCommand", "ConstraintFamilySpec", "BackendSpec", "SplitStrategy",
     "QuadraticConstraint", "ConstraintFamily", "FamilyTemplate", "GramTemplate",
-    "Settings", "load_toml", "SearchResult", "Cluster", "LEAF_KINDS", "search", "get_registry",
+    "Settings", "load_toml", "SearchResult", "Cluster", "LEAF_KINDS", "LeafKind", "StopReason",
+    "search", "get_registry", "BackendBase",
     "SosboxError", "ConfigError", "DataError", "PluginError", "BackendError",
     "read_records", "check_writable", "check_distinct", "Writer", "write_together",
     "write_atomically", "prepare", "commit", "discard", "json_bytes",
@@ -38,6 +39,15 @@ def test_every_name_resolves_to_the_object_where_it_lives(name: str) -> None:
     home = getattr(value, "__module__", None)
     if isinstance(home, str) and home.startswith("sosbox.") and hasattr(value, "__qualname__"):
         assert getattr(importlib.import_module(home), value.__qualname__) is value
+
+
+def test_plugins_name_leaf_kinds_and_stop_reasons_by_enum() -> None:
+    """``LeafKind`` codes index ``LEAF_KINDS``; ``StopReason`` members are their strings."""
+    assert [api.LEAF_KINDS[kind] for kind in api.LeafKind] == [k.label for k in api.LeafKind]
+    assert api.LEAF_KINDS.index("resolved") == api.LeafKind.RESOLVED
+    assert api.LeafKind.DEAD_END.label == "dead_end"
+    assert api.StopReason.EXHAUSTED == "exhausted" and f"{api.StopReason.MAX_BOXES}" == "max_boxes"
+    assert api.dumps({"stop": api.StopReason.TIME_BUDGET}) == '{\n  "stop": "time_budget"\n}'
 
 
 def test_same_objects_as_the_top_level_package() -> None:

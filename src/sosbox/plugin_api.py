@@ -16,7 +16,7 @@ plugin needs is re-exported here, from where it lives::
   subtrees on an executor), :func:`get_registry`, :class:`Settings`,
   :func:`load_toml`, :class:`SearchResult`, :class:`Cluster`,
   :class:`LeafKind` (the codes of ``SearchResult.leaf_kinds``),
-  :data:`LEAF_KINDS`, :class:`Box`, :func:`points_in_boxes`;
+  :data:`LEAF_KINDS`, :class:`StopReason`, :class:`Box`, :func:`points_in_boxes`;
 * re-centring far from the origin: :func:`recentre` (giving a
   :class:`Recentred`), :func:`exact_origin`, :func:`shift_parameters`,
   :func:`shift_outward`;
@@ -114,7 +114,7 @@ if TYPE_CHECKING:
     from sosbox.core.template import FamilyTemplate, GramTemplate
     from sosbox.engine.progress import LevelReport, ProgressCallback
     from sosbox.engine.resolution import check_resolution
-    from sosbox.engine.result import LEAF_KINDS, Cluster, LeafKind, SearchResult
+    from sosbox.engine.result import LEAF_KINDS, Cluster, LeafKind, SearchResult, StopReason
     from sosbox.jsonio import dumps, json_bytes, to_jsonable
     from sosbox.plugins.hookspecs import hookimpl
     from sosbox.plugins.manager import get_registry
@@ -141,6 +141,7 @@ _LAZY = {
     "Cluster": "sosbox.engine.result",
     "LEAF_KINDS": "sosbox.engine.result",
     "LeafKind": "sosbox.engine.result",
+    "StopReason": "sosbox.engine.result",
     "LevelReport": "sosbox.engine.progress",
     "ProgressCallback": "sosbox.engine.progress",
     "search": "sosbox.api",
@@ -225,6 +226,7 @@ __all__ = [
     "Settings",
     "SosboxError",
     "SplitStrategy",
+    "StopReason",
     "SymbolicError",
     "Writer",
     "add_search_flags",

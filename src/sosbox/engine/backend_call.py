@@ -21,6 +21,7 @@ from sosbox.backends.base import Backend, backend_failure, backend_label, own_so
 from sosbox.core.box import FloatArray
 from sosbox.core.decisions import Decisions, checked_decisions
 from sosbox.core.settings import Settings
+from sosbox.engine.result import StopReason
 from sosbox.errors import BackendError
 
 __all__ = ["BackendCall", "DeadlineCaller", "StopSearch"]
@@ -31,7 +32,7 @@ Decide = Callable[[FloatArray], object]
 class StopSearch(Exception):  # noqa: N818 - a control-flow signal, not an error
     """A guard fired: the search ends with ``stop_reason = reason``."""
 
-    def __init__(self, reason: str) -> None:
+    def __init__(self, reason: StopReason) -> None:
         super().__init__(reason)
         self.reason = reason
 
@@ -81,11 +82,11 @@ class DeadlineCaller:
             return self.decide(problems)
         remaining = self.deadline - time.perf_counter()
         if remaining <= 0.0:
-            raise StopSearch("time_budget")
+            raise StopSearch(StopReason.TIME_BUDGET)
         job = _Job(problems)
         self._queue().put(job)
         if not job.done.wait(min(remaining, threading.TIMEOUT_MAX)):
-            raise StopSearch("time_budget")
+            raise StopSearch(StopReason.TIME_BUDGET)
         if job.error is not None:
             raise job.error
         return job.answer
@@ -154,7 +155,7 @@ class BackendCall:
     def check_time(self) -> None:
         """Raise :class:`StopSearch` (``"time_budget"``) once the deadline has passed."""
         if self.deadline is not None and time.perf_counter() > self.deadline:
-            raise StopSearch("time_budget")
+            raise StopSearch(StopReason.TIME_BUDGET)
 
     def solver_errors(self) -> int:
         """Solves that raised: the backend's declared count (:func:`own_solver_errors`)

@@ -31,7 +31,7 @@ from sosbox.engine.backend_call import BackendCall, StopSearch
 from sosbox.engine.frontier import BoolArray, Frontier, MeasurementOrder, OpenSets
 from sosbox.engine.pair_test import PairTest
 from sosbox.engine.resolution import Resolution
-from sosbox.engine.result import SearchStats
+from sosbox.engine.result import SearchStats, StopReason
 from sosbox.engine.separable_test import SeparablePairTest
 
 __all__ = ["MAX_PAIRS", "SearchContext"]
@@ -114,7 +114,7 @@ class SearchContext:
     def reserve(self, boxes: int) -> None:
         """The ``max_boxes`` guard: raise :class:`StopSearch` unless ``boxes`` more fit."""
         if self.stats.boxes_evaluated + boxes > self.max_boxes:
-            raise StopSearch("max_boxes")
+            raise StopSearch(StopReason.MAX_BOXES)
 
     def evaluate(self, lo: FloatArray, hi: FloatArray, known: OpenSets) -> Frontier:
         """Test the open pairs of boxes ``[lo, hi]`` until each box is decided.

@@ -28,6 +28,7 @@ from sosbox.engine.context import SearchContext
 from sosbox.engine.frontier import BoolArray, Frontier, OpenSets
 from sosbox.engine.leaves import LeafKind, LeafSet
 from sosbox.engine.progress import LevelTally, ProgressCallback
+from sosbox.engine.result import StopReason
 from sosbox.splitting.strategies import SplitStrategy
 
 __all__ = [
@@ -49,7 +50,7 @@ class LevelOutcome:
 
     leaves: LeafSet
     explored: list[tuple[FloatArray, FloatArray]]
-    stop_reason: str
+    stop_reason: StopReason
     frontier: Frontier | None = None
 
 
@@ -81,7 +82,7 @@ def run_levels(
     tally = None if progress is None else LevelTally(progress, ctx.stats)
     leaves: list[LeafSet] = []
     explored: list[tuple[FloatArray, FloatArray]] = []
-    stop_reason = "exhausted"
+    stop_reason = StopReason.EXHAUSTED
     frontier = Frontier.root(box, ctx.N) if start is None else start
     try:
         if start is None:

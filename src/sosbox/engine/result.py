@@ -6,6 +6,7 @@ import json
 import operator
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
+from enum import StrEnum
 from typing import Any
 
 import numpy as np
@@ -24,11 +25,29 @@ __all__ = [
     "ProjectedResult",
     "SearchResult",
     "SearchStats",
+    "StopReason",
     "merged_backend_info",
     "merged_explored",
 ]
 
-STOP_REASONS = ("exhausted", "max_boxes", "time_budget")
+
+class StopReason(StrEnum):
+    """Why a search ended (:attr:`SearchResult.stop_reason`).
+
+    ``str``-valued, so a member equals, hashes and serialises as its value
+    (``"exhausted"``, ...): the JSON is the same as with plain strings.
+    """
+
+    EXHAUSTED = "exhausted"
+    """The frontier ran out: every surviving box is a settled or dead-end leaf."""
+    MAX_BOXES = "max_boxes"
+    """The ``max_boxes`` guard fired."""
+    TIME_BUDGET = "time_budget"
+    """The ``time_budget`` guard fired."""
+
+
+#: The values of :class:`StopReason`.
+STOP_REASONS: tuple[str, ...] = tuple(reason.value for reason in StopReason)
 
 
 @dataclass
@@ -113,7 +132,7 @@ class SearchResult:
     @property
     def complete(self) -> bool:
         """True when the search ran to the end (no guard stopped it)."""
-        return self.stop_reason == "exhausted"
+        return self.stop_reason == StopReason.EXHAUSTED
 
     def contains(self, point: Any, tol: float = 0.0) -> bool:
         """Whether some leaf contains ``point`` (enlarged by ``tol``)."""
@@ -197,7 +216,8 @@ class SearchResult:
         if clusters and len(leaves):
             ranked = rank_clusters(leaves, cluster_labels(leaves, cluster_tol(first.initial_box)))
         reasons = {p.stop_reason for p in parts}
-        stop = next((r for r in ("time_budget", "max_boxes") if r in reasons), "exhausted")
+        guards = (StopReason.TIME_BUDGET, StopReason.MAX_BOXES)
+        stop = next((r for r in guards if r in reasons), StopReason.EXHAUSTED)
         return replace(
             first,
             leaves_lo=leaves.lo,
@@ -218,8 +238,10 @@ class SearchResult:
         """
         kinds = self.leaf_kinds[list(cluster.leaves)]
         if np.any((kinds == LeafKind.RESOLVED) | (kinds == LeafKind.INSIDE)):
-            return "resolved"
-        return "unfinished" if np.any(kinds == LeafKind.UNFINISHED) else "dead_end"
+            return LeafKind.RESOLVED.label
+        if np.any(kinds == LeafKind.UNFINISHED):
+            return LeafKind.UNFINISHED.label
+        return LeafKind.DEAD_END.label
 
     def _cluster_dict(self, cluster: Cluster) -> dict[str, Any]:
         return {**cluster.to_dict(), "kind": self.cluster_kind(cluster)}

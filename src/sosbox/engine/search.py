@@ -40,7 +40,7 @@ from sosbox.engine.levels import run_levels
 from sosbox.engine.progress import ProgressCallback
 from sosbox.engine.ranking import cluster_labels, cluster_tol, rank_clusters
 from sosbox.engine.resolution import check_resolution
-from sosbox.engine.result import SearchResult, merged_explored
+from sosbox.engine.result import SearchResult, StopReason, merged_explored
 from sosbox.engine.tighten import tighten
 from sosbox.errors import ConfigError
 from sosbox.splitting.strategies import SplitStrategy
@@ -126,7 +126,7 @@ def _run(
     """Levels, then tightening if the search ran to the end, then the ranked result."""
     outcome = run_levels(ctx, box, split, fallback, progress)
     leaves = outcome.leaves
-    if outcome.stop_reason == "exhausted" and len(leaves):
+    if outcome.stop_reason == StopReason.EXHAUSTED and len(leaves):
         leaves = tighten(ctx, leaves, split, fallback, cluster_tol(box))
     ctx.stats.solver_errors = ctx.call.solver_errors()
     return build_result(ctx, box, leaves, outcome.explored, outcome.stop_reason)

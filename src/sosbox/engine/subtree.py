@@ -48,7 +48,7 @@ from sosbox.engine.leaves import LeafKind, LeafSet
 from sosbox.engine.levels import leaves_of, run_levels
 from sosbox.engine.progress import ProgressCallback
 from sosbox.engine.ranking import cluster_tol
-from sosbox.engine.result import SearchResult, SearchStats, merged_backend_info
+from sosbox.engine.result import SearchResult, SearchStats, StopReason, merged_backend_info
 from sosbox.engine.search import build_result, checked_context
 from sosbox.engine.tighten import tighten
 from sosbox.errors import ConfigError
@@ -207,7 +207,7 @@ def search_piece(
         if left is not None and left <= 0.0:
             leaves = leaves_of(piece.frontier, LeafKind.UNFINISHED)
             outcome_explored: list[tuple[FloatArray, FloatArray]] = []
-            stop_reason = "time_budget"
+            stop_reason = StopReason.TIME_BUDGET
         else:
             outcome = run_levels(ctx, box, split, fallback, progress, start=piece.frontier)
             leaves, outcome_explored = outcome.leaves, outcome.explored
