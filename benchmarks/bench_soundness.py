@@ -6,8 +6,8 @@
     .venv/bin/python benchmarks/bench_soundness.py --scale -270   # the same, times 2^-270
 
 Every range family (``range2d``, ``range3d``, ``range2d-bounded``,
-``range3d-bounded``) gets near-tie pairs from ``tests/near_tie_pairs.py`` (the
-generator and checker of the fast test tier ``tests/test_near_ties.py``):
+``range3d-bounded``) gets near-tie pairs from ``tests/support/near_tie_pairs.py`` (the
+generator and checker of the fast test tier ``tests/backends/test_near_ties.py``):
 boxes 1e-9..1e2 wide at offsets up to 1e6, ranges (or the bounded families'
 outer / inner radii ``r + e``, ``r - e``) with ``R^2 = d^2 (1 + delta)``,
 ``d = d_min`` or ``d_max``, ``delta`` log-uniform in +-[1e-12, 1e-3].  Each
@@ -54,7 +54,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "support"))
 
 from near_tie_pairs import (
     FAMILY_NAMES,

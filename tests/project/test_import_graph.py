@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = {
     "sosbox": ROOT / "src" / "sosbox",
     "sosbox_range": ROOT / "plugins" / "sosbox-range" / "src" / "sosbox_range",

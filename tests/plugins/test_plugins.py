@@ -2,7 +2,7 @@
 
 The test plugin lives in ``tests/fixtures/sosbox-testplugin``; the test
 configuration registers it from its prebuilt dist-info without installing it
-(conftest.py, tests/test_fixture_plugin.py).  It is never imported here:
+(conftest.py, tests/plugins/test_fixture_plugin.py).  It is never imported here:
 everything is looked up by name in the registry built from the ``sosbox``
 entry-point group.
 """

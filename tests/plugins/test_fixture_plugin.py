@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 from cli_run_support import run_sosbox
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FIXTURE = ROOT / "tests" / "fixtures" / "sosbox-testplugin"
 SRC = FIXTURE / "src"
 NAME = "sosbox-testplugin"

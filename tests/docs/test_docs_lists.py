@@ -9,7 +9,7 @@ import pytest
 
 from sosbox.plugins.manager import Registry, build_plugin_manager
 
-DOCS = Path(__file__).resolve().parents[1] / "docs"
+DOCS = Path(__file__).resolve().parents[2] / "docs"
 
 
 @pytest.fixture(scope="module")

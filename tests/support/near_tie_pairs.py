@@ -1,7 +1,7 @@
 """Near-tie (box, range) pairs, the engine's per-pair pipeline and an exact audit.
 
-Shared by ``tests/test_near_ties.py`` (small counts) and
-``benchmarks/bench_soundness.py`` (the full sweep, which puts ``tests/`` on
+Shared by ``tests/backends/test_near_ties.py`` (small counts) and
+``benchmarks/bench_soundness.py`` (the full sweep, which puts ``tests/support/`` on
 ``sys.path`` to import this module).
 
 Pairs (:func:`near_tie_pairs`, vectorised, fixed seed)

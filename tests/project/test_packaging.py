@@ -14,7 +14,7 @@ import sosbox
 import sosbox_paper
 import sosbox_range
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize(

@@ -19,7 +19,7 @@ from sosbox.backends.base import registry_resolver
 from sosbox.core.settings import Settings
 from sosbox.plugins.manager import Registry, build_plugin_manager
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 BUILT_IN = Registry(build_plugin_manager(load_entry_points=False))
 #: The fallbacks ``auto`` may name in a registry of the built-ins alone.
 SOLVERS = registry_resolver(BUILT_IN.backends).solvers()
