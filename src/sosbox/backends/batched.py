@@ -83,6 +83,13 @@ from sosbox.backends.base import (
     fallback_factory,
     own_solver_errors,
 )
+from sosbox.backends.batched_linalg import (
+    add_d,
+    certificate_ok,
+    cholesky,
+    cholesky_solve,
+    inverse_from_cholesky,
+)
 from sosbox.backends.options import OptionSpec, validate_options
 from sosbox.core.box import FloatArray
 from sosbox.core.decisions import Decisions, Status, checked_decisions
@@ -124,78 +131,6 @@ _PSD_MARGIN = 1e-13
 
 
 # --------------------------------------------------------------------------
-# Small dense linear algebra on (m, m, K) arrays, vectorised over K.
-
-
-def _cholesky(S: FloatArray) -> tuple[FloatArray, BoolArray]:
-    """Lower Cholesky factors of ``S[:, :, k]`` and where every pivot is > 0."""
-    m = S.shape[0]
-    L = np.zeros_like(S)
-    ok = np.ones(S.shape[-1], dtype=bool)
-    for j in range(m):
-        d = S[j, j] - np.square(L[j, :j]).sum(axis=0) if j else S[j, j].copy()
-        ok &= d > 0.0
-        ljj = np.sqrt(np.where(ok, d, 1.0))
-        L[j, j] = ljj
-        if j + 1 < m:
-            rows = S[j + 1 :, j]
-            if j:
-                rows = rows - (L[j + 1 :, :j] * L[j, :j][None]).sum(axis=1)
-            L[j + 1 :, j] = rows / ljj
-    return L, ok
-
-
-def _inverse_from_cholesky(L: FloatArray) -> FloatArray:
-    """``S^{-1} = L^{-T} L^{-1}`` from the lower factor ``L``."""
-    m = L.shape[0]
-    V = np.zeros_like(L)
-    for i in range(m):
-        inv = 1.0 / L[i, i]
-        V[i, i] = inv
-        if i:
-            V[i, :i] = -(L[i, :i][:, None] * V[:i, :i]).sum(axis=0) * inv
-    W = np.empty_like(L)
-    for a in range(m):
-        W[a, a:] = (V[a:, a][:, None] * V[a:, a:]).sum(axis=0)
-        W[a + 1 :, a] = W[a, a + 1 :]
-    return W
-
-
-def _cholesky_solve(L: FloatArray, g: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """``x = S^{-1} g`` and ``y = L^{-1} g`` (so ``g^T S^{-1} g = |y|^2``)."""
-    m = L.shape[0]
-    y = np.empty_like(g)
-    for i in range(m):
-        acc = g[i] - (L[i, :i] * y[:i]).sum(axis=0) if i else g[i]
-        y[i] = acc / L[i, i]
-    x = np.empty_like(g)
-    for i in reversed(range(m)):
-        acc = y[i] - (L[i + 1 :, i] * x[i + 1 :]).sum(axis=0) if i + 1 < m else y[i]
-        x[i] = acc / L[i, i]
-    return x, y
-
-
-def _add_d(Q: FloatArray, sigma: FloatArray, shift: FloatArray) -> FloatArray:
-    """``Q + diag(sigma, -sum(sigma)) - shift * I``."""
-    n = sigma.shape[0]
-    S = Q.copy()
-    idx = np.arange(n)
-    S[idx, idx] += sigma - shift
-    S[n, n] -= sigma.sum(axis=0) + shift
-    return S
-
-
-def _certificate_ok(Q: FloatArray, sigma: FloatArray, eps: FloatArray, margin: float) -> BoolArray:
-    """Cholesky test of ``Q + diag(sigma, -eps - sum(sigma)) - margin I`` (scaled units)."""
-    n = sigma.shape[0]
-    G = _add_d(Q, sigma, np.full(Q.shape[-1], margin))
-    G[n, n] -= eps
-    finite = np.isfinite(sigma).all(axis=0) & np.isfinite(eps) & (sigma >= 0.0).all(axis=0)
-    _, ok = _cholesky(np.where(finite, G, -1.0))
-    return np.asarray(ok & finite & (eps > 0.0), dtype=bool)
-
-
-# --------------------------------------------------------------------------
 # The two stages on scaled problems Q (m, m, K) with |Q_ij| <= 1.
 
 
@@ -228,7 +163,7 @@ def _warm_start(
     slack = np.maximum(minimum, 0.0)
     sigma = sigma_cf + slack / (4.0 * n)
     eps = 0.25 * slack
-    primal = (eps >= 0.5 * threshold) & _certificate_ok(Q, sigma, eps, 0.5 * threshold)
+    primal = (eps >= 0.5 * threshold) & certificate_ok(Q, sigma, eps, 0.5 * threshold)
 
     v = np.concatenate([u, np.ones((1, K))], axis=0)
     value = np.einsum("iK,ijK,jK->K", v, Q, v) / np.square(v).sum(axis=0)
@@ -257,7 +192,7 @@ def _dual_value(Z: FloatArray, Q: FloatArray, check_psd: bool = True) -> FloatAr
     trace = np.trace(Z)
     psd = np.ones(trace.shape[0], dtype=bool)
     if check_psd:
-        _, psd = _cholesky(Z - (_PSD_MARGIN * np.abs(trace)) * np.eye(m)[:, :, None])
+        _, psd = cholesky(Z - (_PSD_MARGIN * np.abs(trace)) * np.eye(m)[:, :, None])
     repair = np.maximum((Z[idx, idx] - Z[n, n]).max(axis=0), 0.0)
     with np.errstate(invalid="ignore", divide="ignore"):
         value = ((Z * Q).sum(axis=(0, 1)) + repair * Q[n, n]) / (trace + repair)
@@ -280,13 +215,13 @@ def _barrier(
     diag = np.arange(m)
     sigma = sigma_guess + _SIGMA_START
     # A strictly feasible start: Gershgorin's bound puts lambda_min(S) >= 1.
-    S0 = _add_d(Q, sigma, np.zeros(Q.shape[-1]))
+    S0 = add_d(Q, sigma, np.zeros(Q.shape[-1]))
     radius = np.abs(S0).sum(axis=1) - np.abs(S0[diag, diag])
     t = (S0[diag, diag] - radius).min(axis=0) - 1.0
     mu: FloatArray | None = None
     for it in range(max_iter + 1):
-        L, ok = _cholesky(_add_d(Q, sigma, t))
-        W = _inverse_from_cholesky(L)
+        L, ok = cholesky(add_d(Q, sigma, t))
+        W = inverse_from_cholesky(L)
         trace_w = np.trace(W)
         if mu is None:
             mu = 1.0 / trace_w
@@ -296,7 +231,7 @@ def _barrier(
         cand = np.flatnonzero(~settled & (t_cert >= threshold))
         if cand.size:
             eps = 0.5 * t_cert[cand]
-            good = _certificate_ok(Q[:, :, cand], sigma[:, cand], eps, 0.5 * threshold)
+            good = certificate_ok(Q[:, :, cand], sigma[:, cand], eps, 0.5 * threshold)
             hit = cand[good]
             out.status[rows[hit]] = Status.INCONSISTENT
             out.sigma[:, rows[hit]] = sigma[:, hit]
@@ -315,8 +250,8 @@ def _barrier(
         g = np.empty((m, Q.shape[-1]))
         g[:n] = W[n, n] - W[idx, idx] - 1.0 / sigma
         g[n] = trace_w - 1.0 / mu
-        LH, ok_h = _cholesky(H)
-        step, y = _cholesky_solve(LH, g)
+        LH, ok_h = cholesky(H)
+        step, y = cholesky_solve(LH, g)
         lam = np.sqrt(np.square(y).sum(axis=0))
         ok_h &= np.isfinite(lam)
         # Dual: the Newton-corrected estimate mu (W - W dS W), dS = S(x + dx) - S(x),
@@ -377,7 +312,7 @@ def _line_search(
         trial_t = t - a * step[n]
         positive = (trial_sigma > 0.0).all(axis=0)
         safe_sigma = np.where(positive, trial_sigma, 1.0)
-        L_a, ok = _cholesky(_add_d(Q, safe_sigma, trial_t))
+        L_a, ok = cholesky(add_d(Q, safe_sigma, trial_t))
         ok &= positive
         with np.errstate(invalid="ignore", divide="ignore"):
             f_a = _barrier_value(trial_t, safe_sigma, mu, L_a)
