@@ -11,9 +11,12 @@ leaves the batch undecided (setting ``on_backend_error``).  With a
 ``time_budget``, ``decide`` runs in a worker thread (one per search, not the
 one that built the backend) and is abandoned at the deadline.
 
-A backend may also have ``describe_run() -> dict``: what it did during the
-search (which backend really decided, fallback counts); the engine copies it
-into ``SearchResult.backend_info`` (:func:`run_description`).
+A backend needs only ``name`` and ``decide``.  Its optional capabilities are
+declared by deriving from :class:`BackendBase`, whose members default to "not
+used": ``closed_form``, ``solver_errors`` and ``describe_run``.  The engine
+reads them through :func:`decides_by_closed_form`, :func:`own_solver_errors`
+and :func:`run_description`, which check what a backend declares before using
+it; a backend that does not derive from :class:`BackendBase` has the defaults.
 """
 
 from __future__ import annotations
@@ -21,23 +24,31 @@ from __future__ import annotations
 import importlib.util
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Protocol, cast, runtime_checkable
+from typing import Any, ClassVar, Protocol, cast, runtime_checkable
+
+import numpy as np
 
 from sosbox.backends.options import OptionSpec
 from sosbox.core.box import FloatArray
 from sosbox.core.decisions import Decisions
+from sosbox.core.suggest import unknown_name
 from sosbox.core.template import FamilyTemplate
 from sosbox.errors import BackendError, ConfigError, SosboxError
 
 __all__ = [
     "Backend",
+    "BackendBase",
     "BackendFactory",
     "BackendResolver",
     "BackendSpec",
+    "SpecTable",
     "backend_failure",
     "backend_label",
     "backend_name",
     "build_backend",
+    "decides_by_closed_form",
+    "fallback_factory",
+    "own_solver_errors",
     "registry_resolver",
     "run_description",
 ]
@@ -45,14 +56,7 @@ __all__ = [
 
 @runtime_checkable
 class Backend(Protocol):
-    """Decides batches of positivity problems.
-
-    A backend may also set ``closed_form = True`` when it decides by
-    :func:`sosbox.core.closed_form.separable_certificates` and nothing else
-    (the ``separable`` backend): the engine then evaluates that closed form
-    itself, fused with the verification of its certificates, instead of
-    building and sending the problems (same verdicts, same certificates).
-    """
+    """Decides batches of positivity problems (the optional members: :class:`BackendBase`)."""
 
     name: str
 
@@ -61,12 +65,77 @@ class Backend(Protocol):
         ...
 
 
+class BackendBase:
+    """Optional base class of a backend: its declared capabilities, with their defaults.
+
+    A backend derives from it to declare any of these (the others keep
+    their defaults); the engine checks each before using it.
+
+    Attributes
+    ----------
+    closed_form
+        ``True`` when the backend decides by
+        :func:`sosbox.core.closed_form.separable_certificates` and nothing else
+        (the ``separable`` backend): for a separable family and ``"margin"``
+        verification the engine then evaluates that closed form itself, fused
+        with the verification of its certificates, instead of building and
+        sending the problems (same verdicts, same certificates).
+    solver_errors
+        Solves that raised so far (each left its problem undecided); added
+        to ``SearchStats.solver_errors``.
+    """
+
+    name: str = ""
+    closed_form: ClassVar[bool] = False
+    solver_errors: int = 0
+
+    def describe_run(self) -> Mapping[str, Any]:
+        """What the backend did during the search (JSON-ready), for ``backend_info``.
+
+        E.g. which backend really decided (key ``chosen``) and fallback
+        counts; :func:`run_description` copies it into the result.
+        """
+        return {}
+
+
 BackendFactory = Callable[[FamilyTemplate, Mapping[str, Any]], Backend]
-#: ``resolve(name)``: a factory building the backend registered as ``name`` in the
-#: running search's registry (checked like the search's own backend).
-BackendResolver = Callable[[str], BackendFactory]
-#: ``lookup(name)``: the record registered as ``name`` (``registry.backends.get``).
-SpecLookup = Callable[[str], Any]
+
+
+class SpecTable(Protocol):
+    """The registered backend records (``registry.backends``)."""
+
+    def get(self, name: str) -> Any:
+        """The record registered as ``name`` (an error naming the choices otherwise)."""
+        ...
+
+    def __contains__(self, name: object) -> bool: ...
+
+    def names(self) -> list[str]:
+        """The usable names, sorted."""
+        ...
+
+
+class BackendResolver(Protocol):
+    """``resolve(name)``: a factory building the backend registered as ``name``.
+
+    Resolvers are built by the core over the running search's registry
+    (:func:`registry_resolver`); the backend it builds is checked like the
+    search's own.
+    """
+
+    def __call__(self, name: str) -> BackendFactory: ...
+
+    def __contains__(self, name: object) -> bool:
+        """Whether ``name`` is registered."""
+        ...
+
+    def solvers(self) -> list[str]:
+        """The registered backends a fallback may name, sorted.
+
+        Those that build no fallback themselves (no ``wants_resolver``) and
+        apply to every family (not ``separable_only``).
+        """
+        ...
 
 
 @dataclass(frozen=True)
@@ -173,9 +242,9 @@ def backend_failure(who: str, exc: Exception) -> BackendError:
 
 
 def build_backend(
-    spec: BackendSpec, family: FamilyTemplate, options: Mapping[str, Any], lookup: SpecLookup
+    spec: BackendSpec, family: FamilyTemplate, options: Mapping[str, Any], table: SpecTable
 ) -> Backend:
-    """Build ``spec``'s backend for ``family``; fallbacks are looked up with ``lookup``.
+    """Build ``spec``'s backend for ``family``; fallbacks are looked up in ``table``.
 
     ``spec`` may be any record with ``name`` and ``factory`` (the other
     fields default as in :class:`BackendSpec`).  A factory that raises
@@ -188,7 +257,7 @@ def build_backend(
     factory = cast(Callable[..., Any], spec.factory)
     try:
         if getattr(spec, "wants_resolver", False):
-            backend = factory(family, options, resolve=registry_resolver(lookup))
+            backend = factory(family, options, resolve=registry_resolver(table))
         else:
             backend = factory(family, options)
     except SosboxError:
@@ -218,31 +287,94 @@ def _check_applies(spec: BackendSpec, family: FamilyTemplate) -> None:
         )
 
 
-def registry_resolver(lookup: SpecLookup) -> BackendResolver:
-    """``resolve(name)`` building registered backends with :func:`build_backend`."""
+def registry_resolver(table: SpecTable) -> BackendResolver:
+    """A :class:`BackendResolver` building the backends of ``table`` with :func:`build_backend`."""
+    return _RegistryResolver(table)
 
-    def resolve(name: str) -> BackendFactory:
-        spec = lookup(name)
+
+@dataclass(frozen=True)
+class _RegistryResolver:
+    table: SpecTable
+
+    def __call__(self, name: str) -> BackendFactory:
+        spec = self.table.get(name)
+        table = self.table
 
         def factory(family: FamilyTemplate, options: Mapping[str, Any]) -> Backend:
-            return build_backend(spec, family, options, lookup)
+            return build_backend(spec, family, options, table)
 
         return factory
 
-    return resolve
+    def __contains__(self, name: object) -> bool:
+        return name in self.table
+
+    def solvers(self) -> list[str]:
+        specs = ((name, self.table.get(name)) for name in self.table.names())
+        return [
+            name
+            for name, spec in specs
+            if not getattr(spec, "wants_resolver", False)
+            and not getattr(spec, "separable_only", False)
+        ]
 
 
-def run_description(backend: object) -> dict[str, Any]:
+#: Backends that build a fallback themselves: naming one as a fallback would recurse.
+_RECURSIVE = ("auto", "batched")
+
+
+def fallback_factory(
+    who: str, name: str | None, resolve: BackendResolver | None
+) -> BackendFactory | None:
+    """The factory of the fallback ``name`` (None for no fallback), checked for ``who``.
+
+    Raises
+    ------
+    ConfigError
+        ``name`` would recurse, is not registered (the message lists
+        :meth:`BackendResolver.solvers`, with a did-you-mean), or there is no
+        registry to look it up in (``resolve`` is None: the factory was called
+        directly; :func:`sosbox.api.make_backend` passes one).
+    """
+    if name is None or name in ("", "none"):
+        return None
+    if name in _RECURSIVE:
+        raise ConfigError(f"{who}: fallback {name!r} would recurse")
+    if resolve is None:
+        raise ConfigError(
+            f"{who}: fallback {name!r} needs a registry to look it up "
+            "(build the backend with make_backend or sosbox.search)"
+        )
+    if name not in resolve:
+        solvers = resolve.solvers()
+        rest = f"choose one of {', '.join(solvers)} or 'none'" if solvers else "choose 'none'"
+        raise ConfigError(unknown_name(f"{who}: unknown fallback {name!r}", name, solvers, rest))
+    return resolve(name)
+
+
+def decides_by_closed_form(backend: Backend) -> bool:
+    """Whether ``backend`` declares :attr:`BackendBase.closed_form` (exactly ``True``)."""
+    return isinstance(backend, BackendBase) and backend.closed_form is True
+
+
+def own_solver_errors(backend: Backend) -> int:
+    """The backend's declared :attr:`BackendBase.solver_errors` (0 unless a count >= 0)."""
+    if not isinstance(backend, BackendBase):
+        return 0
+    count = backend.solver_errors
+    valid = isinstance(count, int | np.integer) and not isinstance(count, bool) and count >= 0
+    return int(count) if valid else 0
+
+
+def run_description(backend: Backend) -> dict[str, Any]:
     """``{"chosen": name, **backend.describe_run()}``, for the result.
 
     A ``describe_run`` that raises or returns no mapping is reported, not raised:
     the search's answer does not depend on it.
     """
     info: dict[str, Any] = {"chosen": backend_name(backend)}
-    describe = getattr(backend, "describe_run", None)
-    if callable(describe):
+    if isinstance(backend, BackendBase):
         try:
-            info.update(dict(describe()))
+            info.update(dict(backend.describe_run()))
         except Exception as exc:
             info["describe_run_error"] = f"{type(exc).__name__}: {exc}"
     return info
