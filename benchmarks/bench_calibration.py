@@ -48,7 +48,7 @@ from exact_consistent_set import consistent_hull, fewest_violations
 from sosbox_range import BeaconData, MapOptions, load_measurements, load_truth, search_beacon
 from sosbox_range.io.measurements import Measurements, plaza1
 from sosbox_range.mapping.calibration import calibrate
-from sosbox_range.mapping.driver import BeaconResult
+from sosbox_range.mapping.results import BeaconResult
 from sosbox_range.models.range_models import BoundedError, ScaledRange
 
 E = 1.0

@@ -22,7 +22,9 @@ import time
 
 from sosbox.plugin_api import Settings
 from sosbox_range.io.measurements import load_measurements, load_trajectory, load_truth, plaza1
-from sosbox_range.mapping.driver import MapOptions, MappingResult, map_beacons
+from sosbox_range.mapping.batch import map_beacons
+from sosbox_range.mapping.options import MapOptions
+from sosbox_range.mapping.results import MappingResult
 from sosbox_range.models.range_models import ScaledRange
 from sosbox_range.output.plot import FORMATS, save_figure
 from sosbox_range.output.plot_parts import explored_boxes

@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from sosbox_range.io.measurements import load_measurements, load_truth, plaza1
-from sosbox_range.mapping.driver import map_beacons
+from sosbox_range.mapping.batch import map_beacons
 from sosbox_range.output.document import to_dict
 from sosbox_range.output.formats import FORMATS, render
 from sosbox_range.output.jsonl_stream import JsonlStream

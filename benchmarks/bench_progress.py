@@ -34,7 +34,8 @@ from sosbox.cli.progress import ProgressDisplay, console
 from sosbox.engine.leaves import LeafSet
 from sosbox.engine.progress import LevelReport, LevelTally, ProgressCallback
 from sosbox_range.io.measurements import BeaconData, load_measurements, plaza1
-from sosbox_range.mapping.driver import MapOptions, search_beacon
+from sosbox_range.mapping.options import MapOptions
+from sosbox_range.mapping.search import search_beacon
 
 MODES = ("none", "callback", "bar", "-v")
 

@@ -11,7 +11,7 @@ JSON equals jobs 1's apart from timings (the ``timing`` table and each
 beacon's ``elapsed`` removed), and the parallel efficiency
 ``wall(jobs 1) / (2 wall)``.  The load average is printed beside: the
 efficiency means little on a busy machine.  Last, the pickled size of what a
-worker sends back per beacon (the :func:`~sosbox_range.mapping.driver.summary`)
+worker sends back per beacon (the :func:`~sosbox_range.mapping.results.summary`)
 against the full result with ``keep_search=True``.
 """
 
@@ -32,7 +32,7 @@ from typing import Any
 
 from sosbox_range import load_measurements, load_truth, map_beacons
 from sosbox_range.io.measurements import Measurements, plaza1
-from sosbox_range.mapping.driver import MappingResult, summary
+from sosbox_range.mapping.results import MappingResult, summary
 from sosbox_range.output.document import to_dict
 from sosbox_range.parallel.executors import open_executor
 

@@ -46,7 +46,7 @@ from sosbox.engine.subtree import SubtreePiece
 from sosbox.plugin_api import recentre
 from sosbox_range import MapOptions, load_measurements
 from sosbox_range.io.measurements import plaza1
-from sosbox_range.mapping.driver import with_model_resolution
+from sosbox_range.mapping.passes import with_model_resolution
 
 ERROR_BOUND = 4.0
 OUTLIERS = 0.1

@@ -65,7 +65,7 @@ import numpy as np
 from sosbox.plugin_api import LEAF_KINDS
 from sosbox_range import BeaconData, MapOptions, load_measurements, load_truth, search_beacon
 from sosbox_range.io.measurements import plaza1
-from sosbox_range.mapping.driver import BeaconResult
+from sosbox_range.mapping.results import BeaconResult
 from sosbox_range.models.range_models import BoundedError
 
 E = 4.0

@@ -357,7 +357,7 @@ def graph() -> Graph:
 
 
 def test_every_package_is_parsed(graph: Graph) -> None:
-    assert {"sosbox.engine.search", "sosbox_range.mapping.driver", "sosbox_paper.runs"} <= set(
+    assert {"sosbox.engine.search", "sosbox_range.mapping.batch", "sosbox_paper.runs"} <= set(
         graph.modules
     )
     assert any(e.lazy for e in graph.edges) and any(e.typing for e in graph.edges)

@@ -72,7 +72,9 @@ from numpy.typing import NDArray
 import sosbox
 from sosbox.engine.result import SearchResult
 from sosbox_range.io.measurements import BeaconData
-from sosbox_range.mapping.driver import BeaconResult, MapOptions, map_beacon
+from sosbox_range.mapping.options import MapOptions
+from sosbox_range.mapping.results import BeaconResult
+from sosbox_range.mapping.search import map_beacon
 from sosbox_range.models.bounds import default_box
 from sosbox_range.models.families import build_family, family_name, family_parameters
 
@@ -181,7 +183,7 @@ class Instance:
 
     ``unit`` is the lattice unit ``s k`` (float geometry: ``s``): sizes are
     reported in ``unit^dim``.  ``outlier_rows`` are the replaced measurements.
-    ``path`` is ``"map"`` (:func:`~sosbox_range.mapping.driver.map_beacon`, which
+    ``path`` is ``"map"`` (:func:`~sosbox_range.mapping.search.map_beacon`, which
     re-centres far data) or ``"search"`` (:func:`sosbox.search` directly, on
     ``box`` or, when None, on :func:`~sosbox_range.models.bounds.default_box`).
     """

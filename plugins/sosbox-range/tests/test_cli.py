@@ -360,7 +360,7 @@ def _fork_workers(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def _oom_for(beacon_id: str, monkeypatch: pytest.MonkeyPatch) -> None:
     """Make the worker that maps ``beacon_id`` die as the out-of-memory killer would kill it."""
-    import sosbox_range.mapping.driver as mapping
+    import sosbox_range.mapping.batch as mapping
 
     _fork_workers(monkeypatch)
     real = mapping.map_beacon
@@ -402,7 +402,7 @@ def test_a_killed_worker_fails_its_beacon_and_keeps_the_others(
 
 def test_an_interrupt_stops_the_workers_at_once(data2d: tuple[Path, Path]) -> None:
     """SIGTERM/Ctrl-C (KeyboardInterrupt) does not wait for the running searches."""
-    import sosbox_range.mapping.driver as mapping
+    import sosbox_range.mapping.batch as mapping
     from sosbox_range.io.measurements import load_measurements
 
     real = mapping.map_beacon
@@ -450,7 +450,7 @@ def test_with_fail_fast_a_worker_error_is_one_line_and_stops_the_other_workers(
     monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    import sosbox_range.mapping.driver as mapping
+    import sosbox_range.mapping.batch as mapping
     from sosbox.cli.main import main
     from sosbox.errors import DataError
 

@@ -9,7 +9,7 @@ import synthetic
 from sosbox.errors import ConfigError
 from sosbox_range import BeaconData, MapOptions, Measurements, map_beacon, map_beacons
 from sosbox_range.estimators.registry import ESTIMATORS, EstimateResult, Start, get_estimator
-from sosbox_range.mapping.driver import METHODS
+from sosbox_range.mapping.options import METHODS
 
 TRUTH = np.array([2.3, -1.7])
 

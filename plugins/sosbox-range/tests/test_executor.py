@@ -15,7 +15,7 @@ import synthetic
 
 from sosbox.plugin_api import ConfigError
 from sosbox_range import BeaconData, Measurements, map_beacons
-from sosbox_range.mapping.driver import BeaconResult, MappingResult, summary
+from sosbox_range.mapping.results import BeaconResult, MappingResult, summary
 from sosbox_range.output.document import to_dict
 from sosbox_range.parallel.workers import (
     ProcessPerTask,

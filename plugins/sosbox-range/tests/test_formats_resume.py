@@ -18,7 +18,7 @@ from bad_input_support import assert_refused_in_process
 from cli_support import BEACONS_2D, Run, run_sosbox
 
 from sosbox_range.io.measurements import load_measurements, plaza1
-from sosbox_range.mapping.driver import map_beacons
+from sosbox_range.mapping.batch import map_beacons
 from sosbox_range.output.document import beacon_to_dict, write_together
 from sosbox_range.output.jsonl_stream import read_lines, read_stream
 from sosbox_range.output.plan import OutputPlan

@@ -14,7 +14,7 @@ from cli_support import BEACONS_2D
 from sosbox.cli.main import main
 from sosbox.plugin_api import LevelReport
 from sosbox_range.io.measurements import load_measurements
-from sosbox_range.mapping.driver import map_beacons
+from sosbox_range.mapping.batch import map_beacons
 
 SGR = re.compile(r"\x1b\[[0-9;]*m")
 LEVEL_LINE = re.compile(r"^sosbox: beacon (\w+): level (\d+): (\d+) alive, ")

@@ -17,16 +17,15 @@ from sosbox.core.box import Box
 from sosbox.engine.result import LEAF_KINDS, SearchResult, SearchStats
 from sosbox.plugin_api import Settings
 from sosbox_range import BeaconData, MapOptions
-from sosbox_range.mapping.driver import (
-    _position_clusters,
-    _status,
+from sosbox_range.mapping.budget import (
     auto_tolerated,
     first_pass_budgets,
     fraction_for,
-    search_beacon,
     tuned_budget,
-    with_model_resolution,
 )
+from sosbox_range.mapping.passes import position_clusters, with_model_resolution
+from sosbox_range.mapping.search import search_beacon
+from sosbox_range.mapping.status import status_of
 from sosbox_range.models.range_models import BoundedError, ExactRange, ScaledRange
 
 FloatArray = NDArray[np.float64]
@@ -340,19 +339,19 @@ def test_leaves_beside_the_ridge_are_one_place_but_a_mirror_image_is_another() -
     # Two leaves side by side in position at two scales (apart in x, y, s), a third
     # 0.05 m beside them (less than a leaf) at a third scale.
     near = _ridge_result([[0.0, 0.0, 0.93], [0.1, 0.0, 0.95], [0.25, 0.0, 0.91]], [resolved] * 3)
-    clusters = _position_clusters(near, 2)
+    clusters = position_clusters(near, 2)
     assert len(clusters) == 1
     (one,) = clusters
     assert one.leaves == (0, 1, 2) and one.outliers == 0
     assert one.lo == pytest.approx((0.0, 0.0, 0.91)) and one.hi == pytest.approx((0.35, 0.1, 0.952))
-    assert _status(near, clusters, 5, 50, 2)[0] == "ok"
+    assert status_of(near, clusters, 5, 50, 2)[0] == "ok"
     # The search's own clusters (in x, y, s) would have called it ambiguous.
-    assert _status(near, near.project([0, 1, 2]).clusters, 5, 50, 2)[0] == "ambiguous"
+    assert status_of(near, near.project([0, 1, 2]).clusters, 5, 50, 2)[0] == "ambiguous"
     # A leaf metres away is a second place.
     far = _ridge_result([[0.0, 0.0, 0.93], [0.1, 0.0, 0.95], [4.0, 3.0, 0.93]], [resolved] * 3)
-    clusters = _position_clusters(far, 2)
+    clusters = position_clusters(far, 2)
     assert [c.leaves for c in clusters] == [(0, 1), (2,)]
-    status, message = _status(far, clusters, 5, 50, 2)
+    status, message = status_of(far, clusters, 5, 50, 2)
     assert status == "ambiguous" and "2 separate clusters" in message
 
 

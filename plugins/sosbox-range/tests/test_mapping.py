@@ -8,7 +8,7 @@ import synthetic
 
 from sosbox.errors import ConfigError, DataError
 from sosbox_range import BeaconData, MapOptions, Measurements, map_beacon, map_beacons
-from sosbox_range.mapping.driver import summary
+from sosbox_range.mapping.results import summary
 
 RNG = np.random.default_rng(20240601)
 TRAJECTORIES_2D = {"circle": synthetic.circle(), "lawnmower": synthetic.lawnmower()}

@@ -12,7 +12,8 @@ from cli_support import BEACONS_2D, Run
 
 from sosbox.errors import ConfigError
 from sosbox_range.io.measurements import load_measurements, load_truth
-from sosbox_range.mapping.driver import METHODS, MapOptions, map_beacons
+from sosbox_range.mapping.batch import map_beacons
+from sosbox_range.mapping.options import METHODS, MapOptions
 from sosbox_range.output.document import to_dict
 
 

@@ -19,7 +19,9 @@ from cli_support import Run
 
 from sosbox.plugin_api import Settings
 from sosbox_range.io.measurements import load_measurements
-from sosbox_range.mapping.driver import MapOptions, MappingResult, map_beacons
+from sosbox_range.mapping.batch import map_beacons
+from sosbox_range.mapping.options import MapOptions
+from sosbox_range.mapping.results import MappingResult
 from sosbox_range.output.plot import FORMATS, render, save_figure
 from sosbox_range.output.plot_parts import colour, nice_length, zoom_title, zoom_window
 
@@ -335,7 +337,7 @@ def test_only_show_explored_records_the_explored_boxes(
     small: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """The cost of recording them is paid for --show-explored, not for every --plot."""
-    import sosbox_range.mapping.driver as mapping
+    import sosbox_range.mapping.batch as mapping
     from sosbox.cli.main import main
 
     seen: list[tuple[bool, bool]] = []

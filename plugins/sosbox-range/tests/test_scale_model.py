@@ -14,7 +14,8 @@ from numpy.typing import NDArray
 from sosbox.errors import ConfigError
 from sosbox.plugin_api import get_registry
 from sosbox_range import BeaconData, MapOptions, map_beacon
-from sosbox_range.mapping.driver import BeaconResult, search_beacon
+from sosbox_range.mapping.results import BeaconResult
+from sosbox_range.mapping.search import search_beacon
 from sosbox_range.models.families import FAMILY_NAMES, build_family
 from sosbox_range.models.range_models import ScaledRange
 from sosbox_range.output.document import beacon_to_dict

@@ -26,7 +26,8 @@ import pytest
 
 from sosbox.plugin_api import DataError
 from sosbox_range import Measurements, map_beacons
-from sosbox_range.mapping.driver import BeaconError, MappingResult
+from sosbox_range.mapping.batch import BeaconError
+from sosbox_range.mapping.results import MappingResult
 from sosbox_range.output.document import to_dict
 from sosbox_range.parallel.workers import (
     ProcessPerTask,
@@ -351,7 +352,7 @@ def test_the_range_templates_pickle_as_their_tables() -> None:
 def test_the_cli_records_an_error_and_exits_1_with_the_hint(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    import sosbox_range.mapping.driver as mapping
+    import sosbox_range.mapping.batch as mapping
     from sosbox.cli.main import main
 
     ranges, _ = GEN.write(GEN.generate(3, seed=3), tmp_path / "data")
@@ -411,7 +412,7 @@ def test_dask_is_imported_only_when_the_dask_executor_starts() -> None:
         "import sys\n"
         "from sosbox_range.parallel.executors import open_executor\n"
         "import sosbox_range.cli.map_command, sosbox_range.cli.map_config\n"
-        "import sosbox_range.mapping.driver\n"
+        "import sosbox_range.mapping.batch\n"
         "with open_executor('process') as pool:\n"
         "    assert pool is None\n"
         "print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')))\n"

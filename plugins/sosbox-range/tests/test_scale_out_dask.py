@@ -17,7 +17,8 @@ import pytest
 from test_scale_out import GEN, OPTIONS, _data, _json, _with_bad_beacon
 
 from sosbox_range import map_beacons
-from sosbox_range.mapping.driver import BeaconError, MappingResult
+from sosbox_range.mapping.batch import BeaconError
+from sosbox_range.mapping.results import MappingResult
 from sosbox_range.parallel.executors import open_executor
 from sosbox_range.parallel.workers import usable_cores
 

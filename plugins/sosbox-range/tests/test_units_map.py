@@ -17,7 +17,7 @@ import synthetic
 
 from sosbox_range import BeaconData, MapOptions, map_beacons
 from sosbox_range.io.measurements import Measurements
-from sosbox_range.mapping.driver import BeaconResult
+from sosbox_range.mapping.results import BeaconResult
 from sosbox_range.models.range_models import BoundedError, ScaledRange
 
 BEACON = {2: np.array([3.1, -2.3]), 3: np.array([3.1, -2.3, 1.1])}

@@ -22,7 +22,7 @@ from sosbox_paper.paper import NOISE_LABEL, STYLE
 
 if TYPE_CHECKING:
     from sosbox_paper.runs import SweepPanel, TableRun
-    from sosbox_range.mapping.driver import BeaconOutcome
+    from sosbox_range.mapping.results import BeaconOutcome
 
 __all__ = ["box_figure", "estimates_figure", "sweep_figure"]
 

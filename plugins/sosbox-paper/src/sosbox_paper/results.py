@@ -8,7 +8,7 @@ from sosbox_range.output.document import beacon_to_dict
 
 if TYPE_CHECKING:
     from sosbox_paper.runs import Reproduction
-    from sosbox_range.mapping.driver import BeaconOutcome
+    from sosbox_range.mapping.results import BeaconOutcome
 
 __all__ = ["results_dict"]
 

@@ -30,7 +30,8 @@ from sosbox_paper.paper import (
     PaperRow,
 )
 from sosbox_paper.scenarios import NOISE_LEVELS, Scenario, inject_outliers, make_scenario, scenario4
-from sosbox_range.mapping.driver import BeaconOutcome, BeaconResult, MappingResult, map_beacons
+from sosbox_range.mapping.batch import map_beacons
+from sosbox_range.mapping.results import BeaconOutcome, BeaconResult, MappingResult
 from sosbox_range.models.families import build_family
 
 __all__ = [

@@ -15,7 +15,7 @@ from sosbox_paper.paper import NOISE_LABEL, STYLE
 
 if TYPE_CHECKING:
     from sosbox_paper.runs import SweepPanel, TableRun
-    from sosbox_range.mapping.driver import BeaconResult
+    from sosbox_range.mapping.results import BeaconResult
 
 __all__ = ["corner_pair", "snapshot_table", "sweep_table", "table_markdown"]
 

@@ -35,16 +35,10 @@ if TYPE_CHECKING:
         load_truth,
         plaza1,
     )
-    from sosbox_range.mapping.driver import (
-        BeaconOutcome,
-        BeaconResult,
-        MapOptions,
-        MappingResult,
-        map_beacon,
-        map_beacons,
-        search_beacon,
-        search_beacon_split,
-    )
+    from sosbox_range.mapping.batch import map_beacons
+    from sosbox_range.mapping.options import MapOptions
+    from sosbox_range.mapping.results import BeaconOutcome, BeaconResult, MappingResult
+    from sosbox_range.mapping.search import map_beacon, search_beacon, search_beacon_split
     from sosbox_range.models.bounds import default_box
     from sosbox_range.models.families import build_family, family_name, family_parameters
     from sosbox_range.models.range_models import BoundedError, ExactRange, RangeModel
@@ -71,14 +65,14 @@ _LAZY = {
     "build_family": "sosbox_range.models.families",
     "family_name": "sosbox_range.models.families",
     "family_parameters": "sosbox_range.models.families",
-    "BeaconResult": "sosbox_range.mapping.driver",
-    "MapOptions": "sosbox_range.mapping.driver",
-    "MappingResult": "sosbox_range.mapping.driver",
-    "map_beacon": "sosbox_range.mapping.driver",
-    "map_beacons": "sosbox_range.mapping.driver",
-    "search_beacon": "sosbox_range.mapping.driver",
-    "search_beacon_split": "sosbox_range.mapping.driver",
-    "BeaconOutcome": "sosbox_range.mapping.driver",
+    "BeaconResult": "sosbox_range.mapping.results",
+    "MapOptions": "sosbox_range.mapping.options",
+    "MappingResult": "sosbox_range.mapping.results",
+    "map_beacon": "sosbox_range.mapping.search",
+    "map_beacons": "sosbox_range.mapping.batch",
+    "search_beacon": "sosbox_range.mapping.search",
+    "search_beacon_split": "sosbox_range.mapping.search",
+    "BeaconOutcome": "sosbox_range.mapping.results",
     "BoundedError": "sosbox_range.models.range_models",
     "ExactRange": "sosbox_range.models.range_models",
     "RangeModel": "sosbox_range.models.range_models",

@@ -1,4 +1,4 @@
-"""``sosbox map``: a thin command-line layer over :mod:`sosbox_range.mapping.driver`.
+"""``sosbox map``: a thin command-line layer over :mod:`sosbox_range.mapping.batch`.
 
 Loaded at every ``sosbox`` start (to add the subcommand), so only argparse is
 imported at module level; the work happens in :func:`run`.
@@ -14,7 +14,7 @@ from typing import IO, TYPE_CHECKING
 if TYPE_CHECKING:
     from sosbox.plugin_api import CliCommand, LevelReport, Writer
     from sosbox_range.io.measurements import Measurements
-    from sosbox_range.mapping.driver import BeaconOutcome, MappingResult
+    from sosbox_range.mapping.results import BeaconOutcome, MappingResult
 
 __all__ = ["PLOT_SUFFIXES", "check_outputs", "command", "configure", "describe_outcome", "run"]
 
@@ -356,7 +356,8 @@ def run(args: argparse.Namespace) -> int:
     )
     from sosbox_range.cli.map_config import ModelFlags, parse_outliers, resolve
     from sosbox_range.io.measurements import load_measurements, load_trajectory, load_truth
-    from sosbox_range.mapping.driver import check_names, map_beacons
+    from sosbox_range.mapping.batch import map_beacons
+    from sosbox_range.mapping.options import check_names
     from sosbox_range.output import document as output
     from sosbox_range.output.plan import OutputPlan
     from sosbox_range.parallel.executors import start_executor

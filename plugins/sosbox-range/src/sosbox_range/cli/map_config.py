@@ -48,7 +48,8 @@ from sosbox.plugin_api import (
     unknown_name,
 )
 from sosbox_range.io.measurements import MAX_ABS_VALUE
-from sosbox_range.mapping.driver import AUTO_K, METHODS, MapOptions
+from sosbox_range.mapping.budget import AUTO_K
+from sosbox_range.mapping.options import METHODS, MapOptions
 from sosbox_range.models.range_models import BoundedError, ExactRange, RangeModel, ScaledRange
 from sosbox_range.parallel.executors import CONNECT_TIMEOUT
 

@@ -11,8 +11,8 @@ unknowns).  Two models exist:
 * :class:`BoundedError`: the beacon lies at a distance in ``[r - e, r + e]``.
 
 A new model is one subclass listed in :data:`MODELS`; its families are then
-registered with sosbox and :func:`~sosbox_range.mapping.driver.map_beacon` searches
-with it when :class:`~sosbox_range.mapping.driver.MapOptions` carries it.
+registered with sosbox and :func:`~sosbox_range.mapping.search.map_beacon` searches
+with it when :class:`~sosbox_range.mapping.options.MapOptions` carries it.
 
 The sympy declarations (:meth:`RangeModel.declare`) define the families, but
 the numeric templates are built from their Gram coefficient tables,

@@ -17,7 +17,7 @@ from typing import Any
 from sosbox.plugin_api import LEAF_KINDS, commit, discard, dumps, prepare, write_together
 from sosbox.plugin_api import write_atomically as atomic_write
 from sosbox_range.estimators.registry import EstimateResult
-from sosbox_range.mapping.driver import BeaconOutcome, BeaconResult, MappingResult
+from sosbox_range.mapping.results import BeaconOutcome, BeaconResult, MappingResult
 
 __all__ = [
     "atomic_write",

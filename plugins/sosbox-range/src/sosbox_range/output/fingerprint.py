@@ -22,7 +22,7 @@ from sosbox.plugin_api import FLAG_FOR, ConfigError, to_jsonable
 
 if TYPE_CHECKING:
     from sosbox_range.io.measurements import BeaconData, Measurements
-    from sosbox_range.mapping.driver import MapOptions
+    from sosbox_range.mapping.options import MapOptions
 
 __all__ = [
     "KEYS",

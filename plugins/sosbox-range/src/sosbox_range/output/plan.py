@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 from typing import IO, TYPE_CHECKING, Any
 
 from sosbox.plugin_api import ConfigError, Writer, standard_output, write_fully
-from sosbox_range.mapping.driver import BeaconOutcome, MapOptions, MappingResult
+from sosbox_range.mapping.options import MapOptions
+from sosbox_range.mapping.results import BeaconOutcome, MappingResult
 from sosbox_range.output.document import beacon_to_dict, to_dict
 from sosbox_range.output.fingerprint import RunFingerprint
 from sosbox_range.output.formats import STDOUT, check_crs, choose_format, render

@@ -23,7 +23,7 @@ from typing import IO, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from sosbox_range.mapping.driver import MappingResult
+from sosbox_range.mapping.results import MappingResult
 from sosbox_range.output.plot_parts import (
     colour,
     draw_overview,

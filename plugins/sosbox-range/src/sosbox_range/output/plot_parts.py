@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sosbox_range.estimators.registry import EstimateResult
-from sosbox_range.mapping.driver import BeaconOutcome, BeaconResult
+from sosbox_range.mapping.results import BeaconOutcome, BeaconResult
 
 __all__ = [
     "COLOURS",

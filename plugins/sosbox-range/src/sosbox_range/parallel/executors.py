@@ -1,7 +1,7 @@
 """The executors ``sosbox map`` maps beacons with: the built-in pool or a Dask cluster.
 
 ``process`` (the default) is :class:`~sosbox_range.parallel.workers.ProcessPerTask`,
-which :func:`~sosbox_range.mapping.driver.map_beacons` starts itself from ``jobs``.
+which :func:`~sosbox_range.mapping.batch.map_beacons` starts itself from ``jobs``.
 ``dask`` runs one task per beacon on a `dask.distributed
 <https://distributed.dask.org>`_ cluster through ``Client.get_executor()``:
 a :class:`~distributed.LocalCluster` of worker processes with one thread each

@@ -10,7 +10,7 @@ paying for them per task.  Nothing else imports it.
 from __future__ import annotations
 
 from sosbox.plugin_api import get_registry, search
-from sosbox_range.mapping.driver import map_beacon
+from sosbox_range.mapping.search import map_beacon
 from sosbox_range.models.range_models import DIMS, MODELS
 
 __all__ = ["map_beacon", "search"]

@@ -1,0 +1,134 @@
+"""One beacon: its sosbox search (fixed or tuned budget, whole or split) or its baseline."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from concurrent.futures import Executor
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
+
+from sosbox.plugin_api import SearchResult, Settings, search_split
+from sosbox_range.estimators.registry import Start, get_estimator
+from sosbox_range.io.measurements import BeaconData
+from sosbox_range.mapping.budget import search_tuned
+from sosbox_range.mapping.options import MapOptions
+from sosbox_range.mapping.passes import scaled, search_pass, with_model_resolution
+from sosbox_range.mapping.results import BeaconOutcome, BeaconResult
+
+if TYPE_CHECKING:
+    from sosbox.plugin_api import ProgressCallback
+
+__all__ = ["map_beacon", "search_beacon", "search_beacon_split"]
+
+
+def search_beacon(
+    beacon: BeaconData,
+    options: MapOptions | None = None,
+    truth: Sequence[float] | None = None,
+    progress: ProgressCallback | None = None,
+) -> BeaconResult:
+    """Search one beacon's box with ``options.model`` (whatever ``options.method``).
+
+    The model's resolution (:meth:`~sosbox_range.models.range_models.RangeModel.min_width`)
+    applies unless the settings set ``min_width``; the ranges are multiplied
+    by ``options.range_scale`` if given; with ``options.auto_outliers`` the
+    budget is tuned on the data first (:func:`tuned_budget`).  ``progress``
+    receives every search's level reports (:func:`sosbox.search`).
+
+    Raises
+    ------
+    DataError
+        If fewer than ``dim + 1`` measurements remain after the outlier budget.
+    ConfigError
+        If the initial box does not have ``dim`` axes, or a setting is invalid.
+    """
+    opts = options or MapOptions()
+    data = scaled(beacon, opts.range_scale)
+    settings = with_model_resolution(opts.settings, opts.model, data.dim)
+    if opts.auto_outliers is None:
+        return search_pass(data, opts, settings, truth, progress)
+    return search_tuned(data, opts, settings, truth, progress)
+
+
+def search_beacon_split(
+    beacon: BeaconData,
+    options: MapOptions | None = None,
+    truth: Sequence[float] | None = None,
+    *,
+    pieces: int = 2,
+    executor: Executor | None = None,
+) -> BeaconResult:
+    """:func:`search_beacon` with every search split into ``pieces`` subtrees on ``executor``.
+
+    For one large search (a fine ``min_size``): the first levels and the
+    merge run here, the subtrees as ``pieces`` tasks of ``executor`` (in
+    this process if None), through :func:`sosbox.plugin_api.search_split`;
+    the family travels by its registered name.  The result is that of
+    :func:`search_beacon` (the same leaves, clusters, box and status) unless
+    a guard fires; with ``options.auto_outliers`` each pass is split, one
+    after the other, since the second pass's budget depends on the whole of
+    the first.  ``elapsed`` is wall time.
+    """
+    opts = options or MapOptions()
+    data = scaled(beacon, opts.range_scale)
+    settings = with_model_resolution(opts.settings, opts.model, data.dim)
+
+    def run(
+        family: Any, parameters: Any, box: Any, *, settings: Settings, progress: Any = None
+    ) -> SearchResult:
+        # A split search reports no levels: its pieces may run anywhere.
+        name = family.name if executor is not None else family
+        return search_split(name, parameters, box, pieces, executor=executor, settings=settings)
+
+    if opts.auto_outliers is None:
+        return search_pass(data, opts, settings, truth, run=run)
+    return search_tuned(data, opts, settings, truth, run=run)
+
+
+def _search_start(
+    beacon: BeaconData,
+    options: MapOptions,
+    truth: Sequence[float] | None,
+    progress: ProgressCallback | None = None,
+) -> Start:
+    """The start of a refining estimator: the centre of the sosbox box, else Trilat."""
+    sosbox_options = replace(options, method="sosbox", method_options={})
+    first = search_beacon(beacon, sosbox_options, truth, progress)
+    if first.estimate is not None:
+        point, origin = first.estimate, "sosbox box centre"
+    else:
+        trilat = get_estimator("trilat").estimate(beacon)
+        point, origin = trilat.point or (), "trilat"
+    details = {
+        "start": origin,
+        "start_box": None if first.box is None else {"lo": first.box[0], "hi": first.box[1]},
+        "start_status": first.status,
+    }
+    return Start(tuple(point), details, first.outliers_tolerated, first.elapsed)
+
+
+def map_beacon(
+    beacon: BeaconData,
+    options: MapOptions | None = None,
+    truth: Sequence[float] | None = None,
+    progress: ProgressCallback | None = None,
+) -> BeaconOutcome:
+    """Map one beacon: :func:`search_beacon`, or the estimator of ``options.method``.
+
+    A refining estimator (``robust-lm``) without ``method_options["x0"]`` starts
+    from the centre of the sosbox box (Trilat's estimate when there is none).
+    ``progress`` receives the level reports of the sosbox searches.
+
+    Raises
+    ------
+    DataError, ConfigError
+        As :func:`search_beacon`; ConfigError for an invalid method option.
+    """
+    opts = options or MapOptions()
+    if opts.method == "sosbox":
+        return search_beacon(beacon, opts, truth, progress)
+    estimator = get_estimator(opts.method)
+    start = None
+    if estimator.refines and "x0" not in opts.method_options:
+        start = _search_start(beacon, opts, truth, progress)
+    return estimator.estimate(scaled(beacon, opts.range_scale), opts.method_options, truth, start)
