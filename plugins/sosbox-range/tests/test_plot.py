@@ -21,6 +21,7 @@ from sosbox.plugin_api import Settings
 from sosbox_range.io.measurements import load_measurements
 from sosbox_range.mapping.batch import map_beacons
 from sosbox_range.mapping.options import MapOptions
+from sosbox_range.mapping.plan import MapPlan
 from sosbox_range.mapping.results import MappingResult
 from sosbox_range.output.plot import FORMATS, render, save_figure
 from sosbox_range.output.plot_parts import colour, nice_length, zoom_title, zoom_window
@@ -341,13 +342,13 @@ def test_only_show_explored_records_the_explored_boxes(
     from sosbox.cli.main import main
 
     seen: list[tuple[bool, bool]] = []
-    real = mapping.map_beacons
+    real = mapping.run_plan
 
-    def spy(data: Any, options: MapOptions, **kw: Any) -> MappingResult:
-        seen.append((options.settings.record_explored, kw["keep_search"]))
-        return real(data, options, **kw)
+    def spy(plan: MapPlan, **kw: Any) -> MappingResult:
+        seen.append((plan.options.settings.record_explored, kw["keep_search"]))
+        return real(plan, **kw)
 
-    monkeypatch.setattr(mapping, "map_beacons", spy)
+    monkeypatch.setattr(mapping, "run_plan", spy)
     base = ["map", str(small), "--min-size", "0.01", "--quiet"]
     assert main([*base, "--plot", str(tmp_path / "a.png")]) == 0
     assert main([*base, "--plot", str(tmp_path / "b.png"), "--show-explored"]) == 0

@@ -9,12 +9,15 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import IO, TYPE_CHECKING
+from typing import IO, TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from sosbox.plugin_api import CliCommand, LevelReport, Writer
-    from sosbox_range.io.measurements import Measurements
+    from sosbox_range.cli.map_config import ModelFlags, RunConfig
+    from sosbox_range.io.measurements import FloatArray, Measurements
+    from sosbox_range.mapping.plan import MapPlan
     from sosbox_range.mapping.results import BeaconOutcome, MappingResult
+    from sosbox_range.output.plan import OutputPlan
 
 __all__ = ["PLOT_SUFFIXES", "check_outputs", "command", "configure", "describe_outcome", "run"]
 
@@ -343,27 +346,50 @@ def statuses_hint(statuses: list[tuple[str, str]]) -> str | None:
     return f"{n} of {len(statuses)} beacons have no resolved box; " + "; ".join(parts)
 
 
+#: The names of the map options in messages: their flags.
+_LABELS = {
+    "backend": "--backend",
+    "split": "--split",
+    "fallback_split": "--fallback-split",
+    "box": "--box",
+}
+
+
 def run(args: argparse.Namespace) -> int:
     """Execute ``sosbox map``; returns the exit status (errors raise SosboxError)."""
-    import logging
-
-    from sosbox.plugin_api import (
-        ConfigError,
-        ProgressDisplay,
-        console,
-        settings_overrides,
-        verbosity,
-    )
-    from sosbox_range.cli.map_config import ModelFlags, parse_outliers, resolve
     from sosbox_range.io.measurements import load_measurements, load_trajectory, load_truth
-    from sosbox_range.mapping.batch import map_beacons
-    from sosbox_range.mapping.options import check_names
-    from sosbox_range.output import document as output
+    from sosbox_range.mapping.plan import plan_mapping
     from sosbox_range.output.plan import OutputPlan
-    from sosbox_range.parallel.executors import start_executor
 
     check_outputs(args)
-    plan = OutputPlan.from_args(args)
+    outputs = OutputPlan.from_args(args)
+    flags = _flag_values(args)
+    data = load_measurements(args.measurements, trajectory=args.trajectory)
+    _warn_outside_span(data, args.trajectory)
+    cfg = _resolve(args, flags, data.dim)
+    truth = load_truth(args.truth, data.dim) if args.truth else None
+    trajectory = load_trajectory(args.trajectory) if args.trajectory else None
+    plan = plan_mapping(data, cfg.options, truth, cfg.beacons, _LABELS)
+    todo = outputs.remaining(plan.data, cfg.options, truth)  # all unless --resume found some
+    try:
+        result = _map(args, cfg, plan.only(todo), outputs) if todo else None
+    finally:
+        outputs.close()
+    inputs = {
+        "truth": args.truth,
+        "trajectory": args.trajectory,
+        "beacons": None if cfg.beacons is None else list(cfg.beacons),
+        "jobs": cfg.jobs,
+    }
+    _write(args, outputs, result, inputs, plan.data, trajectory)
+    return _report(args, outputs, result)
+
+
+def _flag_values(args: argparse.Namespace) -> tuple[dict[str, Any], ModelFlags, float | None]:
+    """The Settings flags, the model flags and ``K`` of ``--outliers auto:K``."""
+    from sosbox.plugin_api import settings_overrides
+    from sosbox_range.cli.map_config import ModelFlags, parse_outliers
+
     fraction, auto_k = (
         (None, None) if args.outliers_spec is None else parse_outliers(args.outliers_spec)
     )
@@ -375,9 +401,19 @@ def run(args: argparse.Namespace) -> int:
         "outlier_fraction": fraction,
         "record_explored": True if args.show_explored else None,
     }
-    data = load_measurements(args.measurements, trajectory=args.trajectory)
-    _warn_outside_span(data, args.trajectory)
-    cfg = resolve(
+    return settings_flags, model_flags, auto_k
+
+
+def _resolve(
+    args: argparse.Namespace,
+    flags: tuple[dict[str, Any], ModelFlags, float | None],
+    dim: int,
+) -> RunConfig:
+    """The run's options: defaults < ``--config`` < flags (:func:`~.map_config.resolve`)."""
+    from sosbox_range.cli.map_config import resolve
+
+    settings_flags, model_flags, auto_k = flags
+    return resolve(
         settings_flags,
         args.config,
         error_bound=args.error_bound,
@@ -387,30 +423,26 @@ def run(args: argparse.Namespace) -> int:
         method=args.method,
         model=model_flags,
         auto_outliers=auto_k,
-        dim=data.dim,
+        dim=dim,
         executor=args.executor,
         scheduler=args.scheduler,
         fail_fast=args.fail_fast or None,
         connect_timeout=args.connect_timeout,
     )
-    check_names(
-        cfg.options.settings,
-        {"backend": "--backend", "split": "--split", "fallback_split": "--fallback-split"},
-    )
-    if cfg.options.box is not None and len(cfg.options.box[0]) != data.dim:
-        raise ConfigError(
-            f"--box: {2 * len(cfg.options.box[0])} numbers given but "
-            f"{args.measurements} is {data.dim}D ({2 * data.dim} numbers needed)"
-        )
-    truth = load_truth(args.truth, data.dim) if args.truth else None
-    trajectory = load_trajectory(args.trajectory) if args.trajectory else None
-    selected = data.select(cfg.beacons)
-    todo = plan.remaining(selected, cfg.options, truth)  # all of them unless --resume found some
-    cfg.options.model.template(data.dim)  # built once here; pool workers fork from a warm server
+
+
+def _map(
+    args: argparse.Namespace, cfg: RunConfig, plan: MapPlan, outputs: OutputPlan
+) -> MappingResult:
+    """Run ``plan`` on the executor of ``cfg``, with a progress display."""
+    import logging
+
+    from sosbox.plugin_api import ProgressDisplay, console, verbosity
+    from sosbox_range.mapping.batch import run_plan
+    from sosbox_range.parallel.executors import start_executor
 
     level = verbosity(args)
     log = logging.getLogger("sosbox.range")
-    result = None
     pool, close_pool, workers = start_executor(
         cfg.executor,
         workers=cfg.jobs if cfg.jobs_given else None,
@@ -421,69 +453,81 @@ def run(args: argparse.Namespace) -> int:
         with (
             console(level) as handler,
             ProgressDisplay(
-                log, level, total=len(todo), desc="mapping", unit="beacon", handler=handler
+                log,
+                level,
+                total=len(plan.data.beacons),
+                desc="mapping",
+                unit="beacon",
+                handler=handler,
             ) as shown,
         ):
 
             def advance(res: BeaconOutcome) -> None:
-                plan.on_result(res)
+                outputs.on_result(res)
                 shown.advance(describe_outcome(res), postfix=f"beacon {res.id} done")
                 log.debug("beacon %s: counters %s", res.id, getattr(res, "stats", {}))
 
             def on_level(beacon_id: str, report: LevelReport) -> None:
                 shown.level(report, f"beacon {beacon_id}")
 
-            if todo:
-                result = map_beacons(
-                    data,
-                    cfg.options,
-                    truth=truth,
-                    beacons=todo if plan.resumed.beacons else cfg.beacons,
-                    jobs=workers or cfg.jobs,  # a Dask cluster's workers, else --jobs
-                    executor=pool,
-                    fail_fast=cfg.fail_fast,
-                    on_result=advance,
-                    # the zooms draw the best clusters' leaves; --leaves writes the leaves
-                    keep_search=bool(args.plot) or plan.leaves,
-                    on_level=on_level,
-                )
+            return run_plan(
+                plan,
+                jobs=workers or cfg.jobs,  # a Dask cluster's workers, else --jobs
+                executor=pool,
+                fail_fast=cfg.fail_fast,
+                on_result=advance,
+                # the zooms draw the best clusters' leaves; --leaves writes the leaves
+                keep_search=bool(args.plot) or outputs.leaves,
+                on_level=on_level,
+            )
     finally:
         close_pool()
-        plan.close()
 
-    inputs = {
-        "truth": args.truth,
-        "trajectory": args.trajectory,
-        "beacons": None if cfg.beacons is None else list(cfg.beacons),
-        "jobs": cfg.jobs,
-    }
-    files: list[tuple[str, Writer]] = plan.files(result, inputs, selected.ids)
+
+def _write(
+    args: argparse.Namespace,
+    outputs: OutputPlan,
+    result: MappingResult | None,
+    inputs: dict[str, Any],
+    selected: Measurements,
+    trajectory: FloatArray | None,
+) -> None:
+    """Write ``-o`` and ``--plot`` together (neither if one fails), then standard output."""
+    from sosbox.plugin_api import ConfigError
+    from sosbox_range.output import document as output
+
+    files: list[tuple[str, Writer]] = outputs.files(result, inputs, selected.ids)
     if args.plot and result is not None:
         from sosbox_range.output.plot import save_figure
 
         positions = selected.robot_positions
         fmt = Path(args.plot).suffix.lower()[1:]
+        drawn = result
 
         def draw(fh: IO[bytes]) -> None:
-            save_figure(
-                fh, result, positions, trajectory, fmt=fmt, show_explored=args.show_explored
-            )
+            save_figure(fh, drawn, positions, trajectory, fmt=fmt, show_explored=args.show_explored)
 
         files.append((args.plot, draw))
     try:
         output.write_together(files)
     except ConfigError as exc:
-        raise plan.explain(exc) from None
-    plan.emit(result, inputs)
+        raise outputs.explain(exc) from None
+    outputs.emit(result, inputs)
+
+
+def _report(args: argparse.Namespace, outputs: OutputPlan, result: MappingResult | None) -> int:
+    """Show the table and the hint line; the exit status (1: some beacon unresolved)."""
+    from sosbox_range.output import document as output
+
     lines = []
     if result is not None:
         _warn_failed(result)
         lines.append(output.format_table(result))
-    if plan.resumed.beacons:
-        lines.append(f"{len(plan.resumed.beacons)} beacons resumed from {args.output}")
+    if outputs.resumed.beacons:
+        lines.append(f"{len(outputs.resumed.beacons)} beacons resumed from {args.output}")
     if not args.quiet:
-        plan.show(lines)
-    hint = statuses_hint(plan.statuses(result))
+        outputs.show(lines)
+    hint = statuses_hint(outputs.statuses(result))
     if hint is not None:
         print(f"sosbox: hint: {hint}", file=sys.stderr)
         return 1

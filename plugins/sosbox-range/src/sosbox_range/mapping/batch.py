@@ -31,11 +31,11 @@ from concurrent.futures import BrokenExecutor, Executor, Future, as_completed
 from functools import partial
 from typing import TYPE_CHECKING, Any
 
-from sosbox.plugin_api import ConfigError, DataError, SosboxError, make_backend
-from sosbox_range.estimators.registry import EstimateResult, get_estimator
+from sosbox.plugin_api import ConfigError, SosboxError
+from sosbox_range.estimators.registry import EstimateResult
 from sosbox_range.io.measurements import BeaconData, Measurements
-from sosbox_range.mapping.options import MapOptions, check_names
-from sosbox_range.mapping.passes import check_beacon_resolution
+from sosbox_range.mapping.options import MapOptions
+from sosbox_range.mapping.plan import MapPlan, plan_mapping
 from sosbox_range.mapping.results import (
     BeaconCallback,
     BeaconOutcome,
@@ -46,7 +46,6 @@ from sosbox_range.mapping.results import (
 )
 from sosbox_range.mapping.search import map_beacon
 from sosbox_range.mapping.status import BeaconStatus
-from sosbox_range.models.bounds import check_distinct_positions, check_enough_measurements
 from sosbox_range.parallel.workers import (
     ProcessPerTask,
     UnguardedMainError,
@@ -60,7 +59,7 @@ from sosbox_range.parallel.workers import (
 if TYPE_CHECKING:
     from sosbox.plugin_api import ProgressCallback
 
-__all__ = ["BeaconError", "map_beacons"]
+__all__ = ["BeaconError", "map_beacons", "run_plan"]
 
 
 class BeaconError(SosboxError):
@@ -70,29 +69,6 @@ class BeaconError(SosboxError):
         text, prefix = str(error), f"beacon {beacon!r}: "
         super().__init__(text if text.startswith(prefix) else prefix + text)
         self.beacon = beacon
-
-
-def _truth_for(
-    data: Measurements, truth: Mapping[str, Sequence[float]] | None, selected: bool
-) -> dict[str, tuple[float, ...] | None]:
-    if truth is None:
-        return {b.id: None for b in data.beacons}
-    if not selected:
-        extra = [k for k in truth if k not in data.ids]
-        if extra:
-            raise DataError(
-                f"truth: beacon {extra[0]!r} has no measurements in {data.source} "
-                f"(measured beacons: {', '.join(data.ids)})"
-            )
-    missing = [b for b in data.ids if b not in truth]
-    if missing:
-        raise DataError(f"truth: no position for beacon {missing[0]!r}")
-    for k in data.ids:
-        if len(truth[k]) != data.dim:
-            raise DataError(
-                f"truth: beacon {k!r} has {len(truth[k])} coordinates, the data is {data.dim}D"
-            )
-    return {b: tuple(float(v) for v in truth[b]) for b in data.ids}
 
 
 def map_beacons(
@@ -167,72 +143,73 @@ def map_beacons(
         Before any search, for invalid options or a beacon with too few
         measurements (or positions that are not distinct) for its budget.
     """
-    jobs = resolve_jobs(jobs)
+    plan = plan_mapping(data, _with_overrides(options, overrides), truth, beacons)
+    return run_plan(
+        plan,
+        jobs=resolve_jobs(jobs),
+        executor=executor,
+        on_result=on_result,
+        keep_search=keep_search,
+        on_level=on_level,
+        fail_fast=fail_fast,
+        stacklevel=3,
+    )
+
+
+def _with_overrides(options: MapOptions | None, overrides: dict[str, Any]) -> MapOptions:
+    """``options`` (the defaults if None) with the :func:`map_beacons` overrides applied."""
     opts = options or MapOptions()
-    if overrides:
-        model = overrides.pop("model", None)
-        error_bound = overrides.pop("error_bound", None)
-        if model is None and error_bound is None:
-            model = opts.model
-        opts = MapOptions.create(
-            opts.settings,
-            error_bound or 0.0,
-            overrides.pop("box", opts.box),
-            overrides.pop("method", opts.method),
-            overrides.pop("method_options", opts.method_options),
-            model=model,
-            range_scale=overrides.pop("range_scale", opts.range_scale),
-            auto_outliers=overrides.pop("auto_outliers", opts.auto_outliers),
-            **overrides,
-        )
-    check_names(opts.settings)
-    chosen = data.select(beacons)
-    truths = _truth_for(chosen, truth, selected=beacons is not None)
-    if opts.method != "sosbox":  # options of the data's dimension (x0), not per beacon
-        get_estimator(opts.method).check(opts.method_options, chosen.dim)
-    else:  # the backend and its options, built once here: every beacon uses them
-        make_backend(opts.model.template(chosen.dim), opts.settings)
-    for b in chosen.beacons:  # fail on bad input before any search runs
-        budget = 0 if opts.auto_outliers is not None else opts.settings.budget(len(b))
-        check_enough_measurements(b.id, len(b), budget, b.dim)
-        check_distinct_positions(b.id, b.positions, b.dim)
-        if opts.method == "sosbox":
-            check_beacon_resolution(b, opts, budget)
+    if not overrides:
+        return opts
+    model = overrides.pop("model", None)
+    error_bound = overrides.pop("error_bound", None)
+    if model is None and error_bound is None:
+        model = opts.model
+    return MapOptions.create(
+        opts.settings,
+        error_bound or 0.0,
+        overrides.pop("box", opts.box),
+        overrides.pop("method", opts.method),
+        overrides.pop("method_options", opts.method_options),
+        model=model,
+        range_scale=overrides.pop("range_scale", opts.range_scale),
+        auto_outliers=overrides.pop("auto_outliers", opts.auto_outliers),
+        **overrides,
+    )
+
+
+def run_plan(
+    plan: MapPlan,
+    *,
+    jobs: int = 1,
+    executor: Executor | None = None,
+    on_result: BeaconCallback | None = None,
+    keep_search: bool | None = None,
+    on_level: LevelCallback | None = None,
+    fail_fast: bool = False,
+    stacklevel: int = 2,
+) -> MappingResult:
+    """Map the beacons of a checked ``plan``: :func:`map_beacons` after its checks.
+
+    ``jobs`` is a number of processes (>= 1, resolved); ``stacklevel`` that of
+    the RuntimeWarning of a daemonic process (the caller's frame).
+    """
     started = time.perf_counter()
-    done: list[BeaconOutcome]
-    in_process = executor is None and (jobs == 1 or len(chosen.beacons) == 1)
+    n = len(plan.data.beacons)
+    in_process = executor is None and (jobs == 1 or n == 1)
     keep = in_process if keep_search is None else bool(keep_search)
     if not in_process and executor is None:
-        exit_if_bootstrapping()
-        if in_daemon():
-            warnings.warn(
-                f"jobs={jobs} in a daemonic process (e.g. a Dask task), which may not "
-                "start processes: the beacons are mapped one after another in this process",
-                RuntimeWarning,
-                stacklevel=2,
-            )
-            in_process = True
+        in_process = _cannot_start_processes(jobs, stacklevel + 1)
     if executor is not None:
-        done = _run(executor, chosen.beacons, opts, truths, on_result, keep, fail_fast)
+        done = _run(executor, plan, on_result, keep, fail_fast)
     elif in_process:
-        done = []
-        for b in chosen.beacons:
-            progress = None if on_level is None else partial(on_level, b.id)
-            done.append(_in_process(b, opts, truths[b.id], keep, fail_fast, progress))
-            if on_result is not None:
-                on_result(done[-1])
+        done = _run_here(plan, on_result, keep, fail_fast, on_level)
     else:
-        pool = ProcessPerTask(jobs)
-        try:
-            done = _run(pool, chosen.beacons, opts, truths, on_result, keep, fail_fast)
-        except BaseException:
-            pool.stop()
-            raise
-        pool.shutdown()
+        done = _run_in_pool(jobs, plan, on_result, keep, fail_fast)
     return MappingResult(
-        source=data.source,
-        dim=data.dim,
-        options=opts,
+        source=plan.source,
+        dim=plan.dim,
+        options=plan.options,
         beacons=tuple(done),
         total=sum(r.elapsed for r in done),
         wall=time.perf_counter() - started,
@@ -240,11 +217,60 @@ def map_beacons(
     )
 
 
+def _cannot_start_processes(jobs: int, stacklevel: int) -> bool:
+    """Whether this (daemonic) process may not start workers; stop a bootstrapping child."""
+    exit_if_bootstrapping()
+    if not in_daemon():
+        return False
+    warnings.warn(
+        f"jobs={jobs} in a daemonic process (e.g. a Dask task), which may not "
+        "start processes: the beacons are mapped one after another in this process",
+        RuntimeWarning,
+        stacklevel=stacklevel + 1,
+    )
+    return True
+
+
+def _run_here(
+    plan: MapPlan,
+    on_result: BeaconCallback | None,
+    keep_search: bool,
+    fail_fast: bool,
+    on_level: LevelCallback | None,
+) -> list[BeaconOutcome]:
+    """Map the beacons one after another in this process."""
+    done: list[BeaconOutcome] = []
+    for b in plan.data.beacons:
+        progress = None if on_level is None else partial(on_level, b.id)
+        done.append(
+            _in_process(b, plan.options, plan.truths[b.id], keep_search, fail_fast, progress)
+        )
+        if on_result is not None:
+            on_result(done[-1])
+    return done
+
+
+def _run_in_pool(
+    jobs: int,
+    plan: MapPlan,
+    on_result: BeaconCallback | None,
+    keep_search: bool,
+    fail_fast: bool,
+) -> list[BeaconOutcome]:
+    """Map the beacons in ``jobs`` worker processes, a process per beacon."""
+    pool = ProcessPerTask(jobs)
+    try:
+        done = _run(pool, plan, on_result, keep_search, fail_fast)
+    except BaseException:
+        pool.stop()
+        raise
+    pool.shutdown()
+    return done
+
+
 def _run(
     executor: Executor,
-    beacons: Sequence[BeaconData],
-    options: MapOptions,
-    truths: Mapping[str, tuple[float, ...] | None],
+    plan: MapPlan,
     on_result: BeaconCallback | None,
     keep_search: bool,
     fail_fast: bool = False,
@@ -255,10 +281,11 @@ def _run(
     or a task's error with ``fail_fast``) the tasks not started yet are
     cancelled before it propagates.
     """
+    beacons, options = plan.data.beacons, plan.options
     tasks: dict[Future[BeaconOutcome], int] = {}
     try:
         for k, b in enumerate(beacons):
-            tasks[executor.submit(_map_task, b, options, truths[b.id], keep_search)] = k
+            tasks[executor.submit(_map_task, b, options, plan.truths[b.id], keep_search)] = k
         results: list[BeaconOutcome | None] = [None] * len(beacons)
         for future in as_completed(tasks):
             k = tasks[future]

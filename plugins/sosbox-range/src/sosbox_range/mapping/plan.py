@@ -1,0 +1,124 @@
+"""The checked plan of a mapping: the options, the beacons and their truth, checked once.
+
+:func:`plan_mapping` checks everything that can be checked before a search
+(registry names, the box's dimension, the method's options, the backend and
+its options, each beacon's measurements and resolution); what runs a
+:class:`MapPlan` (:func:`~sosbox_range.mapping.batch.run_plan`) trusts it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+
+from sosbox.plugin_api import ConfigError, DataError, make_backend
+from sosbox_range.estimators.registry import get_estimator
+from sosbox_range.io.measurements import BeaconData, Measurements
+from sosbox_range.mapping.options import MapOptions, check_names
+from sosbox_range.mapping.passes import check_beacon_resolution
+from sosbox_range.models.bounds import check_distinct_positions, check_enough_measurements
+
+__all__ = ["MapPlan", "plan_mapping"]
+
+
+@dataclass(frozen=True)
+class MapPlan:
+    """A mapping checked before any search (built by :func:`plan_mapping`).
+
+    Attributes
+    ----------
+    source, dim
+        The measurements' source and dimension.
+    options
+        The mapping options.
+    data
+        The beacons to map, in order.
+    truths
+        Each mapped beacon's true position (None: not given).
+    """
+
+    source: str
+    dim: int
+    options: MapOptions
+    data: Measurements
+    truths: Mapping[str, tuple[float, ...] | None]
+
+    def only(self, ids: Sequence[str]) -> MapPlan:
+        """The plan of the beacons ``ids`` of this one (checked already)."""
+        keep = [str(i) for i in ids]
+        return replace(self, data=self.data.select(keep), truths={i: self.truths[i] for i in keep})
+
+
+def plan_mapping(
+    data: Measurements,
+    options: MapOptions | None = None,
+    truth: Mapping[str, Sequence[float]] | None = None,
+    beacons: Sequence[str] | None = None,
+    labels: Mapping[str, str] | None = None,
+) -> MapPlan:
+    """Check a mapping of ``data`` (the beacons ``beacons``, all if None) before any search.
+
+    ``labels`` name the options in messages (e.g. ``{"backend": "--backend",
+    "box": "--box"}``).  The backend is built once here (a sosbox method), so
+    pool workers started afterwards fork from a process that has built it.
+
+    Raises
+    ------
+    ConfigError, DataError
+        For invalid options, a truth that does not fit, or a beacon with too
+        few measurements (or positions that are not distinct) for its budget.
+    """
+    opts = options or MapOptions()
+    check_names(opts.settings, labels)
+    _check_box(opts, data, (labels or {}).get("box"))
+    chosen = data.select(beacons)
+    truths = _truth_for(chosen, truth, selected=beacons is not None)
+    if opts.method != "sosbox":  # options of the data's dimension (x0), not per beacon
+        get_estimator(opts.method).check(opts.method_options, chosen.dim)
+    else:
+        make_backend(opts.model.template(chosen.dim), opts.settings)
+    for b in chosen.beacons:
+        _check_beacon(b, opts)
+    return MapPlan(data.source, data.dim, opts, chosen, truths)
+
+
+def _check_box(options: MapOptions, data: Measurements, label: str | None) -> None:
+    """Refuse a given box of another dimension than the measurements'."""
+    if options.box is None or len(options.box[0]) == data.dim or label is None:
+        return  # without a label, each beacon's search says it (naming the beacon)
+    raise ConfigError(
+        f"{label}: {2 * len(options.box[0])} numbers given but "
+        f"{data.source} is {data.dim}D ({2 * data.dim} numbers needed)"
+    )
+
+
+def _check_beacon(beacon: BeaconData, options: MapOptions) -> None:
+    """Refuse a beacon that cannot be searched with its budget or at its resolution."""
+    budget = 0 if options.auto_outliers is not None else options.settings.budget(len(beacon))
+    check_enough_measurements(beacon.id, len(beacon), budget, beacon.dim)
+    check_distinct_positions(beacon.id, beacon.positions, beacon.dim)
+    if options.method == "sosbox":
+        check_beacon_resolution(beacon, options, budget)
+
+
+def _truth_for(
+    data: Measurements, truth: Mapping[str, Sequence[float]] | None, selected: bool
+) -> dict[str, tuple[float, ...] | None]:
+    if truth is None:
+        return {b.id: None for b in data.beacons}
+    if not selected:
+        extra = [k for k in truth if k not in data.ids]
+        if extra:
+            raise DataError(
+                f"truth: beacon {extra[0]!r} has no measurements in {data.source} "
+                f"(measured beacons: {', '.join(data.ids)})"
+            )
+    missing = [b for b in data.ids if b not in truth]
+    if missing:
+        raise DataError(f"truth: no position for beacon {missing[0]!r}")
+    for k in data.ids:
+        if len(truth[k]) != data.dim:
+            raise DataError(
+                f"truth: beacon {k!r} has {len(truth[k])} coordinates, the data is {data.dim}D"
+            )
+    return {b: tuple(float(v) for v in truth[b]) for b in data.ids}
