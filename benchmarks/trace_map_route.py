@@ -8,7 +8,9 @@ function is counted once (a loop over the rows of a file is one visit; a check
 made again elsewhere counts again), and nothing run by an import.  The files of those calls, in
 order, with consecutive calls in one file merged, are the *stays*; a stay in a
 file visited before is a *return*.  Generated code (dataclass ``__init__``),
-comprehensions and lambdas are left out: they run in the file of their caller.
+comprehensions and lambdas are left out (they run in the file of their
+caller), and so are property getters (attribute reads) and the lazy attributes
+of ``sosbox.plugin_api`` (run by an import).
 
     .venv/bin/python benchmarks/trace_map_route.py             # this checkout
     .venv/bin/python benchmarks/trace_map_route.py --rev 9b537af  # and a commit's
@@ -43,6 +45,13 @@ def _ours(frame: FrameType | None) -> bool:
     return frame is not None and _module(frame).split(".")[0] in PACKAGES
 
 
+def _is_property(frame: FrameType) -> bool:
+    """Whether ``frame`` runs a property getter (an attribute read, not a call)."""
+    owner, _, name = frame.f_code.co_qualname.rpartition(".")
+    cls = frame.f_globals.get(owner) if owner and "." not in owner else None
+    return isinstance(getattr(cls, name, None) if cls is not None else None, property)
+
+
 def _importing(frame: FrameType) -> bool:
     """Whether ``frame`` runs for an import (a module body up its stack)."""
     up: FrameType | None = frame.f_back
@@ -71,7 +80,9 @@ def trace(args: list[str]) -> list[str]:
         edge = (None if caller is None else caller.f_code, code)
         if not state["on"] or edge in seen or not _ours(frame) or code.co_name in SKIPPED:
             return
-        if code.co_filename.startswith("<") or _importing(frame):
+        if code.co_filename.startswith("<") or module == "sosbox.lazy" or _importing(frame):
+            return
+        if _is_property(frame):
             return
         seen.add(edge)
         is_run = module == "sosbox_range.cli.map_command" and code.co_name == "run"

@@ -363,14 +363,14 @@ def _oom_for(beacon_id: str, monkeypatch: pytest.MonkeyPatch) -> None:
     import sosbox_range.mapping.batch as mapping
 
     _fork_workers(monkeypatch)
-    real = mapping.map_beacon
+    real = mapping.map_checked
 
     def killed(beacon: Any, options: Any, truth: Any) -> Any:
         if beacon.id == beacon_id:
             os.kill(os.getpid(), signal.SIGKILL)
         return real(beacon, options, truth)
 
-    monkeypatch.setattr(mapping, "map_beacon", killed)
+    monkeypatch.setattr(mapping, "map_checked", killed)
 
 
 def test_a_killed_worker_fails_its_beacon_and_keeps_the_others(
@@ -405,7 +405,7 @@ def test_an_interrupt_stops_the_workers_at_once(data2d: tuple[Path, Path]) -> No
     import sosbox_range.mapping.batch as mapping
     from sosbox_range.io.measurements import load_measurements
 
-    real = mapping.map_beacon
+    real = mapping.map_checked
 
     def slow(beacon: Any, options: Any, truth: Any) -> Any:
         if beacon.id != "A":
@@ -419,7 +419,7 @@ def test_an_interrupt_stops_the_workers_at_once(data2d: tuple[Path, Path]) -> No
     started = time.monotonic()
     with pytest.MonkeyPatch.context() as mp:
         _fork_workers(mp)
-        mp.setattr(mapping, "map_beacon", slow)
+        mp.setattr(mapping, "map_checked", slow)
         with pytest.raises(KeyboardInterrupt):
             mapping.map_beacons(data, jobs=3, on_result=interrupt, min_size=0.5)
     assert time.monotonic() - started < 60
@@ -461,7 +461,7 @@ def test_with_fail_fast_a_worker_error_is_one_line_and_stops_the_other_workers(
             raise DataError(f"beacon {beacon.id!r}: broken")
         time.sleep(120)
 
-    monkeypatch.setattr(mapping, "map_beacon", fails_or_hangs)
+    monkeypatch.setattr(mapping, "map_checked", fails_or_hangs)
     started = time.monotonic()
     out = tmp_path / "r.json"
     argv = ["map", str(data2d[0]), "--jobs", "3", "--fail-fast", "-o", str(out), "--quiet"]

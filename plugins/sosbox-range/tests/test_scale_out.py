@@ -356,14 +356,14 @@ def test_the_cli_records_an_error_and_exits_1_with_the_hint(
     from sosbox.cli.main import main
 
     ranges, _ = GEN.write(GEN.generate(3, seed=3), tmp_path / "data")
-    real = mapping.map_beacon
+    real = mapping.map_checked
 
     def broken(beacon: Any, options: Any, truth: Any, *progress: Any) -> Any:
         if beacon.id == "1":
             raise DataError("beacon '1': its ranges are broken")
         return real(beacon, options, truth, *progress)
 
-    monkeypatch.setattr(mapping, "map_beacon", broken)
+    monkeypatch.setattr(mapping, "map_checked", broken)
     out = tmp_path / "r.json"
     argv = ["map", str(ranges), "--error-bound", "0.5", "--outliers", "0.2", "-o", str(out)]
     assert main([*argv, "--quiet"]) == 1

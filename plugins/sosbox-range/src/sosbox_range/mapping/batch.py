@@ -44,7 +44,7 @@ from sosbox_range.mapping.results import (
     MappingResult,
     summary,
 )
-from sosbox_range.mapping.search import map_beacon
+from sosbox_range.mapping.search import map_checked
 from sosbox_range.mapping.status import BeaconStatus
 from sosbox_range.parallel.workers import (
     ProcessPerTask,
@@ -306,15 +306,15 @@ def _map_task(
     keep_search: bool,
     progress: ProgressCallback | None = None,
 ) -> BeaconOutcome:
-    """One beacon's task: :func:`map_beacon`, then :func:`summary` unless ``keep_search``.
+    """One beacon's task: :func:`map_checked`, then :func:`summary` unless ``keep_search``.
 
     ``progress`` is given in this process only; a worker's task calls
-    :func:`map_beacon` with the three arguments it always had.
+    :func:`map_checked` with three arguments.
     """
     if progress is None:
-        result = map_beacon(beacon, options, truth)
+        result = map_checked(beacon, options, truth)
     else:
-        result = map_beacon(beacon, options, truth, progress)
+        result = map_checked(beacon, options, truth, progress)
     return result if keep_search else summary(result)
 
 

@@ -32,6 +32,7 @@ if TYPE_CHECKING:
 __all__ = [
     "as_truth",
     "check_beacon_resolution",
+    "check_measurements",
     "position_clusters",
     "scaled",
     "search_pass",
@@ -83,6 +84,19 @@ def _searched(
     return lo, hi, recentre(theta, model.axes(dim, theta.shape[1]), lo[:dim], hi[:dim])
 
 
+def check_measurements(beacon: BeaconData, options: MapOptions) -> int:
+    """Refuse a beacon with too few measurements for its budget, or positions not distinct.
+
+    Returns the budget checked (0 with ``options.auto_outliers``: every pass
+    of the tuned budget leaves ``dim + 1`` ranges, see
+    :func:`~sosbox_range.mapping.budget.first_pass_budgets`).
+    """
+    budget = 0 if options.auto_outliers is not None else options.settings.budget(len(beacon))
+    check_enough_measurements(beacon.id, len(beacon), budget, beacon.dim)
+    check_distinct_positions(beacon.id, beacon.positions, beacon.dim)
+    return budget
+
+
 def check_beacon_resolution(beacon: BeaconData, options: MapOptions, budget: int) -> None:
     """Refuse, before any search, a resolution finer than the floating-point grid of its box."""
     data = scaled(beacon, options.range_scale)
@@ -103,12 +117,13 @@ def search_pass(
     progress: ProgressCallback | None = None,
     run: Callable[..., SearchResult] = search,
 ) -> BeaconResult:
-    """One search of ``beacon`` with ``opts.model`` and ``settings`` as given, by ``run``."""
+    """One search of ``beacon`` with ``opts.model`` and ``settings`` as given, by ``run``.
+
+    The beacon is trusted: :func:`check_measurements` has passed.
+    """
     model = opts.model
     n, dim = len(beacon), beacon.dim
     budget = settings.budget(n)
-    check_enough_measurements(beacon.id, n, budget, dim)
-    check_distinct_positions(beacon.id, beacon.positions, dim)
     lo, hi, local = _searched(beacon, opts, budget)
     name = model.family(dim)
     local_lo, local_hi = model.with_unknowns(local.lo, local.hi)

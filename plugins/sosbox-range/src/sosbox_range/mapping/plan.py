@@ -15,8 +15,7 @@ from sosbox.plugin_api import ConfigError, DataError, make_backend
 from sosbox_range.estimators.registry import get_estimator
 from sosbox_range.io.measurements import BeaconData, Measurements
 from sosbox_range.mapping.options import MapOptions, check_names
-from sosbox_range.mapping.passes import check_beacon_resolution
-from sosbox_range.models.bounds import check_distinct_positions, check_enough_measurements
+from sosbox_range.mapping.passes import check_beacon_resolution, check_measurements
 
 __all__ = ["MapPlan", "plan_mapping"]
 
@@ -94,9 +93,7 @@ def _check_box(options: MapOptions, data: Measurements, label: str | None) -> No
 
 def _check_beacon(beacon: BeaconData, options: MapOptions) -> None:
     """Refuse a beacon that cannot be searched with its budget or at its resolution."""
-    budget = 0 if options.auto_outliers is not None else options.settings.budget(len(beacon))
-    check_enough_measurements(beacon.id, len(beacon), budget, beacon.dim)
-    check_distinct_positions(beacon.id, beacon.positions, beacon.dim)
+    budget = check_measurements(beacon, options)
     if options.method == "sosbox":
         check_beacon_resolution(beacon, options, budget)
 

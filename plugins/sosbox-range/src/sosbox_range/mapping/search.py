@@ -12,13 +12,18 @@ from sosbox_range.estimators.registry import Start, get_estimator
 from sosbox_range.io.measurements import BeaconData
 from sosbox_range.mapping.budget import search_tuned
 from sosbox_range.mapping.options import MapOptions
-from sosbox_range.mapping.passes import scaled, search_pass, with_model_resolution
+from sosbox_range.mapping.passes import (
+    check_measurements,
+    scaled,
+    search_pass,
+    with_model_resolution,
+)
 from sosbox_range.mapping.results import BeaconOutcome, BeaconResult
 
 if TYPE_CHECKING:
     from sosbox.plugin_api import ProgressCallback
 
-__all__ = ["map_beacon", "search_beacon", "search_beacon_split"]
+__all__ = ["map_beacon", "map_checked", "search_beacon", "search_beacon_split"]
 
 
 def search_beacon(
@@ -43,11 +48,22 @@ def search_beacon(
         If the initial box does not have ``dim`` axes, or a setting is invalid.
     """
     opts = options or MapOptions()
-    data = scaled(beacon, opts.range_scale)
-    settings = with_model_resolution(opts.settings, opts.model, data.dim)
-    if opts.auto_outliers is None:
-        return search_pass(data, opts, settings, truth, progress)
-    return search_tuned(data, opts, settings, truth, progress)
+    check_measurements(beacon, opts)
+    return _search_checked(beacon, opts, truth, progress)
+
+
+def _search_checked(
+    beacon: BeaconData,
+    options: MapOptions,
+    truth: Sequence[float] | None,
+    progress: ProgressCallback | None = None,
+) -> BeaconResult:
+    """:func:`search_beacon` of a beacon already checked (:func:`check_measurements`)."""
+    data = scaled(beacon, options.range_scale)
+    settings = with_model_resolution(options.settings, options.model, data.dim)
+    if options.auto_outliers is None:
+        return search_pass(data, options, settings, truth, progress)
+    return search_tuned(data, options, settings, truth, progress)
 
 
 def search_beacon_split(
@@ -70,6 +86,7 @@ def search_beacon_split(
     the first.  ``elapsed`` is wall time.
     """
     opts = options or MapOptions()
+    check_measurements(beacon, opts)
     data = scaled(beacon, opts.range_scale)
     settings = with_model_resolution(opts.settings, opts.model, data.dim)
 
@@ -93,7 +110,7 @@ def _search_start(
 ) -> Start:
     """The start of a refining estimator: the centre of the sosbox box, else Trilat."""
     sosbox_options = replace(options, method="sosbox", method_options={})
-    first = search_beacon(beacon, sosbox_options, truth, progress)
+    first = _search_checked(beacon, sosbox_options, truth, progress)
     if first.estimate is not None:
         point, origin = first.estimate, "sosbox box centre"
     else:
@@ -125,10 +142,28 @@ def map_beacon(
         As :func:`search_beacon`; ConfigError for an invalid method option.
     """
     opts = options or MapOptions()
-    if opts.method == "sosbox":
-        return search_beacon(beacon, opts, truth, progress)
-    estimator = get_estimator(opts.method)
+    if opts.method == "sosbox" or _starts_from_sosbox(opts):
+        check_measurements(beacon, opts)
+    return map_checked(beacon, opts, truth, progress)
+
+
+def map_checked(
+    beacon: BeaconData,
+    options: MapOptions,
+    truth: Sequence[float] | None = None,
+    progress: ProgressCallback | None = None,
+) -> BeaconOutcome:
+    """:func:`map_beacon` of a beacon of a checked plan (:mod:`sosbox_range.mapping.plan`)."""
+    if options.method == "sosbox":
+        return _search_checked(beacon, options, truth, progress)
     start = None
-    if estimator.refines and "x0" not in opts.method_options:
-        start = _search_start(beacon, opts, truth, progress)
-    return estimator.estimate(scaled(beacon, opts.range_scale), opts.method_options, truth, start)
+    if _starts_from_sosbox(options):
+        start = _search_start(beacon, options, truth, progress)
+    data = scaled(beacon, options.range_scale)
+    return get_estimator(options.method).estimate(data, options.method_options, truth, start)
+
+
+def _starts_from_sosbox(options: MapOptions) -> bool:
+    """Whether the estimator of ``options`` starts from the sosbox box (no ``x0`` given)."""
+    estimator = get_estimator(options.method)
+    return estimator.refines and "x0" not in options.method_options
