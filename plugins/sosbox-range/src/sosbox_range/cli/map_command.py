@@ -7,13 +7,12 @@ imported at module level; the work happens in :func:`run`.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from sosbox.plugin_api import CliCommand, LevelReport, Writer
-    from sosbox_range.cli.map_config import ModelFlags, RunConfig
+    from sosbox_range.cli.map_config import RunConfig
     from sosbox_range.io.measurements import FloatArray, Measurements
     from sosbox_range.mapping.plan import MapPlan
     from sosbox_range.mapping.results import BeaconOutcome, MappingResult
@@ -137,9 +136,14 @@ def _add_output_flags(p: argparse.ArgumentParser) -> None:
 
 def configure(p: argparse.ArgumentParser) -> None:
     """Add the arguments of ``sosbox map``."""
-    from sosbox.plugin_api import add_search_flags, add_verbosity_flags, float_flag, int_flag
-
     p.epilog = EXAMPLES
+    _add_input_flags(p)
+    _add_search_flags(p)
+    _add_run_flags(p)
+
+
+def _add_input_flags(p: argparse.ArgumentParser) -> None:
+    """The input files and the outputs (``-o``, ``--plot``)."""
     p.add_argument(
         "measurements",
         metavar="MEASUREMENTS.csv",
@@ -180,6 +184,12 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="--plot: also draw every box the searches evaluated (records them: slower) "
         "(default: off)",
     )
+
+
+def _add_search_flags(p: argparse.ArgumentParser) -> None:
+    """The ``search`` group: method, model, box, beacons, outliers, the shared search flags."""
+    from sosbox.plugin_api import add_search_flags, float_flag
+
     g = p.add_argument_group("search")
     g.add_argument(
         "--method",
@@ -216,6 +226,12 @@ def configure(p: argparse.ArgumentParser) -> None:
         "c_min + ceil(K sqrt(c_min + 1)) (K default 4) (default: 0.0)",
     )
     add_search_flags(g, include=[f for f in _FIELDS if f != "outlier_fraction"], help=_SEARCH_HELP)
+
+
+def _add_run_flags(p: argparse.ArgumentParser) -> None:
+    """The ``run`` group: config file, jobs, executor, fail-fast, verbosity."""
+    from sosbox.plugin_api import add_verbosity_flags, int_flag
+
     r = p.add_argument_group("run")
     r.add_argument(
         "--config",
@@ -291,61 +307,6 @@ def check_outputs(args: argparse.Namespace) -> None:
         raise ConfigError("--show-explored draws into the figure: give --plot FILE too")
 
 
-def _warn_outside_span(data: Measurements, trajectory: str | None) -> None:
-    """One warning line for the ranges refused outside the trajectory's time span."""
-    from sosbox_range.io.measurements import seconds
-
-    if data.outside_span and data.span is not None:
-        total = data.n_measurements + data.outside_span
-        print(
-            f"sosbox: warning: {data.outside_span} of {total} ranges lie outside the time span "
-            f"of {trajectory} (t = {seconds(data.span[0])} to {seconds(data.span[1])} s) "
-            "and are not used",
-            file=sys.stderr,
-        )
-
-
-def _warn_failed(result: MappingResult) -> None:
-    for b in result.beacons:
-        if b.status == "failed":
-            print(f"sosbox: warning: beacon {b.id!r} failed: {b.message}", file=sys.stderr)
-        elif b.status == "error":
-            print(f"sosbox: warning: beacon {b.id!r}: error: {b.message}", file=sys.stderr)
-
-
-#: Statuses of a beacon without a resolved box, each with what to try.
-_UNRESOLVED = {
-    "empty": "raise --error-bound, tolerate more outliers (--outliers 0.2, or --outliers auto), "
-    "or try --model scale if the ranges read long or short",
-    "dead_end": "raise --error-bound or --outliers, or allow a larger --min-size",
-    "unfinished": "raise --max-boxes or --time-budget, or allow a larger --min-size",
-    "failed": "use fewer --jobs or a larger --min-size (a worker died, e.g. out of memory)",
-    "error": "see the beacon's message (its search raised; --fail-fast stops at the first)",
-}
-
-
-def unresolved_hint(result: MappingResult) -> str | None:
-    """One line for the beacons left without a resolved box, and what to try; None if none.
-
-    Exit status 1 goes with it: the results are written, but some beacon has
-    no answer (``empty``, ``dead_end``, ``unfinished``, ``failed`` or ``error``).
-    """
-    return statuses_hint([(b.id, b.status) for b in result.beacons])
-
-
-def statuses_hint(statuses: list[tuple[str, str]]) -> str | None:
-    """:func:`unresolved_hint` from ``(id, status)`` pairs (resumed beacons included)."""
-    parts = []
-    for status, advice in _UNRESOLVED.items():
-        ids = [i for i, s in statuses if s == status]
-        if ids:
-            parts.append(f"{status}: beacon{'s' * (len(ids) > 1)} {', '.join(ids)}: {advice}")
-    if not parts:
-        return None
-    n = sum(s in _UNRESOLVED for _, s in statuses)
-    return f"{n} of {len(statuses)} beacons have no resolved box; " + "; ".join(parts)
-
-
 #: The names of the map options in messages: their flags.
 _LABELS = {
     "backend": "--backend",
@@ -357,22 +318,25 @@ _LABELS = {
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``sosbox map``; returns the exit status (errors raise SosboxError)."""
+    from sosbox_range.cli.map_config import flag_values, resolve_args
+    from sosbox_range.cli.map_report import report, warn_outside_span
     from sosbox_range.io.measurements import load_measurements, load_trajectory, load_truth
     from sosbox_range.mapping.plan import plan_mapping
     from sosbox_range.output.plan import OutputPlan
 
     check_outputs(args)
     outputs = OutputPlan.from_args(args)
-    flags = _flag_values(args)
+    flags = flag_values(args)
     data = load_measurements(args.measurements, trajectory=args.trajectory)
-    _warn_outside_span(data, args.trajectory)
-    cfg = _resolve(args, flags, data.dim)
+    warn_outside_span(data, args.trajectory)
+    cfg = resolve_args(args, flags, data.dim)
     truth = load_truth(args.truth, data.dim) if args.truth else None
     trajectory = load_trajectory(args.trajectory) if args.trajectory else None
     plan = plan_mapping(data, cfg.options, truth, cfg.beacons, _LABELS)
     todo = outputs.remaining(plan.data, cfg.options, truth)  # all unless --resume found some
     try:
-        result = _map(args, cfg, plan.only(todo), outputs) if todo else None
+        mapped = plan.only(todo) if outputs.resumed.beacons else plan
+        result = _map(args, cfg, mapped, outputs) if todo else None
     finally:
         outputs.close()
     inputs = {
@@ -382,53 +346,7 @@ def run(args: argparse.Namespace) -> int:
         "jobs": cfg.jobs,
     }
     _write(args, outputs, result, inputs, plan.data, trajectory)
-    return _report(args, outputs, result)
-
-
-def _flag_values(args: argparse.Namespace) -> tuple[dict[str, Any], ModelFlags, float | None]:
-    """The Settings flags, the model flags and ``K`` of ``--outliers auto:K``."""
-    from sosbox.plugin_api import settings_overrides
-    from sosbox_range.cli.map_config import ModelFlags, parse_outliers
-
-    fraction, auto_k = (
-        (None, None) if args.outliers_spec is None else parse_outliers(args.outliers_spec)
-    )
-    model_flags = ModelFlags(
-        args.model, args.scale_interval, args.scale, args.scale_resolution, args.calibration
-    )
-    settings_flags = {
-        **settings_overrides(args),
-        "outlier_fraction": fraction,
-        "record_explored": True if args.show_explored else None,
-    }
-    return settings_flags, model_flags, auto_k
-
-
-def _resolve(
-    args: argparse.Namespace,
-    flags: tuple[dict[str, Any], ModelFlags, float | None],
-    dim: int,
-) -> RunConfig:
-    """The run's options: defaults < ``--config`` < flags (:func:`~.map_config.resolve`)."""
-    from sosbox_range.cli.map_config import resolve
-
-    settings_flags, model_flags, auto_k = flags
-    return resolve(
-        settings_flags,
-        args.config,
-        error_bound=args.error_bound,
-        box=args.box,
-        jobs=args.jobs,
-        beacons=args.beacon,
-        method=args.method,
-        model=model_flags,
-        auto_outliers=auto_k,
-        dim=dim,
-        executor=args.executor,
-        scheduler=args.scheduler,
-        fail_fast=args.fail_fast or None,
-        connect_timeout=args.connect_timeout,
-    )
+    return report(args, outputs, result)
 
 
 def _map(
@@ -513,25 +431,6 @@ def _write(
     except ConfigError as exc:
         raise outputs.explain(exc) from None
     outputs.emit(result, inputs)
-
-
-def _report(args: argparse.Namespace, outputs: OutputPlan, result: MappingResult | None) -> int:
-    """Show the table and the hint line; the exit status (1: some beacon unresolved)."""
-    from sosbox_range.output import document as output
-
-    lines = []
-    if result is not None:
-        _warn_failed(result)
-        lines.append(output.format_table(result))
-    if outputs.resumed.beacons:
-        lines.append(f"{len(outputs.resumed.beacons)} beacons resumed from {args.output}")
-    if not args.quiet:
-        outputs.show(lines)
-    hint = statuses_hint(outputs.statuses(result))
-    if hint is not None:
-        print(f"sosbox: hint: {hint}", file=sys.stderr)
-        return 1
-    return 0
 
 
 def command() -> CliCommand:

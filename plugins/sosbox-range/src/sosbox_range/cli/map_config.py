@@ -31,7 +31,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sosbox.plugin_api import (
     FLAG_FOR,
@@ -44,6 +44,7 @@ from sosbox.plugin_api import (
     normal,
     parse_float,
     positive,
+    settings_overrides,
     syntax_note,
     unknown_name,
 )
@@ -53,14 +54,19 @@ from sosbox_range.mapping.options import METHODS, MapOptions
 from sosbox_range.models.range_models import BoundedError, ExactRange, RangeModel, ScaledRange
 from sosbox_range.parallel.executors import CONNECT_TIMEOUT
 
+if TYPE_CHECKING:
+    import argparse
+
 __all__ = [
     "FLAG_FOR",
     "MAP_KEYS",
     "MODEL_NAMES",
     "ModelFlags",
     "RunConfig",
+    "flag_values",
     "parse_outliers",
     "resolve",
+    "resolve_args",
 ]
 
 MAP_KEYS = (
@@ -306,49 +312,17 @@ def resolve(
     holds the model flags, ``auto_outliers`` the ``K`` of ``--outliers
     auto:K``; ``dim`` is the measurements' (for a calibration file).
     """
-    settings = Settings()
-    extra: dict[str, Any] = {}
-    if config_file is not None:
-        search, sections = load_toml(config_file, sections=["map"])
-        settings = Settings.from_mapping(search, source=str(config_file))
-        extra = sections.get("map", {})
-        unknown = sorted(set(extra) - set(MAP_KEYS))
-        if unknown:
-            head = f"{config_file}: unknown [map] option {unknown[0]!r}"
-            rest = f"valid: {', '.join(MAP_KEYS)}"
-            raise ConfigError(unknown_name(head, unknown[0], MAP_KEYS, rest))
+    settings, extra = _read_config(config_file)
     settings = apply_overrides(settings, flags)
     check_backend_options(settings)
     src = f"{config_file} [map]"
-    e = 0.0
-    if "error_bound" in extra:
-        e = _error_bound(extra["error_bound"], src)
-    if error_bound is not None:
-        e = _error_bound(error_bound, "--error-bound")
-    corners: Any = None
-    box_source = "--box"
-    if "box" in extra:
-        corners, box_source = _box_from_toml(extra["box"], src), src
-    if box is not None:
-        corners, box_source = _box_from_numbers(box, "--box"), "--box"
+    e = _error_bound_of(extra, src, error_bound)
+    corners, box_source = _box_of(extra, src, box)
     n_jobs = _jobs(extra.get("jobs", 1), src)
     if jobs is not None:
         n_jobs = _jobs(jobs, "--jobs")
-    chosen = extra.get("beacons")
-    if chosen is not None and (
-        not isinstance(chosen, list) or not all(isinstance(b, str | int) for b in chosen)
-    ):
-        raise ConfigError(f"{src}: beacons must be a list of ids, got {chosen!r}")
-    if beacons is not None:
-        chosen = list(beacons)
-    chosen_method = extra.get("method", "sosbox")
-    method_source = src
-    if method is not None:
-        chosen_method, method_source = method, "--method"
-    if not isinstance(chosen_method, str) or chosen_method not in METHODS:
-        head = f"{method_source}: unknown method {chosen_method!r}"
-        rest = f"choose from {', '.join(METHODS)}"
-        raise ConfigError(unknown_name(head, chosen_method, METHODS, rest))
+    ids = _beacons_of(extra, src, beacons)
+    chosen_method = _method_of(extra, src, method)
     chosen_model, scale = _model(model or ModelFlags(), extra, src, e, dim)
     options = _make_options(
         settings,
@@ -360,15 +334,130 @@ def resolve(
         range_scale=scale,
         auto_outliers=auto_outliers,
     )
-    ids = None if chosen is None else tuple(str(b) for b in chosen)
+    timeout = _timeout_of(extra, src, connect_timeout)
     run = _run_options(extra, src, executor, scheduler, fail_fast)
-    jobs_given = jobs is not None or "jobs" in extra
+    return RunConfig(
+        options,
+        n_jobs,
+        ids,
+        *run,
+        jobs_given=jobs is not None or "jobs" in extra,
+        connect_timeout=timeout,
+    )
+
+
+def _read_config(config_file: str | Path | None) -> tuple[Settings, dict[str, Any]]:
+    """The search settings and the ``[map]`` table of ``config_file`` (defaults if None)."""
+    if config_file is None:
+        return Settings(), {}
+    search, sections = load_toml(config_file, sections=["map"])
+    settings = Settings.from_mapping(search, source=str(config_file))
+    extra = sections.get("map", {})
+    unknown = sorted(set(extra) - set(MAP_KEYS))
+    if unknown:
+        head = f"{config_file}: unknown [map] option {unknown[0]!r}"
+        rest = f"valid: {', '.join(MAP_KEYS)}"
+        raise ConfigError(unknown_name(head, unknown[0], MAP_KEYS, rest))
+    return settings, extra
+
+
+def _error_bound_of(extra: Mapping[str, Any], src: str, flag: float | None) -> float:
+    """The error bound: ``--error-bound`` over the file's, else 0."""
+    e = 0.0
+    if "error_bound" in extra:
+        e = _error_bound(extra["error_bound"], src)
+    if flag is not None:
+        e = _error_bound(flag, "--error-bound")
+    return e
+
+
+def _box_of(extra: Mapping[str, Any], src: str, flag: Sequence[float] | None) -> tuple[Any, str]:
+    """The box's corners (None: the default box) and where they were given."""
+    corners: Any = None
+    box_source = "--box"
+    if "box" in extra:
+        corners, box_source = _box_from_toml(extra["box"], src), src
+    if flag is not None:
+        corners, box_source = _box_from_numbers(flag, "--box"), "--box"
+    return corners, box_source
+
+
+def _beacons_of(
+    extra: Mapping[str, Any], src: str, flag: Sequence[str] | None
+) -> tuple[str, ...] | None:
+    """The beacon ids to map (None: every beacon): ``--beacon`` over the file's list."""
+    chosen = extra.get("beacons")
+    if chosen is not None and (
+        not isinstance(chosen, list) or not all(isinstance(b, str | int) for b in chosen)
+    ):
+        raise ConfigError(f"{src}: beacons must be a list of ids, got {chosen!r}")
+    if flag is not None:
+        chosen = list(flag)
+    return None if chosen is None else tuple(str(b) for b in chosen)
+
+
+def _method_of(extra: Mapping[str, Any], src: str, flag: str | None) -> str:
+    """The mapping method: ``--method`` over the file's, else ``sosbox``."""
+    chosen_method = extra.get("method", "sosbox")
+    method_source = src
+    if flag is not None:
+        chosen_method, method_source = flag, "--method"
+    if not isinstance(chosen_method, str) or chosen_method not in METHODS:
+        head = f"{method_source}: unknown method {chosen_method!r}"
+        rest = f"choose from {', '.join(METHODS)}"
+        raise ConfigError(unknown_name(head, chosen_method, METHODS, rest))
+    return chosen_method
+
+
+def _timeout_of(extra: Mapping[str, Any], src: str, flag: float | None) -> float:
+    """Dask's connect timeout: ``--connect-timeout`` over the file's, else the default."""
     timeout = CONNECT_TIMEOUT
     if "connect_timeout" in extra:
         timeout = _positive(extra["connect_timeout"], src, "connect_timeout")
-    if connect_timeout is not None:
-        timeout = _positive(connect_timeout, "--connect-timeout", "connect_timeout")
-    return RunConfig(options, n_jobs, ids, *run, jobs_given=jobs_given, connect_timeout=timeout)
+    if flag is not None:
+        timeout = _positive(flag, "--connect-timeout", "connect_timeout")
+    return timeout
+
+
+def flag_values(args: argparse.Namespace) -> tuple[dict[str, Any], ModelFlags, float | None]:
+    """The Settings flags, the model flags and ``K`` of ``--outliers auto:K``."""
+    fraction, auto_k = (
+        (None, None) if args.outliers_spec is None else parse_outliers(args.outliers_spec)
+    )
+    model_flags = ModelFlags(
+        args.model, args.scale_interval, args.scale, args.scale_resolution, args.calibration
+    )
+    settings_flags = {
+        **settings_overrides(args),
+        "outlier_fraction": fraction,
+        "record_explored": True if args.show_explored else None,
+    }
+    return settings_flags, model_flags, auto_k
+
+
+def resolve_args(
+    args: argparse.Namespace,
+    flags: tuple[dict[str, Any], ModelFlags, float | None],
+    dim: int,
+) -> RunConfig:
+    """The run's options: defaults < ``--config`` < flags (:func:`resolve`)."""
+    settings_flags, model_flags, auto_k = flags
+    return resolve(
+        settings_flags,
+        args.config,
+        error_bound=args.error_bound,
+        box=args.box,
+        jobs=args.jobs,
+        beacons=args.beacon,
+        method=args.method,
+        model=model_flags,
+        auto_outliers=auto_k,
+        dim=dim,
+        executor=args.executor,
+        scheduler=args.scheduler,
+        fail_fast=args.fail_fast or None,
+        connect_timeout=args.connect_timeout,
+    )
 
 
 def _run_options(

@@ -9,20 +9,14 @@ from typing import Any
 from sosbox.plugin_api import (
     Box,
     ConfigError,
-    PluginError,
     Settings,
-    get_registry,
     non_negative,
     positive,
 )
 from sosbox_range.estimators.registry import ESTIMATORS, get_estimator
 from sosbox_range.models.range_models import Corners, RangeModel, model_for
 
-__all__ = ["METHODS", "MapOptions", "check_names"]
-
-
-#: Settings fields whose values are names looked up in the plugin registry.
-_NAMED = {"backend": "backends", "split": "splits", "fallback_split": "splits"}
+__all__ = ["METHODS", "MapOptions"]
 
 
 #: Mapping methods: the sosbox search and the point-estimate baselines of
@@ -168,16 +162,3 @@ def _check_auto(value: Any) -> float | None:
     if value is None:
         return None
     return non_negative(value, "auto_outliers K", wanted="a finite number >= 0")
-
-
-def check_names(settings: Settings, labels: Mapping[str, str] | None = None) -> None:
-    """Raise ConfigError naming the option when a backend or split name is unknown."""
-    registry = get_registry()
-    for key, table in _NAMED.items():
-        value = getattr(settings, key)
-        if value is None:
-            continue
-        try:
-            getattr(registry, table).get(value)
-        except PluginError as exc:
-            raise ConfigError(f"{(labels or {}).get(key, key)}: {exc}") from None

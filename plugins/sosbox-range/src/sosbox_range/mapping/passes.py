@@ -31,6 +31,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "as_truth",
+    "check_beacon",
     "check_beacon_resolution",
     "check_measurements",
     "position_clusters",
@@ -82,6 +83,13 @@ def _searched(
     model, dim = options.model, beacon.dim
     theta = model.parameters(beacon.positions, beacon.ranges)
     return lo, hi, recentre(theta, model.axes(dim, theta.shape[1]), lo[:dim], hi[:dim])
+
+
+def check_beacon(beacon: BeaconData, options: MapOptions) -> None:
+    """Refuse a beacon that cannot be searched with its budget or at its resolution."""
+    budget = check_measurements(beacon, options)
+    if options.method == "sosbox":
+        check_beacon_resolution(beacon, options, budget)
 
 
 def check_measurements(beacon: BeaconData, options: MapOptions) -> int:

@@ -11,13 +11,20 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
-from sosbox.plugin_api import ConfigError, DataError, make_backend
+from sosbox.plugin_api import (
+    ConfigError,
+    DataError,
+    PluginError,
+    Settings,
+    get_registry,
+    make_backend,
+)
 from sosbox_range.estimators.registry import get_estimator
-from sosbox_range.io.measurements import BeaconData, Measurements
-from sosbox_range.mapping.options import MapOptions, check_names
-from sosbox_range.mapping.passes import check_beacon_resolution, check_measurements
+from sosbox_range.io.measurements import Measurements
+from sosbox_range.mapping.options import MapOptions
+from sosbox_range.mapping.passes import check_beacon
 
-__all__ = ["MapPlan", "plan_mapping"]
+__all__ = ["MapPlan", "check_names", "plan_mapping"]
 
 
 @dataclass(frozen=True)
@@ -77,7 +84,7 @@ def plan_mapping(
     else:
         make_backend(opts.model.template(chosen.dim), opts.settings)
     for b in chosen.beacons:
-        _check_beacon(b, opts)
+        check_beacon(b, opts)
     return MapPlan(data.source, data.dim, opts, chosen, truths)
 
 
@@ -91,11 +98,21 @@ def _check_box(options: MapOptions, data: Measurements, label: str | None) -> No
     )
 
 
-def _check_beacon(beacon: BeaconData, options: MapOptions) -> None:
-    """Refuse a beacon that cannot be searched with its budget or at its resolution."""
-    budget = check_measurements(beacon, options)
-    if options.method == "sosbox":
-        check_beacon_resolution(beacon, options, budget)
+#: Settings fields whose values are names looked up in the plugin registry.
+_NAMED = {"backend": "backends", "split": "splits", "fallback_split": "splits"}
+
+
+def check_names(settings: Settings, labels: Mapping[str, str] | None = None) -> None:
+    """Raise ConfigError naming the option when a backend or split name is unknown."""
+    registry = get_registry()
+    for key, table in _NAMED.items():
+        value = getattr(settings, key)
+        if value is None:
+            continue
+        try:
+            getattr(registry, table).get(value)
+        except PluginError as exc:
+            raise ConfigError(f"{(labels or {}).get(key, key)}: {exc}") from None
 
 
 def _truth_for(
