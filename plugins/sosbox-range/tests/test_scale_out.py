@@ -26,7 +26,8 @@ import pytest
 
 from sosbox.plugin_api import DataError
 from sosbox_range import Measurements, map_beacons
-from sosbox_range.mapping.driver import BeaconError, MappingResult
+from sosbox_range.mapping.batch import BeaconError
+from sosbox_range.mapping.results import MappingResult
 from sosbox_range.output.document import to_dict
 from sosbox_range.parallel.workers import (
     ProcessPerTask,
@@ -351,18 +352,18 @@ def test_the_range_templates_pickle_as_their_tables() -> None:
 def test_the_cli_records_an_error_and_exits_1_with_the_hint(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    import sosbox_range.mapping.driver as mapping
+    import sosbox_range.mapping.batch as mapping
     from sosbox.cli.main import main
 
     ranges, _ = GEN.write(GEN.generate(3, seed=3), tmp_path / "data")
-    real = mapping.map_beacon
+    real = mapping.map_checked
 
     def broken(beacon: Any, options: Any, truth: Any, *progress: Any) -> Any:
         if beacon.id == "1":
             raise DataError("beacon '1': its ranges are broken")
         return real(beacon, options, truth, *progress)
 
-    monkeypatch.setattr(mapping, "map_beacon", broken)
+    monkeypatch.setattr(mapping, "map_checked", broken)
     out = tmp_path / "r.json"
     argv = ["map", str(ranges), "--error-bound", "0.5", "--outliers", "0.2", "-o", str(out)]
     assert main([*argv, "--quiet"]) == 1
@@ -411,7 +412,7 @@ def test_dask_is_imported_only_when_the_dask_executor_starts() -> None:
         "import sys\n"
         "from sosbox_range.parallel.executors import open_executor\n"
         "import sosbox_range.cli.map_command, sosbox_range.cli.map_config\n"
-        "import sosbox_range.mapping.driver\n"
+        "import sosbox_range.mapping.batch\n"
         "with open_executor('process') as pool:\n"
         "    assert pool is None\n"
         "print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')))\n"

@@ -1,4 +1,4 @@
-"""``sosbox map``: a thin command-line layer over :mod:`sosbox_range.mapping.driver`.
+"""``sosbox map``: a thin command-line layer over :mod:`sosbox_range.mapping.batch`.
 
 Loaded at every ``sosbox`` start (to add the subcommand), so only argparse is
 imported at module level; the work happens in :func:`run`.
@@ -7,14 +7,16 @@ imported at module level; the work happens in :func:`run`.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
-from typing import IO, TYPE_CHECKING
+from typing import IO, TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from sosbox.plugin_api import CliCommand, LevelReport, Writer
-    from sosbox_range.io.measurements import Measurements
-    from sosbox_range.mapping.driver import BeaconOutcome, MappingResult
+    from sosbox_range.cli.map_config import RunConfig
+    from sosbox_range.io.measurements import FloatArray, Measurements
+    from sosbox_range.mapping.plan import MapPlan
+    from sosbox_range.mapping.results import BeaconOutcome, MappingResult
+    from sosbox_range.output.plan import OutputPlan
 
 __all__ = ["PLOT_SUFFIXES", "check_outputs", "command", "configure", "describe_outcome", "run"]
 
@@ -134,11 +136,14 @@ def _add_output_flags(p: argparse.ArgumentParser) -> None:
 
 def configure(p: argparse.ArgumentParser) -> None:
     """Add the arguments of ``sosbox map``."""
-    from sosbox.plugin_api import add_search_flags, add_verbosity_flags, float_flag, int_flag
-    from sosbox_range.estimators.registry import estimator_list
-    from sosbox_range.parallel.executors import EXECUTORS, executor_help
-
     p.epilog = EXAMPLES
+    _add_input_flags(p)
+    _add_search_flags(p)
+    _add_run_flags(p)
+
+
+def _add_input_flags(p: argparse.ArgumentParser) -> None:
+    """The input files and the outputs (``-o``, ``--plot``)."""
     p.add_argument(
         "measurements",
         metavar="MEASUREMENTS.csv",
@@ -179,6 +184,13 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="--plot: also draw every box the searches evaluated (records them: slower) "
         "(default: off)",
     )
+
+
+def _add_search_flags(p: argparse.ArgumentParser) -> None:
+    """The ``search`` group: method, model, box, beacons, outliers, the shared search flags."""
+    from sosbox.plugin_api import add_search_flags, float_flag
+    from sosbox_range.estimators.registry import estimator_list
+
     g = p.add_argument_group("search")
     g.add_argument(
         "--method",
@@ -215,6 +227,13 @@ def configure(p: argparse.ArgumentParser) -> None:
         "c_min + ceil(K sqrt(c_min + 1)) (K default 4) (default: 0.0)",
     )
     add_search_flags(g, include=[f for f in _FIELDS if f != "outlier_fraction"], help=_SEARCH_HELP)
+
+
+def _add_run_flags(p: argparse.ArgumentParser) -> None:
+    """The ``run`` group: config file, jobs, executor, fail-fast, verbosity."""
+    from sosbox.plugin_api import add_verbosity_flags, int_flag
+    from sosbox_range.parallel.executors import EXECUTORS, executor_help
+
     r = p.add_argument_group("run")
     r.add_argument(
         "--config",
@@ -285,128 +304,60 @@ def check_outputs(args: argparse.Namespace) -> None:
         raise ConfigError("--show-explored draws into the figure: give --plot FILE too")
 
 
-def _warn_outside_span(data: Measurements, trajectory: str | None) -> None:
-    """One warning line for the ranges refused outside the trajectory's time span."""
-    from sosbox_range.io.measurements import seconds
-
-    if data.outside_span and data.span is not None:
-        total = data.n_measurements + data.outside_span
-        print(
-            f"sosbox: warning: {data.outside_span} of {total} ranges lie outside the time span "
-            f"of {trajectory} (t = {seconds(data.span[0])} to {seconds(data.span[1])} s) "
-            "and are not used",
-            file=sys.stderr,
-        )
-
-
-def _warn_failed(result: MappingResult) -> None:
-    for b in result.beacons:
-        if b.status == "failed":
-            print(f"sosbox: warning: beacon {b.id!r} failed: {b.message}", file=sys.stderr)
-        elif b.status == "error":
-            print(f"sosbox: warning: beacon {b.id!r}: error: {b.message}", file=sys.stderr)
-
-
-#: Statuses of a beacon without a resolved box, each with what to try.
-_UNRESOLVED = {
-    "empty": "raise --error-bound, tolerate more outliers (--outliers 0.2, or --outliers auto), "
-    "or try --model scale if the ranges read long or short",
-    "dead_end": "raise --error-bound or --outliers, or allow a larger --min-size",
-    "unfinished": "raise --max-boxes or --time-budget, or allow a larger --min-size",
-    "failed": "use fewer --jobs or a larger --min-size (a worker died, e.g. out of memory)",
-    "error": "see the beacon's message (its search raised; --fail-fast stops at the first)",
+#: The names of the map options in messages: their flags.
+_LABELS = {
+    "backend": "--backend",
+    "split": "--split",
+    "fallback_split": "--fallback-split",
+    "box": "--box",
 }
-
-
-def unresolved_hint(result: MappingResult) -> str | None:
-    """One line for the beacons left without a resolved box, and what to try; None if none.
-
-    Exit status 1 goes with it: the results are written, but some beacon has
-    no answer (``empty``, ``dead_end``, ``unfinished``, ``failed`` or ``error``).
-    """
-    return statuses_hint([(b.id, b.status) for b in result.beacons])
-
-
-def statuses_hint(statuses: list[tuple[str, str]]) -> str | None:
-    """:func:`unresolved_hint` from ``(id, status)`` pairs (resumed beacons included)."""
-    parts = []
-    for status, advice in _UNRESOLVED.items():
-        ids = [i for i, s in statuses if s == status]
-        if ids:
-            parts.append(f"{status}: beacon{'s' * (len(ids) > 1)} {', '.join(ids)}: {advice}")
-    if not parts:
-        return None
-    n = sum(s in _UNRESOLVED for _, s in statuses)
-    return f"{n} of {len(statuses)} beacons have no resolved box; " + "; ".join(parts)
 
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``sosbox map``; returns the exit status (errors raise SosboxError)."""
-    import logging
-
-    from sosbox.plugin_api import (
-        ConfigError,
-        ProgressDisplay,
-        console,
-        settings_overrides,
-        verbosity,
-    )
-    from sosbox_range.cli.map_config import ModelFlags, parse_outliers, resolve
+    from sosbox_range.cli.map_config import flag_values, resolve_args
+    from sosbox_range.cli.map_report import report, warn_outside_span
     from sosbox_range.io.measurements import load_measurements, load_trajectory, load_truth
-    from sosbox_range.mapping.driver import check_names, map_beacons
-    from sosbox_range.output import document as output
+    from sosbox_range.mapping.plan import plan_mapping
     from sosbox_range.output.plan import OutputPlan
-    from sosbox_range.parallel.executors import start_executor
 
     check_outputs(args)
-    plan = OutputPlan.from_args(args)
-    fraction, auto_k = (
-        (None, None) if args.outliers_spec is None else parse_outliers(args.outliers_spec)
-    )
-    model_flags = ModelFlags(
-        args.model, args.scale_interval, args.scale, args.scale_resolution, args.calibration
-    )
-    settings_flags = {
-        **settings_overrides(args),
-        "outlier_fraction": fraction,
-        "record_explored": True if args.show_explored else None,
-    }
+    outputs = OutputPlan.from_args(args)
+    flags = flag_values(args)
     data = load_measurements(args.measurements, trajectory=args.trajectory)
-    _warn_outside_span(data, args.trajectory)
-    cfg = resolve(
-        settings_flags,
-        args.config,
-        error_bound=args.error_bound,
-        box=args.box,
-        jobs=args.jobs,
-        beacons=args.beacon,
-        method=args.method,
-        model=model_flags,
-        auto_outliers=auto_k,
-        dim=data.dim,
-        executor=args.executor,
-        scheduler=args.scheduler,
-        fail_fast=args.fail_fast or None,
-        connect_timeout=args.connect_timeout,
-    )
-    check_names(
-        cfg.options.settings,
-        {"backend": "--backend", "split": "--split", "fallback_split": "--fallback-split"},
-    )
-    if cfg.options.box is not None and len(cfg.options.box[0]) != data.dim:
-        raise ConfigError(
-            f"--box: {2 * len(cfg.options.box[0])} numbers given but "
-            f"{args.measurements} is {data.dim}D ({2 * data.dim} numbers needed)"
-        )
+    warn_outside_span(data, args.trajectory)
+    cfg = resolve_args(args, flags, data.dim)
     truth = load_truth(args.truth, data.dim) if args.truth else None
     trajectory = load_trajectory(args.trajectory) if args.trajectory else None
-    selected = data.select(cfg.beacons)
-    todo = plan.remaining(selected, cfg.options, truth)  # all of them unless --resume found some
-    cfg.options.model.template(data.dim)  # built once here; pool workers fork from a warm server
+    plan = plan_mapping(data, cfg.options, truth, cfg.beacons, _LABELS)
+    todo = outputs.remaining(plan.data, cfg.options, truth)  # all unless --resume found some
+    try:
+        mapped = plan.only(todo) if outputs.resumed.beacons else plan
+        result = _map(args, cfg, mapped, outputs) if todo else None
+    finally:
+        outputs.close()
+    inputs = {
+        "truth": args.truth,
+        "trajectory": args.trajectory,
+        "beacons": None if cfg.beacons is None else list(cfg.beacons),
+        "jobs": cfg.jobs,
+    }
+    _write(args, outputs, result, inputs, plan.data, trajectory)
+    return report(args, outputs, result)
+
+
+def _map(
+    args: argparse.Namespace, cfg: RunConfig, plan: MapPlan, outputs: OutputPlan
+) -> MappingResult:
+    """Run ``plan`` on the executor of ``cfg``, with a progress display."""
+    import logging
+
+    from sosbox.plugin_api import ProgressDisplay, console, verbosity
+    from sosbox_range.mapping.batch import run_plan
+    from sosbox_range.parallel.executors import start_executor
 
     level = verbosity(args)
     log = logging.getLogger("sosbox.range")
-    result = None
     pool, close_pool, workers = start_executor(
         cfg.executor,
         workers=cfg.jobs if cfg.jobs_given else None,
@@ -417,73 +368,66 @@ def run(args: argparse.Namespace) -> int:
         with (
             console(level) as handler,
             ProgressDisplay(
-                log, level, total=len(todo), desc="mapping", unit="beacon", handler=handler
+                log,
+                level,
+                total=len(plan.data.beacons),
+                desc="mapping",
+                unit="beacon",
+                handler=handler,
             ) as shown,
         ):
 
             def advance(res: BeaconOutcome) -> None:
-                plan.on_result(res)
+                outputs.on_result(res)
                 shown.advance(describe_outcome(res), postfix=f"beacon {res.id} done")
                 log.debug("beacon %s: counters %s", res.id, getattr(res, "stats", {}))
 
             def on_level(beacon_id: str, report: LevelReport) -> None:
                 shown.level(report, f"beacon {beacon_id}")
 
-            if todo:
-                result = map_beacons(
-                    data,
-                    cfg.options,
-                    truth=truth,
-                    beacons=todo if plan.resumed.beacons else cfg.beacons,
-                    jobs=workers or cfg.jobs,  # a Dask cluster's workers, else --jobs
-                    executor=pool,
-                    fail_fast=cfg.fail_fast,
-                    on_result=advance,
-                    # the zooms draw the best clusters' leaves; --leaves writes the leaves
-                    keep_search=bool(args.plot) or plan.leaves,
-                    on_level=on_level,
-                )
+            return run_plan(
+                plan,
+                jobs=workers or cfg.jobs,  # a Dask cluster's workers, else --jobs
+                executor=pool,
+                fail_fast=cfg.fail_fast,
+                on_result=advance,
+                # the zooms draw the best clusters' leaves; --leaves writes the leaves
+                keep_search=bool(args.plot) or outputs.leaves,
+                on_level=on_level,
+            )
     finally:
         close_pool()
-        plan.close()
 
-    inputs = {
-        "truth": args.truth,
-        "trajectory": args.trajectory,
-        "beacons": None if cfg.beacons is None else list(cfg.beacons),
-        "jobs": cfg.jobs,
-    }
-    files: list[tuple[str, Writer]] = plan.files(result, inputs, selected.ids)
+
+def _write(
+    args: argparse.Namespace,
+    outputs: OutputPlan,
+    result: MappingResult | None,
+    inputs: dict[str, Any],
+    selected: Measurements,
+    trajectory: FloatArray | None,
+) -> None:
+    """Write ``-o`` and ``--plot`` together (neither if one fails), then standard output."""
+    from sosbox.plugin_api import ConfigError
+    from sosbox_range.output import document as output
+
+    files: list[tuple[str, Writer]] = outputs.files(result, inputs, selected.ids)
     if args.plot and result is not None:
         from sosbox_range.output.plot import save_figure
 
         positions = selected.robot_positions
         fmt = Path(args.plot).suffix.lower()[1:]
+        drawn = result
 
         def draw(fh: IO[bytes]) -> None:
-            save_figure(
-                fh, result, positions, trajectory, fmt=fmt, show_explored=args.show_explored
-            )
+            save_figure(fh, drawn, positions, trajectory, fmt=fmt, show_explored=args.show_explored)
 
         files.append((args.plot, draw))
     try:
         output.write_together(files)
     except ConfigError as exc:
-        raise plan.explain(exc) from None
-    plan.emit(result, inputs)
-    lines = []
-    if result is not None:
-        _warn_failed(result)
-        lines.append(output.format_table(result))
-    if plan.resumed.beacons:
-        lines.append(f"{len(plan.resumed.beacons)} beacons resumed from {args.output}")
-    if not args.quiet:
-        plan.show(lines)
-    hint = statuses_hint(plan.statuses(result))
-    if hint is not None:
-        print(f"sosbox: hint: {hint}", file=sys.stderr)
-        return 1
-    return 0
+        raise outputs.explain(exc) from None
+    outputs.emit(result, inputs)
 
 
 def command() -> CliCommand:

@@ -13,8 +13,8 @@ unknowns).  Two models exist:
 A new model is one subclass and its :class:`ModelKind` record (a module of its
 own can hold both), listed in :data:`sosbox_range.models.registry.MODELS`; its
 families are then registered with sosbox, ``--model`` offers it and
-:func:`~sosbox_range.mapping.driver.map_beacon` searches with it when
-:class:`~sosbox_range.mapping.driver.MapOptions` carries it.
+:func:`~sosbox_range.mapping.search.map_beacon` searches with it when
+:class:`~sosbox_range.mapping.options.MapOptions` carries it.
 
 The sympy declarations (:meth:`RangeModel.declare`) define the families, but
 the numeric templates are built from their Gram coefficient tables,
