@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sosbox_paper.outliers import inject_outliers
 from sosbox_paper.scenarios import (
     NOISE_LEVELS,
     Scenario,
-    inject_outliers,
     make_scenario,
     plaza1_noise_std,
     scenario3,

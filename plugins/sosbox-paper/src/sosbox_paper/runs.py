@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from sosbox_paper.outliers import inject_outliers
 from sosbox_paper.paper import (
     BASELINE_METHODS,
     BOX_FIGURES,
@@ -29,7 +30,7 @@ from sosbox_paper.paper import (
     PAPER_TABLES,
     PaperRow,
 )
-from sosbox_paper.scenarios import NOISE_LEVELS, Scenario, inject_outliers, make_scenario, scenario4
+from sosbox_paper.scenarios import NOISE_LEVELS, Scenario, make_scenario, scenario4
 from sosbox_range.mapping.batch import map_beacons
 from sosbox_range.mapping.results import BeaconOutcome, BeaconResult, MappingResult
 from sosbox_range.models.families import build_family

@@ -7,7 +7,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
-from sosbox.plugin_api import LEAF_KINDS, SearchResult, Settings, SosboxError, search
+from sosbox.plugin_api import LeafKind, SearchResult, Settings, SosboxError, search
 from sosbox_range.io.measurements import BeaconData
 from sosbox_range.mapping.options import MapOptions
 from sosbox_range.mapping.passes import as_truth, search_pass
@@ -114,7 +114,7 @@ def tuned_budget(
 
 def _fewest_outliers(result: SearchResult) -> int | None:
     """The fewest certified outliers over the surviving (not dead-end) leaves."""
-    alive = result.leaf_kinds != LEAF_KINDS.index("dead_end")
+    alive = result.leaf_kinds != LeafKind.DEAD_END
     return int(result.leaf_outliers[alive].min()) if alive.any() else None
 
 

@@ -215,9 +215,9 @@ def _pieces(lo: FloatArray, hi: FloatArray) -> int:
 
 
 def _beacon_scale(beacon_id: str, result: SearchResult) -> BeaconScale:
-    from sosbox.plugin_api import LEAF_KINDS
+    from sosbox.plugin_api import LeafKind
 
-    alive = result.leaf_kinds != LEAF_KINDS.index("dead_end")
+    alive = result.leaf_kinds != LeafKind.DEAD_END
     hull = result.surviving_interval(0)
     lo, hi = (None, None) if hull is None else hull
     return BeaconScale(

@@ -9,9 +9,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from sosbox.plugin_api import (
-    LEAF_KINDS,
     Cluster,
     ConfigError,
+    LeafKind,
     Recentred,
     SearchResult,
     Settings,
@@ -147,7 +147,7 @@ def search_pass(
     clusters = position_clusters(result, dim) if model.extra_unknowns else result.clusters
     best = clusters[0] if clusters else None
     status, message = status_of(result, clusters, result.outliers_tolerated, n, dim)
-    kinds = {k: int(np.sum(result.leaf_kinds == i)) for i, k in enumerate(LEAF_KINDS)}
+    kinds = {kind.label: int(np.sum(result.leaf_kinds == kind)) for kind in LeafKind}
     initial, _ = model.split((tuple(map(float, lo)), tuple(map(float, hi))))
     box, extras = (None, {}) if best is None else model.split((best.lo, best.hi))
     return BeaconResult(
@@ -185,7 +185,7 @@ def position_clusters(result: SearchResult, dim: int) -> list[Cluster]:
     leaf width (the largest position width of a resolved leaf): gaps narrower
     than the paving's resolution say nothing about a second place.
     """
-    resolved = result.leaf_kinds == LEAF_KINDS.index("resolved")
+    resolved = result.leaf_kinds == LeafKind.RESOLVED
     widths = (result.leaves_hi - result.leaves_lo)[resolved, :dim]
     gap = float(widths.max()) if widths.size else None
     plane = result.project(range(dim), gap=gap)

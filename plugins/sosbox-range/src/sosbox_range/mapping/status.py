@@ -7,7 +7,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from sosbox.plugin_api import LEAF_KINDS, Cluster, SearchResult
+from sosbox.plugin_api import Cluster, LeafKind, SearchResult
 
 __all__ = ["BeaconStatus", "hull_fill", "status_of"]
 
@@ -77,7 +77,7 @@ def status_of(
             f"no box is consistent with {n - budget} of the {n} ranges: more outliers "
             "than tolerated or too small an error bound"
         )
-    settled = [LEAF_KINDS.index("resolved"), LEAF_KINDS.index("inside")]
+    settled = [LeafKind.RESOLVED, LeafKind.INSIDE]
     n_resolved = sum(
         bool(np.any(np.isin(result.leaf_kinds[list(c.leaves)], settled))) for c in clusters
     )
