@@ -9,6 +9,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from golden_reproduction import DIGEST, digest, environment
 from paper_support import Run
 
 from sosbox_paper.paper import MIN_AREA
@@ -55,6 +56,13 @@ def test_quick_writes_everything(quick: tuple[Reproduction, Path]) -> None:
     for p in repro.files:
         if p.suffix == ".png":
             assert f"]({p.name})" in text
+
+
+def test_quick_results_are_bit_identical_to_the_recorded_run(
+    quick: tuple[Reproduction, Path],
+) -> None:
+    _, out = quick
+    assert digest(out / "results.json") == DIGEST, environment()
 
 
 def test_noise_free_boxes_hold_the_truth_and_are_small(
