@@ -152,7 +152,9 @@ def test_a_local_cluster_whose_workers_die_while_starting_is_one_line(
 ) -> None:
     killer = write_file(t, "die.py", "import os, signal\nos.kill(os.getpid(), signal.SIGKILL)\n")
     monkeypatch.setenv("DASK_DISTRIBUTED__WORKER__PRELOAD", f'["{killer}"]')
-    expected = "--executor dask: the LocalCluster of 2 workers did not start: Nanny failed"
+    # Dask 2026 reports the dead worker ("...did not start: Nanny failed ..."); Dask 2024.1's
+    # nanny restarts it for ever, and the start is abandoned at 3 x --connect-timeout.
+    expected = "--executor dask: the LocalCluster of 2 workers did not start"
     assert_refused_in_subprocess("map", _argv(t, "--jobs", "2"), t, expected)
 
 

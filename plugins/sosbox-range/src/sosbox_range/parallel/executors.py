@@ -25,6 +25,9 @@ A LocalCluster that does not start (a worker dies while starting) is one
 from __future__ import annotations
 
 import contextlib
+import logging
+import multiprocessing
+import threading
 from collections.abc import Callable, Iterator
 from concurrent.futures import Executor
 from dataclasses import dataclass
@@ -157,15 +160,12 @@ def _start_dask(
     try:
         stack.enter_context(_worker_environ())
         cluster = stack.enter_context(
-            distributed.LocalCluster(
-                n_workers=count,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-                scheduler_kwargs={"dashboard_address": ":0"},  # its HTTP routes on a free port
-            )
+            _local_cluster(distributed, count, START_FACTOR * connect_timeout)
         )
         client = stack.enter_context(distributed.Client(cluster, timeout=connect_timeout))
+    except ExecutorError:
+        stack.close()
+        raise
     except Exception as exc:
         stack.close()
         cause = "" if exc.__cause__ is None else f" ({exc.__cause__})"
@@ -176,6 +176,60 @@ def _start_dask(
         stack.close()
         raise
     return StartedExecutor(client.get_executor(), stack.close, count)
+
+
+#: A LocalCluster gets this many times ``connect_timeout`` to start its workers.
+START_FACTOR = 3
+
+
+def _local_cluster(distributed: Any, count: int, limit: float) -> Any:
+    """A LocalCluster of ``count`` one-thread worker processes, started within ``limit`` seconds.
+
+    Some Dask versions (2024.1) restart a worker that dies while starting for
+    ever, so the start runs in a daemon thread that is abandoned at the limit.
+
+    Raises
+    ------
+    ExecutorError
+        The cluster did not start within ``limit`` seconds.
+    """
+    started: dict[str, Any] = {}
+
+    def start() -> None:
+        try:
+            started["cluster"] = distributed.LocalCluster(
+                n_workers=count,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                scheduler_kwargs={"dashboard_address": ":0"},  # its HTTP routes on a free port
+                silence_logs=logging.CRITICAL,
+            )
+        except BaseException as exc:  # handed to the caller's thread
+            started["error"] = exc
+
+    thread = threading.Thread(target=start, name="sosbox-dask-start", daemon=True)
+    thread.start()
+    thread.join(limit)
+    if thread.is_alive():
+        _stop_restarting(distributed)
+        raise ExecutorError(
+            f"--executor dask: the LocalCluster of {count} workers did not start within "
+            f"{limit:g} s ({START_FACTOR} x --connect-timeout): a worker may die while starting"
+        )
+    if "error" in started:
+        raise started["error"]
+    return started["cluster"]
+
+
+def _stop_restarting(distributed: Any) -> None:
+    """Stop the nannies of an abandoned start from restarting workers; end their processes."""
+    closing = distributed.core.Status.closing
+    for nanny in list(distributed.Nanny._instances):
+        nanny.status = closing  # a nanny that is closing restarts no worker
+    for child in multiprocessing.active_children():
+        child.terminate()
+        child.join(1.0)
 
 
 def _ask_identity(distributed: Any, address: str, timeout: float) -> None:
