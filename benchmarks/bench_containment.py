@@ -13,7 +13,7 @@ the mirror image of the beacon must be contained too), ``on_trajectory``
 outlier kind (``none``, ``decoy``: every outlier agrees on one fake beacon,
 ``random``, ``zero``, ``huge``, ``band_edge``: just outside ``r +- E``),
 dimension (2, 3) and model (``exact`` ranges, ``bounded`` error within ``+-E``)
-is built once per seed by ``plugins/sosbox-range/tests/adversarial_instances.py``
+is built once per seed by ``plugins/sosbox-range/tests/support/adversarial_instances.py``
 (the generator of the fast test tier ``tests/test_containment_sweep.py``):
 8..60 measurements, up to ``floor(f N)`` of them outliers for
 ``f in {0, 0.1, 0.2, 0.3}``, coarse ``min_size`` (0.02..1 lattice units, or
@@ -54,7 +54,7 @@ from collections import defaultdict
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins/sosbox-range/tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins/sosbox-range/tests/support"))
 
 from adversarial_instances import (
     DIMS,

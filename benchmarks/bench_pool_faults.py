@@ -14,7 +14,7 @@ end within :data:`GUARD` seconds, a status other than 0 or 1, a traceback or
 another stderr line than a failed beacon's warning and the hint, a beacon
 missing, a failed beacon with a box, or any other beacon that differs from
 an undisturbed run's.  ``tests`` run two tries of it
-(``plugins/sosbox-range/tests/test_pool_faults.py``).
+(``plugins/sosbox-range/tests/parallel/test_pool_faults.py``).
 
 Linux only: the processes are found in ``/proc``.
 """

@@ -30,7 +30,7 @@ import sosbox_range.parallel.workers as workers
 from sosbox_range import map_beacons
 from sosbox_range.parallel.workers import PoolBrokenError, ProcessPerTask, WorkerLostError
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[4]
 GUARD = 60.0  # seconds: a future not done by then is taken for one pending for ever
 
 pytestmark = pytest.mark.skipif(

@@ -72,7 +72,7 @@ def test_the_reference_shows_the_help_sosbox_map_prints(monkeypatch: pytest.Monk
 
     monkeypatch.setenv("COLUMNS", "80")  # argparse wraps to the terminal's width
     printed = _map_parser().format_help()
-    reference = (Path(__file__).parents[3] / "docs" / "reference.md").read_text()
+    reference = (Path(__file__).parents[4] / "docs" / "reference.md").read_text()
     after = reference.split("Options, from `sosbox map --help`:", 1)[1]
     shown = after.split("```text\n", 1)[1].split("```\n", 1)[0]
     assert shown == printed

@@ -74,7 +74,7 @@ def test_pandas_as_documented_keeps_the_ids(result_csv: str) -> None:
 
 
 def test_the_documented_snippet_is_the_tested_one() -> None:
-    docs = (Path(__file__).resolve().parents[3] / "docs" / "range-mapping.md").read_text()
+    docs = (Path(__file__).resolve().parents[4] / "docs" / "range-mapping.md").read_text()
     snippet = (
         'pd.read_csv("out/plaza1.csv", dtype={"id": str, "message": str},\n'
         '                 keep_default_na=False, na_values=[""]).fillna({"message": ""})'

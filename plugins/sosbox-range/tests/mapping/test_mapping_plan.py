@@ -56,7 +56,7 @@ def test_statuses_are_their_strings() -> None:
 
 
 def test_the_route_tracer_counts_stays_and_returns() -> None:
-    sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "benchmarks"))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[4] / "benchmarks"))
     try:
         from trace_map_route import figures
     finally:

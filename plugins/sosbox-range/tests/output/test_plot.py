@@ -361,7 +361,7 @@ def test_the_docs_show_the_demo_figure() -> None:
     """docs/images/plaza1-map.png: a small PNG the README and the range docs show."""
     from matplotlib.image import imread
 
-    root = Path(__file__).resolve().parents[3]
+    root = Path(__file__).resolve().parents[4]
     image = root / "docs" / "images" / "plaza1-map.png"
     assert image.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert image.stat().st_size < 300_000

@@ -22,7 +22,7 @@ from sosbox_range.io.measurements import plaza1
 from sosbox_range.output.formats import check_crs, choose_format
 
 Cli = Callable[..., Run]
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[4]
 SCHEMA = json.loads((ROOT / "docs" / "schema" / "sosbox-range-map.schema.json").read_text())
 PLAZA = ("--error-bound", "4", "--outliers", "0.2", "--min-size", "1", "--quiet")
 

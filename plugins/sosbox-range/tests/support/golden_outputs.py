@@ -7,7 +7,7 @@ with the demo's settings; :func:`digest` hashes the JSON without what a run
 may not repeat (times, the software version).  The recorded digests depend on
 the floating-point libraries, so they are kept per numpy/scipy version pair::
 
-    python plugins/sosbox-range/tests/golden_outputs.py   # prints the table for this environment
+    python plugins/sosbox-range/tests/support/golden_outputs.py   # prints the table for this environment
 
 and ``test_golden_outputs.py`` compares a run with the table of its versions.
 """
@@ -26,7 +26,7 @@ import scipy
 
 from sosbox.cli.main import main
 
-PLAZA1 = Path(__file__).resolve().parents[1] / "src" / "sosbox_range" / "data" / "plaza1"
+PLAZA1 = Path(__file__).resolve().parents[2] / "src" / "sosbox_range" / "data" / "plaza1"
 DIGESTS = Path(__file__).resolve().parent / "golden_digests.json"
 
 ROBOTS_2D = [(0.0, 0.0), (6.0, 1.0), (1.0, 7.0), (-4.0, 3.0), (5.0, 6.0), (2.0, -5.0), (-3.0, -4.0)]

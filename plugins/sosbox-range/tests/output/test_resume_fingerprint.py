@@ -30,7 +30,7 @@ import sosbox_range
 from sosbox_range.output.fingerprint import canonical, digest
 from sosbox_range.output.jsonl_stream import REQUIRED, read_stream
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[4]
 SCHEMA = json.loads((ROOT / "docs" / "schema" / "sosbox-range-map.schema.json").read_text())
 #: The settings of every run here (with the model's flags, and a case's own).
 BASE = ("--error-bound", "0.5", "--outliers", "0.1", "--min-size", "0.05")
