@@ -9,6 +9,8 @@ BIN    := $(VENV)/bin
 OUT    ?= out
 
 OLDEST ?= .venv-oldest
+# The suite runs on every core (pytest-xdist); PYTEST_JOBS= runs it in one process.
+PYTEST_JOBS ?= -n auto
 
 .PHONY: install demo test test-oldest lint bench bench-codac clean
 
@@ -50,10 +52,10 @@ demo: $(VENV)/.runtime-installed
 test: $(VENV)/.installed
 	@if [ -e $(VENV)/.test-installed ]; then \
 	    $(BIN)/pip uninstall -q -y sosbox-testplugin && rm -f $(VENV)/.test-installed; fi
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest $(PYTEST_JOBS)
 
 test-oldest: $(OLDEST)/.installed
-	$(OLDEST)/bin/python -m pytest
+	$(OLDEST)/bin/python -m pytest $(PYTEST_JOBS)
 
 lint: install
 	$(BIN)/ruff check src plugins tests examples benchmarks

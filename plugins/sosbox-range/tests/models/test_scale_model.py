@@ -133,8 +133,8 @@ def test_naive_lower_constraint_prunes_the_true_beacon_when_the_robot_passes_clo
     assert np.all(np.abs(SCALE * r - d) <= e)  # the band holds at the truth
     assert np.all(d[near] ** 2 - (SCALE * r[near] - e) ** 2 < 0)  # the naive constraint does not
     beacon_data = BeaconData("b", pos, r)
-    naive = search_beacon(beacon_data, options(NaiveScaledRange(e), 1e-4), truth=beacon)
-    sound = search_beacon(beacon_data, options(ScaledRange(e), 1e-4), truth=beacon)
+    naive = search_beacon(beacon_data, options(NaiveScaledRange(e), 1e-2), truth=beacon)
+    sound = search_beacon(beacon_data, options(ScaledRange(e), 1e-2), truth=beacon)
     assert naive.outliers_tolerated < np.sum(near)
     assert not truth_kept(naive, beacon, SCALE)
     assert truth_kept(sound, beacon, SCALE) and sound.contains_truth

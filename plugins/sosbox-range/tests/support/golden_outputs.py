@@ -7,7 +7,7 @@ with the demo's settings; :func:`digest` hashes the JSON without what a run
 may not repeat (times, the software version).  The recorded digests depend on
 the floating-point libraries, so they are kept per numpy/scipy version pair::
 
-    python plugins/sosbox-range/tests/support/golden_outputs.py   # prints the table for this environment
+    python plugins/sosbox-range/tests/support/golden_outputs.py  # this environment's table
 
 and ``test_golden_outputs.py`` compares a run with the table of its versions.
 """
