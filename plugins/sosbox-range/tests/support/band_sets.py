@@ -135,7 +135,7 @@ def room(
 
 
 def centimetres(base: BandSet | None = None) -> BandSet:
-    """``base`` (default :func:`room`) with its ranges written in centimetres, positions in metres."""
+    """``base`` (default :func:`room`) with its ranges in centimetres, positions in metres."""
     b = base or room()
     beacons = tuple(BeaconData(x.id, x.positions, x.ranges * 100.0) for x in b.beacons)
     return BandSet(f"{b.name}-cm", beacons, b.truth, b.sigma, b.scale / 100.0, b.outlier, unit=0.01)

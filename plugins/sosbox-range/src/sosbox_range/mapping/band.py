@@ -1,7 +1,8 @@
 """The error bound chosen from the data (``--error-bound auto``).
 
-The band is ``E = k sigma_hat`` (``k = 2``), ``sigma_hat`` a robust spread of
-the residuals ``s r - |x - p|``:
+The band is ``E = k sigma_hat + |m|`` (``k = 2``), ``sigma_hat`` a robust
+spread of the residuals ``s r - |x - p|`` and ``m`` their robust centre (about
+0 at a fit; a range bias otherwise, which the band must cover too):
 
 * at a beacon's own robust fit of ``(x, s)`` (:func:`band_from_fit`) when no
   beacon is surveyed;
@@ -10,10 +11,10 @@ the residuals ``s r - |x - p|``:
 
 ``sigma_hat`` (:func:`robust_sigma`) starts from ``1.4826 MAD`` (50 %
 breakdown: up to half the residuals may be gross outliers) and refines it by
-a clipped standard deviation: the residuals within ``2.5 sigma`` of the median,
-their RMS divided by the truncated-normal factor ``sqrt(kappa(2.5))``,
-iterated.  For Gaussian residuals both are consistent, but the MAD is inflated
-by a quarter of far outliers (its median then falls on the 67th percentile of
+a clipped standard deviation: the residuals within ``2.5 sigma`` of the
+centre, their RMS about their mean divided by the truncated-normal factor
+``sqrt(kappa(2.5))``, iterated (the centre too).  For Gaussian residuals
+both are consistent, but the MAD is inflated by a quarter of far outliers (its median then falls on the 67th percentile of
 the inliers, ``0.97 sigma`` instead of ``0.67 sigma``: +43 %) while the clipped
 spread is not (they lie outside the clip).
 
@@ -50,6 +51,7 @@ __all__ = [
     "mad_sigma",
     "range_resolution",
     "robust_sigma",
+    "robust_spread",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -73,16 +75,20 @@ def mad_sigma(residuals: FloatArray) -> float:
 
 
 def _kappa(c: float) -> float:
-    """Variance of a standard normal truncated to ``[-c, c]``: ``1 - 2 c phi(c) / (2 Phi(c) - 1)``."""
+    """Variance of N(0, 1) truncated to ``[-c, c]``: ``1 - 2c phi(c) / (2 Phi(c) - 1)``."""
     phi = math.exp(-c * c / 2) / math.sqrt(2 * math.pi)
     return 1.0 - 2 * c * phi / math.erf(c / math.sqrt(2))
 
 
-def robust_sigma(residuals: FloatArray, clip: float = CLIP, iterations: int = 30) -> float:
-    """The clipped spread of ``residuals``, started at :func:`mad_sigma`.
+def robust_spread(
+    residuals: FloatArray, clip: float = CLIP, iterations: int = 30
+) -> tuple[float, float]:
+    """``(centre, sigma)``: the clipped mean and spread of ``residuals``, from the median and MAD.
 
-    Iterates ``sigma <- sqrt(mean((r_i - m)^2 : |r_i - m| <= clip sigma) / kappa(clip))``,
-    ``m`` the median, to a fixed point (relative change below ``1e-6``).
+    Iterates ``K = {i : |r_i - m| <= clip sigma}``, ``m <- mean(r_K)``, ``sigma <-
+    sqrt(mean((r_K - m)^2) / kappa(clip))`` to a fixed point (relative change
+    below ``1e-6``).  The centre moves too, so that one-sided outliers (NLOS
+    ranges, all too long) that shift the median do not inflate the spread.
     """
     r = np.asarray(residuals, dtype=np.float64)
     if r.size == 0:
@@ -90,15 +96,24 @@ def robust_sigma(residuals: FloatArray, clip: float = CLIP, iterations: int = 30
     m = float(np.median(r))
     sigma = mad_sigma(r)
     if sigma == 0.0:
-        return 0.0
+        return m, 0.0
     kappa = _kappa(clip)
     for _ in range(iterations):
-        kept = r[np.abs(r - m) <= clip * sigma] - m
-        new = math.sqrt(float(np.mean(kept * kept)) / kappa) if kept.size else sigma
-        if abs(new - sigma) <= 1e-6 * sigma:
-            return new
-        sigma = new
-    return sigma
+        kept = r[np.abs(r - m) <= clip * sigma]
+        if kept.size == 0:
+            break
+        new_m = float(np.mean(kept))
+        new = math.sqrt(float(np.mean((kept - new_m) ** 2)) / kappa)
+        done = abs(new - sigma) <= 1e-6 * sigma and abs(new_m - m) <= 1e-6 * sigma
+        m, sigma = new_m, new
+        if done:
+            break
+    return m, sigma
+
+
+def robust_sigma(residuals: FloatArray, clip: float = CLIP) -> float:
+    """The spread of :func:`robust_spread`."""
+    return robust_spread(residuals, clip)[1]
 
 
 def _significant_digits(values: FloatArray) -> int:
@@ -155,7 +170,7 @@ def band_floor(ranges: FloatArray) -> tuple[float, float]:
 
 @dataclass(frozen=True)
 class Fit:
-    """A robust fit of one beacon: position ``x``, scale ``s`` and the residuals ``s r - |x - p|``."""
+    """A robust fit of one beacon: position ``x``, scale ``s``, residuals ``s r - |x - p|``."""
 
     x: tuple[float, ...]
     s: float
@@ -169,9 +184,10 @@ class Band:
     Attributes
     ----------
     error_bound
-        ``E = max(BAND_FACTOR * sigma, floor)``.
-    sigma
-        The robust spread of the residuals (:func:`robust_sigma`).
+        ``E = max(BAND_FACTOR * sigma + |centre|, floor)``.
+    sigma, centre
+        The robust spread and centre of the residuals (:func:`robust_spread`);
+        the centre is about 0 at a good fit, a bias of the ranges otherwise.
     sigma_mad
         Their ``1.4826 MAD`` (for comparison).
     floor, resolution
@@ -188,6 +204,7 @@ class Band:
 
     error_bound: float
     sigma: float
+    centre: float
     sigma_mad: float
     floor: float
     resolution: float
@@ -201,6 +218,7 @@ class Band:
         return {
             "value": self.error_bound,
             "sigma": self.sigma,
+            "centre": self.centre,
             "sigma_mad": self.sigma_mad,
             "floor": self.floor,
             "resolution": self.resolution,
@@ -313,18 +331,23 @@ def fit_beacon(
 def _band(
     residuals: FloatArray, ranges: FloatArray, source: str, scales: dict[str, float], what: str
 ) -> Band:
-    sigma, sigma_mad = robust_sigma(residuals), mad_sigma(residuals)
+    centre, sigma = robust_spread(residuals)
+    sigma_mad = mad_sigma(residuals)
     floor, q = band_floor(ranges)
-    e = max(BAND_FACTOR * sigma, floor)
-    if e == BAND_FACTOR * sigma:
-        why = f"E = {BAND_FACTOR:g} sigma = {e:.3g}, sigma = {sigma:.3g} the robust spread"
+    wanted = BAND_FACTOR * sigma + abs(centre)
+    e = max(wanted, floor)
+    if e == wanted:
+        why = (
+            f"E = {BAND_FACTOR:g} sigma + |centre| = {e:.3g}, "
+            f"sigma = {sigma:.3g}, centre = {centre:.2g}"
+        )
     else:
         limit = (
             f"the range resolution {q:.3g}" if floor == q else f"{REL_FLOOR:g} x the largest range"
         )
-        why = f"E = {e:.3g}, floored at {limit} ({BAND_FACTOR:g} sigma = {BAND_FACTOR * sigma:.3g})"
+        why = f"E = {e:.3g}, floored at {limit} ({BAND_FACTOR:g} sigma + |centre| = {wanted:.3g})"
     how = f"{why} of {residuals.size} residuals s r - |x - p| {what}"
-    return Band(e, sigma, sigma_mad, floor, q, source, int(residuals.size), scales, how)
+    return Band(e, sigma, centre, sigma_mad, floor, q, source, int(residuals.size), scales, how)
 
 
 def band_from_fit(beacon: BeaconData, scale_interval: Interval | None = (0.8, 1.2)) -> Band:
@@ -337,7 +360,7 @@ def band_from_fit(beacon: BeaconData, scale_interval: Interval | None = (0.8, 1.
 
 
 def _fit_scale(d: FloatArray, r: FloatArray, interval: Interval) -> float:
-    """The ``s`` in ``interval`` minimising a soft-L1 loss of ``s r - d`` (start: median ``d / r``)."""
+    """The ``s`` in ``interval`` minimising a soft-L1 loss of ``s r - d``, from median ``d / r``."""
     from scipy.optimize import least_squares
 
     ok = r > 0

@@ -7,7 +7,10 @@ the certified interval ``[s_lo, s_hi]`` of the scale, the estimate minimises
 
 (the soft-L1 loss with ``f_scale = E``) over ``x`` in the box and ``s`` in the
 interval, from the box centre (``scipy.optimize.least_squares``, trust-region
-reflective).  The box stays the guarantee; the estimate is one point of it
+reflective), then polished with the Cauchy loss ``rho(z) = log(1 + z^2)``
+from that point: soft-L1's influence tends to a constant for large residuals,
+so a quarter of gross outliers still moves it (1.4 m on a synthetic set where
+the Cauchy polish stays 0.08 m off).  The box stays the guarantee; the estimate is one point of it
 (never outside it, by the bounds) where most ranges agree best.
 """
 
@@ -134,24 +137,29 @@ def estimate_in_box(
     f_scale = e if e > 0 else max(mad_sigma(residuals(theta[free])), REL_FLOOR * float(np.max(r)))
     f_scale = max(f_scale, 1e-300)
     if free.any():
-        sol = least_squares(
-            residuals,
-            theta[free],
-            jac=jacobian,
-            bounds=(box_lo[free], box_hi[free]),
-            loss="soft_l1",
-            f_scale=f_scale,
-            x_scale="jac",
-            max_nfev=200,
-        )
-        # The trust-region iterates stay feasible; the clip guards the last rounding.
-        theta = full(np.clip(np.asarray(sol.x, dtype=np.float64), box_lo[free], box_hi[free]))
+        t = theta[free]
+        # Soft-L1 from the centre, then Cauchy from there: its influence vanishes
+        # for gross outliers, which still pull a soft-L1 fit with constant force.
+        for loss in ("soft_l1", "cauchy"):
+            sol = least_squares(
+                residuals,
+                t,
+                jac=jacobian,
+                bounds=(box_lo[free], box_hi[free]),
+                loss=loss,
+                f_scale=f_scale,
+                x_scale="jac",
+                max_nfev=200,
+            )
+            # The trust-region iterates stay feasible; the clip guards the last rounding.
+            t = np.clip(np.asarray(sol.x, dtype=np.float64), box_lo[free], box_hi[free])
+        theta = full(t)
     res = residuals(theta[free])
     within = int(np.count_nonzero(np.abs(res) <= e))
     spread = robust_sigma(res)
     s = float(theta[n]) if scale_interval is not None else 1.0
     how = (
-        f"robust fit (soft-L1, f_scale {f_scale:.3g}) inside the box"
+        f"robust fit (soft-L1 then Cauchy, f_scale {f_scale:.3g}) inside the box"
         + (" and the s interval" if scale_interval is not None else "")
         + f": {within} of {r.size} ranges within E, residual spread {spread:.3g}"
     )
