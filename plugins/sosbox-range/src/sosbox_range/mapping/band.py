@@ -14,9 +14,9 @@ breakdown: up to half the residuals may be gross outliers) and refines it by
 a clipped standard deviation: the residuals within ``2.5 sigma`` of the
 centre, their RMS about their mean divided by the truncated-normal factor
 ``sqrt(kappa(2.5))``, iterated (the centre too).  For Gaussian residuals
-both are consistent, but the MAD is inflated by a quarter of far outliers (its median then falls on the 67th percentile of
-the inliers, ``0.97 sigma`` instead of ``0.67 sigma``: +43 %) while the clipped
-spread is not (they lie outside the clip).
+both are consistent, but a quarter of far outliers inflates the MAD (its
+median falls on the inliers' 67th percentile, ``0.97 sigma`` instead of
+``0.67 sigma``: +43 %) and not the clipped spread (they lie outside the clip).
 
 ``E`` is floored (:func:`band_floor`) at the range resolution (the quantum
 the ranges are written with: :func:`range_resolution`) and at
