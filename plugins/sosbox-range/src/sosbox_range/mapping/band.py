@@ -360,21 +360,25 @@ def band_from_fit(beacon: BeaconData, scale_interval: Interval | None = (0.8, 1.
 
 
 def _fit_scale(d: FloatArray, r: FloatArray, interval: Interval) -> float:
-    """The ``s`` in ``interval`` minimising a soft-L1 loss of ``s r - d``, from median ``d / r``."""
+    """The ``s`` in ``interval`` fitting ``s r = d`` robustly, from the median ``d / r``."""
     from scipy.optimize import least_squares
 
     ok = r > 0
     s0 = float(np.clip(np.median(d[ok] / r[ok]) if ok.any() else 1.0, *interval))
     f_scale = max(_MAD * float(np.median(np.abs(s0 * r - d))), REL_FLOOR * float(np.max(r)), 1e-300)
-    sol = least_squares(
-        lambda s: s[0] * r - d,
-        [s0],
-        jac=lambda s: r[:, None],
-        bounds=([interval[0]], [interval[1]]),
-        loss="soft_l1",
-        f_scale=f_scale,
-    )
-    return float(sol.x[0])
+    s = s0
+    # Soft-L1, then Cauchy (whose influence vanishes for gross outliers) from there.
+    for loss in ("soft_l1", "cauchy"):
+        sol = least_squares(
+            lambda t: t[0] * r - d,
+            [s],
+            jac=lambda t: r[:, None],
+            bounds=([interval[0]], [interval[1]]),
+            loss=loss,
+            f_scale=f_scale,
+        )
+        s = float(sol.x[0])
+    return s
 
 
 def band_from_surveyed(
