@@ -17,24 +17,37 @@ Both hold at the true ``s`` for every geometry (no squaring, so no condition
 ``s r >= e`` as in the scaled mapping model).  A 1-D sosbox search over
 ``[lo, hi]`` per beacon keeps every ``s`` violating at most the tolerated
 outliers; the beacon's certified interval is the hull of its surviving
-leaves, and the calibration is the intersection over the beacons.
+leaves.  The calibration is the intersection over the beacons that agree:
+the largest set whose intervals share a point
+(:mod:`~sosbox_range.mapping.calibration_consensus`; ``consensus=False``:
+every beacon, any contradiction an error).
 """
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from fractions import Fraction
 from functools import cache
-from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from sosbox.plugin_api import DataError, positive, real
+from sosbox.plugin_api import ConfigError, DataError, positive
+from sosbox_range.mapping.calibration_consensus import (
+    Dropped,
+    auto_budget,
+    consensus,
+    fewest_violated,
+)
+from sosbox_range.mapping.calibration_file import (
+    FORMAT,
+    FORMAT_VERSION,
+    READ_VERSIONS,
+    load_calibration,
+)
 from sosbox_range.models.range_models import ScaledRange
 
 if TYPE_CHECKING:
@@ -45,6 +58,7 @@ __all__ = [
     "FAMILY",
     "FORMAT",
     "FORMAT_VERSION",
+    "READ_VERSIONS",
     "BeaconScale",
     "Calibration",
     "calibrate",
@@ -55,8 +69,8 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-FORMAT = "sosbox-range-calibration"
-FORMAT_VERSION = 1
+#: ``K`` of ``--outliers auto`` for calibrate (the position is known: a small margin).
+AUTO_K = 1.0
 FAMILY = "range-calibration"
 DEFAULT_RESOLUTION = 1e-4
 
@@ -144,6 +158,9 @@ class BeaconScale:
     ``outliers_tolerated`` of the beacon's ``n_measurements`` bands;
     ``pieces`` counts the disjoint parts of the surviving leaves (1: an
     interval).  ``lo``/``hi`` are None when no scale survives.
+    ``fewest_violated`` (``--outliers auto``) is the exact fewest number of
+    bands any ``s`` of the scale interval violates; ``kept`` whether the
+    beacon is in the consensus.
     """
 
     id: str
@@ -154,10 +171,12 @@ class BeaconScale:
     outliers_tolerated: int
     complete: bool
     elapsed: float
+    fewest_violated: int | None = None
+    kept: bool = True
 
     def to_dict(self) -> dict[str, Any]:
         """The entry of ``per_beacon`` in the calibration file."""
-        return {
+        out: dict[str, Any] = {
             "lo": self.lo,
             "hi": self.hi,
             "n_measurements": self.n_measurements,
@@ -165,14 +184,19 @@ class BeaconScale:
             "pieces": self.pieces,
             "complete": self.complete,
             "elapsed": self.elapsed,
+            "kept": self.kept,
         }
+        if self.fewest_violated is not None:
+            out["fewest_violated"] = self.fewest_violated
+        return out
 
 
 @dataclass(frozen=True)
 class Calibration:
-    """The certified scale ``[lo, hi]``: the intersection of the beacons' intervals.
+    """The certified scale ``[lo, hi]``: the intersection of the kept beacons' intervals.
 
-    ``bounded_by`` names the beacons whose intervals give ``lo`` and ``hi``.
+    ``bounded_by`` names the beacons whose intervals give ``lo`` and ``hi``;
+    ``dropped`` the beacons left out (the consensus), each with why.
     """
 
     lo: float
@@ -181,6 +205,7 @@ class Calibration:
     per_beacon: tuple[BeaconScale, ...]
     bounded_by: tuple[str, str]
     settings: dict[str, Any]
+    dropped: tuple[Dropped, ...] = ()
 
     @property
     def width(self) -> float:
@@ -197,6 +222,8 @@ class Calibration:
             "settings": self.settings,
             "per_beacon": {b.id: b.to_dict() for b in self.per_beacon},
             "bounded_by": {"lo": self.bounded_by[0], "hi": self.bounded_by[1]},
+            "kept": [b.id for b in self.per_beacon if b.kept],
+            "dropped": {d.id: d.to_dict() for d in self.dropped},
         }
         if inputs is not None:
             out["inputs"] = dict(inputs)
@@ -257,12 +284,31 @@ def calibrate_beacon(
     ``model`` gives the error bound and the searched interval; ``settings``
     the search (``min_size``: the resolution on ``s``).
     """
+    params = calibration_parameters(positions, ranges, position, model.error_bound)
+    return _search_beacon(beacon_id, params, model, settings)
+
+
+def _search_beacon(
+    beacon_id: str, params: FloatArray, model: ScaledRange, settings: Settings
+) -> BeaconScale:
     from sosbox.plugin_api import search
 
-    params = calibration_parameters(positions, ranges, position, model.error_bound)
     lo, hi = model.scale_interval
     result = search(_template(), params, ([lo], [hi]), settings=settings)
     return _beacon_scale(beacon_id, result)
+
+
+def _auto_beacon(
+    beacon_id: str, params: FloatArray, model: ScaledRange, settings: Settings, k: float
+) -> BeaconScale:
+    """:func:`calibrate_beacon` tolerating ``c + ceil(K sqrt(c + 1))``, ``c`` the exact fewest."""
+    from sosbox_range.mapping.budget import fraction_for
+
+    n = params.shape[0]
+    fewest, _ = fewest_violated(params, model.scale_interval)
+    fraction = fraction_for(auto_budget(fewest, k, n), n)
+    found = _search_beacon(beacon_id, params, model, replace(settings, outlier_fraction=fraction))
+    return replace(found, fewest_violated=fewest)
 
 
 def _chosen(
@@ -326,12 +372,15 @@ def calibrate(
     *,
     resolution: float = DEFAULT_RESOLUTION,
     settings: Settings | None = None,
+    auto_outliers: float | None = None,
+    robust: bool = True,
+    min_beacons: int | None = None,
 ) -> Calibration:
     """Certify the range scale ``s`` from the ranges to surveyed beacons.
 
-    Every ``s`` in ``scale_interval`` for which each chosen beacon has at most
-    ``floor(outlier_fraction * N)`` of its ``N`` ranges outside ``|s r - |x -
-    p|| <= error_bound`` lies in the returned ``[lo, hi]``.
+    Every ``s`` in ``scale_interval`` for which each kept beacon has at most
+    its tolerated number of its ``N`` ranges outside ``|s r - |x - p|| <=
+    error_bound`` lies in the returned ``[lo, hi]``.
 
     Parameters
     ----------
@@ -346,76 +395,59 @@ def calibrate(
     settings
         Base search settings (backend, verify, guards); ``min_size`` and
         ``outlier_fraction`` are set from ``resolution`` and ``outlier_fraction``.
+    auto_outliers
+        ``K``: tolerate ``c + ceil(K sqrt(c + 1))`` per beacon, ``c`` the exact
+        fewest bands any ``s`` violates (:func:`fewest_violated`), instead of
+        ``floor(outlier_fraction * N)``.
+    robust
+        Keep the largest set of beacons whose intervals share a point and drop
+        the others (:func:`~sosbox_range.mapping.calibration_consensus.consensus`);
+        False: every beacon must agree.
+    min_beacons
+        The fewest beacons the consensus must keep (default ``min(2, chosen)``).
 
     Raises
     ------
     DataError
-        A chosen beacon not surveyed or without ranges, or no common scale.
+        A chosen beacon not surveyed or without ranges, or no common scale
+        (no beacon fits, a tie, fewer than ``min_beacons`` agree).
     """
     model = ScaledRange(error_bound, scale_interval)
     search_settings = _search_settings(settings, outlier_fraction, resolution)
     ids = _chosen(measurements, surveyed, beacons)
+    need = min(2, len(ids)) if min_beacons is None else _min_beacons(min_beacons)
     scales = []
     for b in ids:
         data = measurements.beacon(b)
-        scales.append(
-            calibrate_beacon(b, data.positions, data.ranges, surveyed[b], model, search_settings)
-        )
-    lo, hi, by_lo, by_hi = _intersect(scales, model)
+        params = calibration_parameters(data.positions, data.ranges, surveyed[b], error_bound)
+        if auto_outliers is None:
+            scales.append(_search_beacon(b, params, model, search_settings))
+        else:
+            scales.append(_auto_beacon(b, params, model, search_settings, auto_outliers))
+    dropped: tuple[Dropped, ...] = ()
+    if robust:
+        agreed = consensus(scales, need, model.scale_interval)
+        lo, hi, (by_lo, by_hi), dropped = agreed.lo, agreed.hi, agreed.bounded_by, agreed.dropped
+        out = {d.id for d in dropped}
+        scales = [replace(b, kept=b.id not in out) for b in scales]
+    else:
+        lo, hi, by_lo, by_hi = _intersect(scales, model)
     recorded = {
         "error_bound": model.error_bound,
-        "outlier_fraction": search_settings.outlier_fraction,
+        "outlier_fraction": None if auto_outliers is not None else search_settings.outlier_fraction,
+        "outliers": {"mode": "auto", "K": auto_outliers} if auto_outliers is not None else None,
         "scale_interval": list(model.scale_interval),
         "resolution": search_settings.min_size,
         "beacons": ids,
+        "robust": robust,
+        "min_beacons": need,
         "backend": search_settings.backend,
         "verify": search_settings.verify,
     }
-    return Calibration(lo, hi, measurements.dim, tuple(scales), (by_lo, by_hi), recorded)
+    return Calibration(lo, hi, measurements.dim, tuple(scales), (by_lo, by_hi), recorded, dropped)
 
 
-def _fail(path: Path, why: str) -> DataError:
-    return DataError(f"{path}: not a usable range calibration file: {why}")
-
-
-def _read_json(path: Path) -> Any:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else type(exc).__name__
-        raise DataError(f"{path}: cannot read the calibration file ({reason})") from None
-    try:
-        return json.loads(text)
-    except (ValueError, RecursionError):
-        raise _fail(path, "not JSON") from None
-
-
-def load_calibration(path: str | Path, dim: int) -> tuple[float, float]:
-    """The certified scale ``(lo, hi)`` of a calibration file, for data of ``dim`` dimensions.
-
-    Raises
-    ------
-    DataError
-        (one line) The file is unreadable, not a calibration file, of another
-        format version, has no valid ``0 < lo < hi``, or was made from data of
-        another dimension.
-    """
-    p = Path(path)
-    doc = _read_json(p)
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise _fail(p, f'"format" is not "{FORMAT}"')
-    if doc.get("format_version") != FORMAT_VERSION:
-        raise _fail(p, f"format_version {doc.get('format_version')!r} (expected {FORMAT_VERSION})")
-    scale = doc.get("scale")
-    lo = real(scale.get("lo")) if isinstance(scale, dict) else None
-    hi = real(scale.get("hi")) if isinstance(scale, dict) else None
-    if lo is None or hi is None:
-        raise _fail(p, '"scale" needs finite numbers "lo" and "hi"')
-    if not 0 < lo < hi:
-        raise _fail(p, f"scale [{lo!r}, {hi!r}] does not satisfy 0 < lo < hi")
-    if doc.get("dim") != dim:
-        raise DataError(
-            f"{p}: the calibration was made from {doc.get('dim')!r}-D data, "
-            f"but the measurements are {dim}D"
-        )
-    return lo, hi
+def _min_beacons(value: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ConfigError(f"min_beacons must be an integer >= 1, got {value!r}")
+    return value
