@@ -178,9 +178,13 @@ def _two_scales(tmp_path: Path) -> tuple[Path, Path]:
 
 
 def test_empty_intersection_names_both_beacons(tmp_path: Path) -> None:
+    """Two beacons that disagree: a tie (robust), or the two ends named (every beacon)."""
     ranges, surveyed = _two_scales(tmp_path)
+    data, truth = load_measurements(ranges), load_truth(surveyed)
+    with pytest.raises(DataError, match=r"no majority: 2 groups of 1 .*'A' \[0\.89.*'B' \[0\.99"):
+        calibrate(data, truth, error_bound=0.01)
     with pytest.raises(DataError, match=r"beacon 'B' needs s >= .* beacon 'A' needs s <= "):
-        calibrate(load_measurements(ranges), load_truth(surveyed), error_bound=0.01)
+        calibrate(data, truth, error_bound=0.01, robust=False)
 
 
 def test_beacon_choice(tmp_path: Path) -> None:
@@ -212,7 +216,7 @@ GOOD = {"format": FORMAT, "format_version": 1, "scale": {"lo": 0.93, "hi": 0.94}
         ("not json {", "not JSON"),
         ({"format": "sosbox-result"}, '"format" is not'),
         ([1, 2], '"format" is not'),
-        ({**GOOD, "format_version": 2}, "format_version 2"),
+        ({**GOOD, "format_version": 3}, r"format_version 3 \(expected 1 or 2\)"),
         ({**GOOD, "scale": {"lo": 0.94, "hi": 0.93}}, "0 < lo < hi"),
         ({**GOOD, "scale": {"lo": 0.94, "hi": 0.94}}, "0 < lo < hi"),
         ({**GOOD, "scale": {"lo": "a", "hi": 0.94}}, "finite numbers"),

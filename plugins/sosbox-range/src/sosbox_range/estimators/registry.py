@@ -15,6 +15,12 @@ gives ``status = "empty"``.
 A *refining* estimator (``robust-lm``) starts from ``options["x0"]`` when
 given, else from a :class:`Start` its caller found (the mapping API: the
 centre of the sosbox box, the reference paper's closing suggestion).
+
+With a model that searches the range scale (``model=ScaledRange(...)``:
+``--model scale``, ``--calibration``) every estimator fits ``s`` too, within
+the model's scale interval (:mod:`sosbox_range.estimators.scaled`), and
+reports it in ``details["scale"]``; a known scale (``range_scale``, ranges
+already multiplied by it) is reported there as well.
 """
 
 from __future__ import annotations
@@ -35,10 +41,17 @@ from sosbox_range.estimators.baselines import (
     robust_least_squares,
     trilaterate,
 )
+from sosbox_range.estimators.scaled import (
+    levenberg_marquardt_scaled,
+    occupancy_grid_scaled,
+    robust_least_squares_scaled,
+    trilaterate_scaled,
+)
 from sosbox_range.models.range_models import Corners
 
 if TYPE_CHECKING:
     from sosbox_range.io.measurements import BeaconData
+    from sosbox_range.models.range_models import RangeModel
 
 __all__ = [
     "ESTIMATORS",
@@ -133,6 +146,11 @@ class Estimator:
         Whether the method needs a start point ``x0``.
     note
         A few words after its name in the ``--method`` help (``""``: none).
+    scaled
+        The same method fitting the range scale too: ``function``'s arguments
+        plus ``scale_interval`` (None: the method refuses a scale model).
+    scaled_options
+        Options only the scaled function takes (e.g. OccGrid's ``scale_step``).
     """
 
     name: str
@@ -140,13 +158,16 @@ class Estimator:
     options: Mapping[str, Check] = field(default_factory=dict)
     refines: bool = False
     note: str = ""
+    scaled: Callable[..., BaselineEstimate] | None = None
+    scaled_options: Mapping[str, Check] = field(default_factory=dict)
 
     def check(self, options: Mapping[str, Any], dim: int | None = None) -> dict[str, Any]:
         """``options`` as keyword arguments; ConfigError naming the first invalid one."""
+        accepted = {**self.options, **self.scaled_options}
         for key, value in options.items():
-            check = self.options.get(key)
+            check = accepted.get(key)
             if check is None:
-                valid = ", ".join(self.options) or "none"
+                valid = ", ".join(accepted) or "none"
                 raise ConfigError(
                     f"method {self.name!r}: unknown option {key!r}; valid options: {valid}"
                 )
@@ -155,16 +176,47 @@ class Estimator:
                 raise ConfigError(f"method {self.name!r}: option {key!r} {problem}, got {value!r}")
         return dict(options)
 
+    def check_model(self, model: RangeModel | None) -> None:
+        """Refuse, with one line naming the method and the option, a model it cannot fit."""
+        if model is not None and model.extra_unknowns and self.scaled is None:
+            raise ConfigError(
+                f"--method {self.name} cannot fit the range scale: drop --model scale "
+                "(and --calibration), or give a known --scale"
+            )
+
+    def _function(
+        self, kwargs: dict[str, Any], model: RangeModel | None
+    ) -> Callable[..., BaselineEstimate]:
+        """The function to call: the scaled one under a scale model (``kwargs`` completed)."""
+        self.check_model(model)
+        if model is None or not model.extra_unknowns or self.scaled is None:
+            extra = sorted(set(kwargs) & set(self.scaled_options))
+            if extra:
+                raise ConfigError(f"method {self.name!r}: option {extra[0]!r} needs --model scale")
+            return self.function
+        (unknown,) = model.extra_unknowns
+        kwargs["scale_interval"] = tuple(unknown.interval)
+        return self.scaled
+
     def estimate(
         self,
         beacon: BeaconData,
         options: Mapping[str, Any] | None = None,
         truth: Sequence[float] | None = None,
         start: Start | None = None,
+        *,
+        model: RangeModel | None = None,
+        range_scale: float | None = None,
     ) -> EstimateResult:
-        """Estimate ``beacon`` (a refining method: from ``options["x0"]`` or ``start``)."""
+        """Estimate ``beacon`` (a refining method: from ``options["x0"]`` or ``start``).
+
+        ``model``: a scale model makes the method fit ``s`` in its interval;
+        ``range_scale``: the known scale ``beacon``'s ranges were multiplied by
+        (reported only).
+        """
         started = time.perf_counter()
         kwargs = self.check(options or {}, beacon.dim)
+        function = self._function(kwargs, model)
         details: dict[str, Any] = {}
         budget, before = 0, 0.0
         if self.refines and "x0" in kwargs:
@@ -175,9 +227,11 @@ class Estimator:
             details.update(start.details)
             kwargs["x0"] = np.asarray(start.point, dtype=np.float64)
             budget, before = start.outliers_tolerated, start.elapsed
+        if range_scale is not None:
+            details["scale"] = {"value": float(range_scale), "how": "known (--scale)"}
         est: BaselineEstimate | None
         try:
-            est = self.function(beacon.positions, beacon.ranges, **kwargs)
+            est = function(beacon.positions, beacon.ranges, **kwargs)
             status, message = "ok", ""
         except ValueError as exc:
             est, status, message = None, "empty", str(exc)
@@ -253,8 +307,13 @@ def _loss(value: Any, dim: int | None) -> str | None:
 ESTIMATORS: dict[str, Estimator] = {
     e.name: e
     for e in (
-        Estimator("trilat", trilaterate),
-        Estimator("lm", levenberg_marquardt, {"x0": _point, "max_nfev": _evaluations}),
+        Estimator("trilat", trilaterate, scaled=trilaterate_scaled),
+        Estimator(
+            "lm",
+            levenberg_marquardt,
+            {"x0": _point, "max_nfev": _evaluations},
+            scaled=levenberg_marquardt_scaled,
+        ),
         Estimator(
             "occgrid",
             occupancy_grid,
@@ -265,6 +324,8 @@ ESTIMATORS: dict[str, Estimator] = {
                 "min_baseline": _non_negative,
                 "origin": _point,
             },
+            scaled=occupancy_grid_scaled,
+            scaled_options={"scale_step": _positive},
         ),
         Estimator(
             "robust-lm",
@@ -272,6 +333,7 @@ ESTIMATORS: dict[str, Estimator] = {
             {"x0": _point, "loss": _loss, "f_scale": _positive, "max_nfev": _evaluations},
             refines=True,
             note="robust fit started from the sosbox box",
+            scaled=robust_least_squares_scaled,
         ),
     )
 }
