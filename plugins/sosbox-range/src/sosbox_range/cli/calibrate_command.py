@@ -35,11 +35,14 @@ examples:
   # certify s from two surveyed beacons, ranges within +-1 m, 8 % outliers tolerated
   sosbox calibrate $D/ranges.csv --beacons $D/beacons.csv --error-bound 1 \\
       --outliers 0.08 --beacon 5 --beacon 6 -o cal.json
+  # a budget counted from the data; a surveyed beacon contradicting the others is dropped
+  sosbox calibrate $D/ranges.csv --beacons $D/beacons.csv --error-bound 1 --outliers auto
   # then map the other beacons with s confined to the certified interval
   sosbox map $D/ranges.csv --beacon 0 --model scale --error-bound 1 --outliers auto \\
       --calibration cal.json
 
-Exit status: 0 an interval for s was certified; 2 bad input.
+Exit status: 0 an interval for s was certified; 2 bad input, or no majority of the
+surveyed beacons agrees on a scale.
 """
 
 #: The shared search flags that make sense for the 1-D search on s (``--outliers`` is its own).
