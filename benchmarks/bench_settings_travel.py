@@ -48,8 +48,7 @@ from typing import Any
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "plugins/sosbox-range/tests/support"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins/sosbox-range/tests/support"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import travel_sets
@@ -173,7 +172,9 @@ def score(row: Row, b: dict[str, Any], doc: dict[str, Any], pos, rng, truth, poi
     row.grid_out = int(np.count_nonzero(~in_any))
     if b.get("status") == "ok" and b.get("box") is not None:
         lo, hi = np.asarray(b["box"]["lo"]), np.asarray(b["box"]["hi"])
-        row.grid_out_box = int(np.count_nonzero(~np.all((consistent >= lo) & (consistent <= hi), 1)))
+        row.grid_out_box = int(
+            np.count_nonzero(~np.all((consistent >= lo) & (consistent <= hi), 1))
+        )
 
 
 def set_files(name: str, root: Path) -> tuple[travel_sets.SetFiles, dict[str, object]]:
@@ -339,7 +340,9 @@ def leave_one_out(root: Path, args: argparse.Namespace) -> tuple[bool, str]:
             rows.append(Row(bid, "calibrate failed", 0.0))
             print(f"calibration without {bid} failed: {done.stderr.strip()[-200:]}")
             continue
-        code, cpu, doc, _ = run_map(files, bid, root / f"loo-{bid}.json", args, ["--calibration", str(cal)])
+        code, cpu, doc, _ = run_map(
+            files, bid, root / f"loo-{bid}.json", args, ["--calibration", str(cal)]
+        )
         b = doc.get("beacons", [{}])[0] if doc else {}
         row = Row(bid, "killed" if code == "killed" else b.get("status", f"exit {code}"), cpu)
         if b:
@@ -362,7 +365,9 @@ def main() -> int:
     parser.add_argument("--quick", action="store_true", help="2 beacons a set, smaller grids")
     parser.add_argument("--extra", default="", help='more flags, e.g. "' + DEMO + '"')
     parser.add_argument("--time-budget", type=float, default=60.0, help="--time-budget per beacon")
-    parser.add_argument("--timeout", type=float, default=None, help="kill after S (2 x budget + 30)")
+    parser.add_argument(
+        "--timeout", type=float, default=None, help="kill after S (2 x budget + 30)"
+    )
     parser.add_argument("--beacons", type=int, default=0, help="only the first N of each set")
     parser.add_argument("--grid-points", type=int, default=60000, help="0: no grid check")
     parser.add_argument("--keep", type=Path, default=None, help="write sets and results here")

@@ -311,14 +311,20 @@ def clean2d(seed: int = 22) -> TravelSet:
 def clean3d(seed: int = 23) -> TravelSet:
     """Noise-free 3D: 5 beacons at heights 0.4-4.6 m, loops over 20 x 20 m whose height varies."""
     traj_t, traj = _polyline(_loops((10.0, 10.0), (4.0, 8.0), 24, z=True), 1.0, 5.0)
-    spots = [(1.1, 2.3, 0.4), (18.6, 1.7, 2.2), (17.9, 18.8, 4.6), (2.4, 17.2, 3.1), (9.6, 9.2, 1.3)]
+    spots = [
+        (1.1, 2.3, 0.4),
+        (18.6, 1.7, 2.2),
+        (17.9, 18.8, 4.6),
+        (2.4, 17.2, 3.1),
+        (9.6, 9.2, 1.3),
+    ]
     beacons = {f"d{k}": np.array(p) for k, p in enumerate(spots)}
     noise = _Noise(1.0, dict.fromkeys(beacons, 0.0), "none")
     return _build("clean3d", seed, traj_t, traj, beacons, noise, period=0.5)
 
 
 def outliers25(seed: int = 24) -> TravelSet:
-    """40 x 40 m lawn-mower, 5 beacons, sigma 0.3 m, s = 1.02; 25 % gross outliers on two beacons."""
+    """40 x 40 m lawn-mower, 5 beacons, sigma 0.3 m, s = 1.02, 25 % gross outliers on two."""
     rng = np.random.default_rng(seed)
     traj_t, traj = _polyline(_lawnmower(0.0, 40.0, 5), speed=1.0, rate=5.0)
     spots = [(-5.0, 8.0), (20.0, 46.0), (18.0, 17.0), (45.0, 4.0), (36.0, 33.0)]
