@@ -1,15 +1,17 @@
 """Issue 20's targets: the plain ``sosbox map RANGES --trajectory T`` on data sets unlike Plaza1.
 
     python benchmarks/bench_settings_travel.py [--sets a,b] [--quick] [--extra "ARGS"]
-        [--time-budget 60] [--timeout S] [--keep DIR] [--grid-points N] [--loo]
+        [--time-budget 60] [--cpu-limit S] [--timeout S] [--keep DIR] [--grid-points N] [--loo]
 
 For every set of ``plugins/sosbox-range/tests/support/travel_sets.py`` (and
 the bundled Plaza1, ``plaza1``) each beacon is mapped by the command a user
 types, ``sosbox map RANGES --trajectory T -o out.json`` plus ``--extra`` (e.g.
 the demo's ``--model scale --error-bound 1 --outliers auto --min-size 0.01``),
-in a subprocess of its own (``--beacon ID``), under ``--time-budget`` and a
-subprocess timeout (a run past it is killed and reported ``killed``).  CPU
-is the child's user + system time (start-up included).  ``--truth`` is not
+in a subprocess of its own (``--beacon ID``), under ``--time-budget``, a CPU
+limit (``RLIMIT_CPU``, default 2 x budget + 30 s) and a wall timeout (4 x
+the CPU limit); a run past either is killed and reported ``killed (CPU)`` or
+``killed (wall)``.  CPU s and MB are the child's own user + system time and
+peak resident memory (``os.wait4``; start-up included).  ``--truth`` is not
 given: the box is scored here against ``beacons.csv``; once per set the first
 exhausted beacon is mapped again with ``--truth`` and its result compared.
 
@@ -25,7 +27,10 @@ be 0; and ``settings.chosen`` when the JSON has it.  ``E``, the scale interval
 and the tolerated count come from the JSON (a beacon's own ``error_bound`` /
 ``scale_interval`` when present, else ``settings.chosen``, else ``settings``).
 
-Then the targets as PASS/FAIL lines.  ``--loo`` also runs Plaza1's
+Then the targets as PASS/FAIL lines ("inside" counts every beacon: each
+generated set meets its stated assumptions by construction, its outliers
+listed; a beacon whose truth the used band and budget do not cover is
+reported in ``truth viol/tol``).  ``--loo`` also runs Plaza1's
 leave-one-out calibration (``sosbox calibrate RANGES --beacons OTHERS.csv``
 plus ``--calibrate-extra``, then ``map ... --calibration``).  Exit status 1
 only on a soundness failure (a consistent grid point outside, or a covered
@@ -37,11 +42,15 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import resource
 import shlex
+import signal
 import subprocess
 import sys
 import tempfile
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -69,6 +78,7 @@ class Row:
     beacon: str
     status: str
     cpu: float
+    rss: float = 0.0
     size: float | None = None
     inside: bool | None = None
     centre_err: float | None = None
@@ -83,27 +93,55 @@ class Row:
     doc: dict[str, Any] = field(default_factory=dict)
 
 
+def _cpu_limit(seconds: float) -> Callable[[], None]:
+    """A ``preexec_fn`` capping the child's CPU time (SIGXCPU at the limit, SIGKILL 5 s later)."""
+
+    def apply() -> None:
+        limit = max(1, math.ceil(seconds))
+        resource.setrlimit(resource.RLIMIT_CPU, (limit, limit + 5))
+
+    return apply
+
+
 def run_map(
     files: travel_sets.SetFiles, beacon: str, out: Path, args: argparse.Namespace, more: list[str]
-) -> tuple[str, float, dict[str, Any], str]:
-    """``sosbox map`` for one beacon: (exit status or 'killed', child CPU s, JSON, stderr)."""
+) -> tuple[str, float, float, dict[str, Any], str]:
+    """``sosbox map`` for one beacon: (exit status or 'killed (...)', CPU s, peak MB, JSON, stderr).
+
+    CPU and peak memory are the child's own (``os.wait4``), start-up included.
+    """
     cmd = [sys.executable, "-m", "sosbox.cli.main", "map", str(files.ranges)]
     cmd += ["--trajectory", str(files.trajectory), "--beacon", beacon, "-o", str(out)]
     cmd += ["--time-budget", f"{args.time_budget:g}", *shlex.split(args.extra), *more]
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     out.unlink(missing_ok=True)
-    with subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) as p:
-        try:
-            _, err = p.communicate(timeout=args.timeout)
-            code = str(p.returncode)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            _, err = p.communicate()
-            code = "killed"
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
-    doc = json.loads(out.read_text()) if code != "killed" and out.is_file() else {}
-    return code, cpu, doc, err
+    with tempfile.TemporaryFile("w+") as err:
+        p = subprocess.Popen(
+            cmd, stdout=subprocess.DEVNULL, stderr=err, preexec_fn=_cpu_limit(args.cpu_limit)
+        )
+        deadline = time.monotonic() + args.timeout
+        wall_killed = False
+        while True:
+            pid, status, usage = os.wait4(p.pid, os.WNOHANG)
+            if pid:
+                break
+            if time.monotonic() > deadline:
+                p.kill()
+                _, status, usage = os.wait4(p.pid, 0)
+                wall_killed = True
+                break
+            time.sleep(0.05)
+        p.returncode = code_n = os.waitstatus_to_exitcode(status)
+        err.seek(0)
+        text = err.read()
+    if wall_killed:
+        code = "killed (wall)"
+    elif code_n in (-signal.SIGXCPU, -signal.SIGKILL):
+        code = "killed (CPU)"
+    else:
+        code = str(code_n)
+    cpu = usage.ru_utime + usage.ru_stime
+    doc = json.loads(out.read_text()) if code_n in (0, 1) and out.is_file() else {}
+    return code, cpu, usage.ru_maxrss / 1024, doc, text
 
 
 def _value(x: Any) -> Any:
@@ -193,10 +231,10 @@ def _f(x: float | None, fmt: str = ".3g") -> str:
 def table(name: str, rows: list[Row], dim: int) -> None:
     unit = "m^3" if dim == 3 else "m^2"
     print(
-        f"| beacon | status | box {unit} | inside | centre err m | estimate err m | CPU s "
+        f"| beacon | status | box {unit} | inside | centre err m | estimate err m | CPU s | MB "
         "| truth viol/tol | grid out (box) | chosen |"
     )
-    print("|---|---|---:|---|---:|---:|---:|---:|---:|---|")
+    print("|---|---|---:|---|---:|---:|---:|---:|---:|---:|---|")
     for r in rows:
         inside = "-" if r.inside is None else ("yes" if r.inside else "NO")
         viol = "-" if r.viol is None else f"{r.viol}/{r.tolerated}"
@@ -206,7 +244,8 @@ def table(name: str, rows: list[Row], dim: int) -> None:
         status = r.status + (f" ({r.stop})" if r.stop and r.stop != "exhausted" else "")
         print(
             f"| {r.beacon} | {status} | {_f(r.size)} | {inside} | {_f(r.centre_err, '.3f')} | "
-            f"{_f(r.estimate_err, '.3f')} | {r.cpu:.1f} | {viol} | {grid} | {r.chosen or '-'} |"
+            f"{_f(r.estimate_err, '.3f')} | {r.cpu:.1f} | {r.rss:.0f} | {viol} | {grid} | "
+            f"{r.chosen or '-'} |"
         )
     print(flush=True)
 
@@ -225,10 +264,11 @@ def map_set(name: str, root: Path, args: argparse.Namespace) -> tuple[list[Row],
     warned = False
     for bid in ids:
         out = root / f"{name}-{bid}.json"
-        code, cpu, doc, err = run_map(files, bid, out, args, [])
+        code, cpu, rss, doc, err = run_map(files, bid, out, args, [])
         warned |= any("unit" in ln.lower() for ln in err.splitlines() if "warning" in ln)
         b = doc.get("beacons", [{}])[0] if doc else {}
-        row = Row(bid, "killed" if code == "killed" else b.get("status", f"exit {code}"), cpu)
+        row = Row(bid, code if code.startswith("killed") else b.get("status", f"exit {code}"), cpu)
+        row.rss = rss
         row.stop = b.get("stop_reason", "")
         if b:
             one = data.beacon(bid)
@@ -239,7 +279,7 @@ def map_set(name: str, root: Path, args: argparse.Namespace) -> tuple[list[Row],
     first = next((r for r in rows if r.stop == "exhausted"), None)
     if first is not None and not args.no_truth_check:
         out = root / f"{name}-{first.beacon}-truth.json"
-        _, _, doc, _ = run_map(files, first.beacon, out, args, ["--truth", str(files.beacons)])
+        _, _, _, doc, _ = run_map(files, first.beacon, out, args, ["--truth", str(files.beacons)])
         b = doc.get("beacons", [{}])[0] if doc else {}
         keys = ("box", "size", "status", "outliers_tolerated", "clusters", "scale")
         same = bool(b) and all(b.get(k) == first.doc.get(k) for k in keys)
@@ -254,7 +294,12 @@ def map_set(name: str, root: Path, args: argparse.Namespace) -> tuple[list[Row],
     if assumptions:
         stated = assumptions["outliers"]
         n_out = {k: len(v) for k, v in stated.items()}  # type: ignore[attr-defined]
-        notes.append(f"- info: {name}: stated outliers per beacon {n_out}")
+        shown = (
+            n_out
+            if len(n_out) <= 8
+            else f"{sum(n_out.values())} in all, most {max(n_out.values())}"
+        )
+        notes.append(f"- info: {name}: stated outliers per beacon {shown}")
     return rows, notes
 
 
@@ -335,16 +380,19 @@ def leave_one_out(root: Path, args: argparse.Namespace) -> tuple[bool, str]:
         cal = root / f"cal-{bid}.json"
         cmd = [sys.executable, "-m", "sosbox.cli.main", "calibrate", str(d.ranges)]
         cmd += ["--beacons", str(others), "-o", str(cal), *shlex.split(args.calibrate_extra)]
-        done = subprocess.run(cmd, capture_output=True, text=True, timeout=args.timeout)
+        done = subprocess.run(
+            cmd, capture_output=True, text=True, timeout=args.timeout, check=False
+        )
         if done.returncode != 0:
             rows.append(Row(bid, "calibrate failed", 0.0))
             print(f"calibration without {bid} failed: {done.stderr.strip()[-200:]}")
             continue
-        code, cpu, doc, _ = run_map(
+        code, cpu, rss, doc, _ = run_map(
             files, bid, root / f"loo-{bid}.json", args, ["--calibration", str(cal)]
         )
         b = doc.get("beacons", [{}])[0] if doc else {}
-        row = Row(bid, "killed" if code == "killed" else b.get("status", f"exit {code}"), cpu)
+        row = Row(bid, code if code.startswith("killed") else b.get("status", f"exit {code}"), cpu)
+        row.rss = rss
         if b:
             one = data.beacon(bid)
             score(row, b, doc, one.positions, one.ranges, truth[bid], args.grid_points)
@@ -365,9 +413,8 @@ def main() -> int:
     parser.add_argument("--quick", action="store_true", help="2 beacons a set, smaller grids")
     parser.add_argument("--extra", default="", help='more flags, e.g. "' + DEMO + '"')
     parser.add_argument("--time-budget", type=float, default=60.0, help="--time-budget per beacon")
-    parser.add_argument(
-        "--timeout", type=float, default=None, help="kill after S (2 x budget + 30)"
-    )
+    parser.add_argument("--cpu-limit", type=float, default=None, help="CPU s (2 x budget + 30)")
+    parser.add_argument("--timeout", type=float, default=None, help="wall s (4 x CPU limit)")
     parser.add_argument("--beacons", type=int, default=0, help="only the first N of each set")
     parser.add_argument("--grid-points", type=int, default=60000, help="0: no grid check")
     parser.add_argument("--keep", type=Path, default=None, help="write sets and results here")
@@ -375,8 +422,10 @@ def main() -> int:
     parser.add_argument("--loo", action="store_true", help="Plaza1 leave-one-out calibration")
     parser.add_argument("--calibrate-extra", default="", help="flags for sosbox calibrate")
     args = parser.parse_args()
+    if args.cpu_limit is None:
+        args.cpu_limit = 2 * args.time_budget + 30
     if args.timeout is None:
-        args.timeout = 2 * args.time_budget + 30
+        args.timeout = 4 * args.cpu_limit
     if args.quick:
         args.beacons = args.beacons or 2
         args.grid_points = min(args.grid_points, 8000)
