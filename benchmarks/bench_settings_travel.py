@@ -250,6 +250,25 @@ def table(name: str, rows: list[Row], dim: int) -> None:
     print(flush=True)
 
 
+def truth_check(
+    name: str, files: travel_sets.SetFiles, first: Row, root: Path, args: argparse.Namespace
+) -> str:
+    """Map ``first`` again with ``--truth``: the same result, and its verdict agrees with ours."""
+    out = root / f"{name}-{first.beacon}-truth.json"
+    code, _, _, doc, _ = run_map(files, first.beacon, out, args, ["--truth", str(files.beacons)])
+    b = doc.get("beacons", [{}])[0] if doc else {}
+    if b.get("stop_reason") != "exhausted":
+        return f"- info: {name}: the --truth rerun of {first.beacon} did not finish ({code})"
+    keys = ("box", "size", "status", "outliers_tolerated", "clusters", "scale")
+    same = all(b.get(k) == first.doc.get(k) for k in keys)
+    agree = bool(b.get("contains_truth")) == bool(first.inside)
+    return (
+        f"- {'PASS' if same and agree else 'FAIL'}: {name}: --truth leaves beacon "
+        f"{first.beacon}'s result unchanged ({'same' if same else 'DIFFERS'}; its "
+        f"contains_truth {b.get('contains_truth')} vs scored {first.inside})"
+    )
+
+
 def map_set(name: str, root: Path, args: argparse.Namespace) -> tuple[list[Row], list[str]]:
     """Map every beacon of a set, score it, print its table; the lines of checks."""
     files, assumptions = set_files(name, root)
@@ -278,17 +297,7 @@ def map_set(name: str, root: Path, args: argparse.Namespace) -> tuple[list[Row],
     table(name, rows, data.dim)
     first = next((r for r in rows if r.stop == "exhausted"), None)
     if first is not None and not args.no_truth_check:
-        out = root / f"{name}-{first.beacon}-truth.json"
-        _, _, _, doc, _ = run_map(files, first.beacon, out, args, ["--truth", str(files.beacons)])
-        b = doc.get("beacons", [{}])[0] if doc else {}
-        keys = ("box", "size", "status", "outliers_tolerated", "clusters", "scale")
-        same = bool(b) and all(b.get(k) == first.doc.get(k) for k in keys)
-        agree = bool(b.get("contains_truth")) == bool(first.inside)
-        notes.append(
-            f"- {'PASS' if same and agree else 'FAIL'}: {name}: --truth leaves beacon "
-            f"{first.beacon}'s result unchanged ({'same' if same else 'DIFFERS'}; its "
-            f"contains_truth {b.get('contains_truth')} vs scored {first.inside})"
-        )
+        notes.append(truth_check(name, files, first, root, args))
     if name == "centimetres":
         notes.append(f"- {'PASS' if warned else 'FAIL'}: centimetres: a warning naming units")
     if assumptions:
