@@ -1,4 +1,11 @@
-"""The data-tuned outlier budget (``--outliers auto[:K]``)."""
+"""The data-tuned outlier budget (``--outliers auto[:K]``): a bracket on the fewest outliers.
+
+A first pass bounds the fewest ranges any point of the box violates from
+below (``c_lo``, certified); counting the ranges violated at a few points of
+its best leaves bounds it from above (``c_hi``, witnessed by a point), the
+way Jaulin's GOMNE brackets the minimal outlier number.  The budget is
+``c_hi + ceil(K sqrt(c_hi + 1))``.
+"""
 
 from __future__ import annotations
 
@@ -7,11 +14,17 @@ from collections.abc import Callable, Sequence
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
-from sosbox.plugin_api import LeafKind, SearchResult, Settings, SosboxError, search
+import numpy as np
+
+from sosbox.plugin_api import LeafKind, SearchResult, Settings, SosboxError, StopReason, search
 from sosbox_range.io.measurements import BeaconData
+from sosbox_range.mapping.deadline import Deadline, capped, explosion_hint
 from sosbox_range.mapping.options import MapOptions
 from sosbox_range.mapping.passes import as_truth, search_pass
+from sosbox_range.mapping.point_count import counts_at, has_witness
 from sosbox_range.mapping.results import BeaconResult
+from sosbox_range.mapping.status import BeaconStatus
+from sosbox_range.mapping.tighten import search_tightened
 from sosbox_range.models.bounds import min_measurements
 
 if TYPE_CHECKING:
@@ -21,6 +34,7 @@ __all__ = [
     "AUTO_FIRST_FRACTION",
     "AUTO_K",
     "AUTO_MAX_FRACTION",
+    "CANDIDATE_LEAVES",
     "auto_tolerated",
     "first_pass_budgets",
     "fraction_for",
@@ -38,12 +52,21 @@ AUTO_MAX_FRACTION = 0.5
 
 
 #: ``K`` of ``--outliers auto`` without ``:K``.
-AUTO_K = 4.0
+AUTO_K = 1.0
 
 
-def auto_tolerated(c_min: int, k: float) -> int:
-    """The tuned budget ``c_min + ceil(K sqrt(c_min + 1))``."""
-    return c_min + math.ceil(k * math.sqrt(c_min + 1))
+#: The first pass's surviving leaves with the lowest certified counts whose
+#: centres are counted (the best of them: a ``3^dim`` grid of points each).
+CANDIDATE_LEAVES = 512
+
+
+#: Leaves of the lowest counts whose ``3^dim`` grid points are counted too.
+GRID_LEAVES = 8
+
+
+def auto_tolerated(c: int, k: float) -> int:
+    """The tuned budget ``c + ceil(K sqrt(c + 1))``."""
+    return c + math.ceil(k * math.sqrt(c + 1))
 
 
 def fraction_for(count: int, n: int) -> float:
@@ -79,37 +102,148 @@ def tuned_budget(
     settings: Settings,
     progress: ProgressCallback | None = None,
     run: Callable[..., SearchResult] = search,
+    deadline: Deadline | None = None,
 ) -> tuple[dict[str, Any], BeaconResult]:
     """The data-tuned outlier budget of ``beacon`` and the first pass that chose it.
 
     A first search tolerates :data:`AUTO_FIRST_FRACTION` of the ranges,
     doubled while no leaf survives (up to :data:`AUTO_MAX_FRACTION`, at most
-    all but ``dim + 1``).  Every surviving leaf carries a certified count of
-    ranges inconsistent with it; their minimum ``c_min`` bounds from below the
-    outliers of every point (a point outside the leaves has more than the
-    pass's budget, which is ``>= c_min``).  The first pass splits every
-    surviving box down to ``min_size`` (no inside leaves), so ``c_min`` is
-    taken over leaves of one resolution.  The budget is ``c_min + ceil(K
-    sqrt(c_min + 1))`` (at most all but ``dim + 1`` ranges), ``K =
-    options.auto_outliers``.  ``c_min`` and ``tolerated`` are None when no leaf
-    survives the last first pass.
+    all but ``dim + 1``).  It brackets the fewest ranges ``c*`` that a point
+    of the searched box violates (for the best ``s`` of the model's interval):
+
+    * ``c_lo`` (certified): the fewest certified counts over its surviving
+      (not dead-end) leaves.  A point in such a leaf violates at least that
+      leaf's certified count; a point outside them was pruned with more than
+      the pass's budget, which is ``>= c_lo``; so no point violates fewer.
+      The pass splits every surviving box down to ``min_size`` (no inside
+      leaves), so the counts are those of one resolution.
+    * ``c_hi`` (witnessed): the fewest ranges violated, counted exactly
+      (:func:`~sosbox_range.mapping.point_count.counts_at`), at the centres of
+      the :data:`CANDIDATE_LEAVES` leaves of lowest certified count and a
+      ``3^dim`` grid in each of the :data:`GRID_LEAVES` lowest; ``witness``
+      holds the point, its scale and count.
+
+    The budget is ``c_hi + ceil(K sqrt(c_hi + 1))`` (at most all but
+    ``dim + 1`` ranges), ``K = options.auto_outliers``.  The exact model
+    (``e = 0``) has no point witness (a point fits a range only on a
+    circle): its budget is ``c_lo + ceil(K sqrt(c_lo + 1))`` (``how`` says
+    which).  Every entry is None when no leaf survives the last first pass;
+    ``tolerated`` is None too when a guard stopped it.  The first pass is
+    not clustered: its result keeps only the candidate leaves (``search``),
+    with the counts of the whole paving in ``leaves`` and ``leaf_kinds``.
     """
     n, dim = len(beacon), beacon.dim
     k = options.auto_outliers if options.auto_outliers is not None else AUTO_K
+    limit = deadline or Deadline(None)
     for count in first_pass_budgets(n, dim):
         # A uniform paving: an inside leaf would be coarse and certify fewer outliers,
-        # so c_min would depend on where the search stopped splitting.
+        # so c_lo would depend on where the search stopped splitting.
         first_settings = replace(
             settings, outlier_fraction=fraction_for(count, n), inner_boxes=False
         )
-        first = search_pass(beacon, options, first_settings, None, progress, run)
+        first = _first_pass(beacon, options, limit.bound(first_settings), progress, run)
         assert first.search is not None
-        c_min = _fewest_outliers(first.search)
-        if c_min is not None:
+        c_lo = _fewest_outliers(first.search)
+        if c_lo is not None or not first.search.complete or limit.passed:
             break
-    tolerated = None if c_min is None else min(auto_tolerated(c_min, k), _max_tolerated(n, dim))
-    info = {"c_min": c_min, "K": k, "tolerated": tolerated, "first_pass": count}
+    info: dict[str, Any] = {"c_lo": c_lo, "c_hi": None, "K": k, "tolerated": None}
+    info.update(how=None, first_pass=count, witness=None)
+    if c_lo is None or not first.search.complete:
+        return info, first
+    if has_witness(options.model):
+        witness = _witness(beacon, options, first.search)
+        base, info["witness"] = max(witness["count"], c_lo), witness
+        info["c_hi"] = witness["count"]
+        info["how"] = "c_hi + ceil(K sqrt(c_hi + 1)), c_hi counted at a point"
+    else:
+        base = c_lo
+        info["how"] = "c_lo + ceil(K sqrt(c_lo + 1)): the exact model has no point witness"
+    info["tolerated"] = min(auto_tolerated(base, k), _max_tolerated(n, dim))
     return info, first
+
+
+def _first_pass(
+    beacon: BeaconData,
+    options: MapOptions,
+    settings: Settings,
+    progress: ProgressCallback | None,
+    run: Callable[..., SearchResult],
+) -> BeaconResult:
+    """The first pass, reduced to its candidate leaves before anything clusters them."""
+    whole: dict[str, SearchResult] = {}
+
+    def reduced(
+        family: Any, parameters: Any, box: Any, *, settings: Settings, progress: Any = None
+    ) -> SearchResult:
+        result = run(family, parameters, box, settings=settings, progress=progress)
+        whole["result"] = result
+        return _candidates(result)
+
+    searched, was_capped = capped(settings)
+    first = search_pass(beacon, options, searched, None, progress, run=reduced)
+    result = whole["result"]
+    kinds = {kind.label: int(np.sum(result.leaf_kinds == kind)) for kind in LeafKind}
+    first = replace(first, leaves=result.n_leaves, leaf_kinds=kinds)
+    if result.complete:
+        return first
+    message = f"the first pass was stopped by the {result.stop_reason} guard"
+    if was_capped and result.stop_reason == StopReason.MAX_BOXES:
+        message = explosion_hint(options.error_bound, settings.min_size)
+    return _stopped(first, message)
+
+
+def _candidates(result: SearchResult) -> SearchResult:
+    """``result`` with only its :data:`CANDIDATE_LEAVES` surviving leaves of lowest count."""
+    alive = np.flatnonzero(result.leaf_kinds != LeafKind.DEAD_END)
+    if alive.size == 0:  # dead ends only: the status needs them, and nothing explodes
+        return result
+    keep = alive[np.argsort(result.leaf_outliers[alive], kind="stable")[:CANDIDATE_LEAVES]]
+    keep.sort()
+    part = replace(
+        result,
+        leaves_lo=result.leaves_lo[keep],
+        leaves_hi=result.leaves_hi[keep],
+        leaf_outliers=result.leaf_outliers[keep],
+        leaf_kinds=result.leaf_kinds[keep],
+        clusters=[],
+    )
+    return SearchResult.merge([part])
+
+
+def _witness(beacon: BeaconData, options: MapOptions, first: SearchResult) -> dict[str, Any]:
+    """The point of the candidates that violates the fewest ranges: ``x``, ``s``, ``count``."""
+    dim = beacon.dim
+    alive = np.flatnonzero(first.leaf_kinds != LeafKind.DEAD_END)
+    order = alive[np.argsort(first.leaf_outliers[alive], kind="stable")]
+    lo, hi = first.leaves_lo[order, :dim], first.leaves_hi[order, :dim]
+    steps = np.stack(np.meshgrid(*([np.linspace(0.0, 1.0, 3)] * dim), indexing="ij"), axis=-1)
+    steps = steps.reshape(-1, dim)
+    best = slice(0, GRID_LEAVES)
+    grid = lo[best, None, :] + steps[None, :, :] * (hi[best] - lo[best])[:, None, :]
+    points = np.concatenate([(lo + hi) / 2, grid.reshape(-1, dim)])
+    counted = counts_at(points, beacon.positions, beacon.ranges, options.model)
+    at = int(np.argmin(counted.counts))
+    s = float(counted.scales[at])
+    return {
+        "x": [float(v) for v in points[at]],
+        "s": None if np.isnan(s) else s,
+        "count": int(counted.counts[at]),
+        "points": int(points.shape[0]),
+    }
+
+
+def _stopped(result: BeaconResult, message: str) -> BeaconResult:
+    """``result`` as an unfinished beacon: no box, ``message`` says why."""
+    return replace(
+        result,
+        box=None,
+        outliers=None,
+        clusters=(),
+        extras={},
+        cluster_kinds=(),
+        status=BeaconStatus.UNFINISHED,
+        message=message,
+    )
 
 
 def _fewest_outliers(result: SearchResult) -> int | None:
@@ -125,13 +259,35 @@ def search_tuned(
     truth: Sequence[float] | None,
     progress: ProgressCallback | None = None,
     run: Callable[..., SearchResult] = search,
+    tighten: bool = True,
 ) -> BeaconResult:
-    """:func:`search_pass` with the budget of :func:`tuned_budget` (the first pass if empty)."""
-    info, first = tuned_budget(beacon, options, settings, progress, run)
-    if info["tolerated"] is None:
+    """The beacon with the budget of :func:`tuned_budget`, then the final tightening.
+
+    ``settings.time_budget`` bounds the whole beacon: the first passes, the
+    final pass and the tightening (:func:`~sosbox_range.mapping.tighten.search_tightened`,
+    skipped when ``tighten`` is false) share one deadline, each getting the
+    time left.  A first pass that finds no leaf is the result (``empty``);
+    one stopped by a guard, or a deadline passed before the final pass, gives
+    an ``unfinished`` beacon without a box.
+    """
+    deadline = Deadline.start(settings)
+    info, first = tuned_budget(beacon, options, settings, progress, run, deadline)
+    if info["tolerated"] is None and first.status != BeaconStatus.UNFINISHED:
         return replace(first, truth=as_truth(truth), budget=info)
+    if first.status == BeaconStatus.UNFINISHED:
+        return replace(first, truth=as_truth(truth), budget=info)
+    if deadline.passed:
+        stopped = _stopped(first, "the time budget ran out after the first pass")
+        return replace(
+            stopped, truth=as_truth(truth), budget=info, stop_reason=StopReason.TIME_BUDGET
+        )
     fraction = fraction_for(info["tolerated"], len(beacon))
-    final = search_pass(
-        beacon, options, replace(settings, outlier_fraction=fraction), truth, progress, run
-    )
+    final_settings, was_capped = capped(replace(settings, outlier_fraction=fraction))
+    final_settings = deadline.bound(final_settings)
+    if tighten:
+        final = search_tightened(beacon, options, final_settings, truth, progress, run, deadline)
+    else:
+        final = search_pass(beacon, options, final_settings, truth, progress, run)
+    if was_capped and final.stop_reason == StopReason.MAX_BOXES:
+        final = replace(final, message=explosion_hint(options.error_bound, settings.min_size))
     return replace(final, budget=info, elapsed=first.elapsed + final.elapsed)

@@ -38,7 +38,10 @@ class BeaconResult:
     surviving leaf (:meth:`~sosbox.engine.result.SearchResult.surviving_interval`),
     which holds every value consistent with all but ``outliers_tolerated``
     ranges.  ``budget`` records the data-tuned outlier budget
-    (``c_min``, ``K``, ``tolerated``; None for a fixed fraction).
+    (:func:`~sosbox_range.mapping.budget.tuned_budget`: the bracket ``c_lo``,
+    ``c_hi``, ``K``, ``tolerated``, ``how``, ``first_pass``, ``witness``; None
+    for a fixed fraction); ``tightening`` what the final tightening did
+    (:func:`~sosbox_range.mapping.tighten.search_tightened`; None without one).
     ``cluster_kinds`` holds each cluster's kind (``resolved``, ``dead_end``,
     ``unfinished``: :meth:`~sosbox.engine.result.SearchResult.cluster_kind`).  With a truth
     position, ``contains_truth`` says whether the box contains it and
@@ -67,6 +70,7 @@ class BeaconResult:
     unknowns: dict[str, tuple[float, float]] = field(default_factory=dict)
     budget: dict[str, Any] | None = None
     cluster_kinds: tuple[str, ...] = ()
+    tightening: dict[str, Any] | None = None
 
     @property
     def scale(self) -> tuple[float, float] | None:
