@@ -44,15 +44,20 @@ class Deadline:
         return settings if left is None else replace(settings, time_budget=max(left, 1e-3))
 
 
-def capped(settings: Settings, cap: int = MAX_PASS_BOXES) -> tuple[Settings, bool]:
-    """``settings`` with ``max_boxes <= cap`` unless ``max_boxes`` was set; whether it capped."""
+def capped(settings: Settings, cap: int | None = None) -> tuple[Settings, bool]:
+    """``settings`` with ``max_boxes <= cap`` unless ``max_boxes`` was set; whether it capped.
+
+    ``cap`` None: :data:`MAX_PASS_BOXES`.
+    """
+    cap = MAX_PASS_BOXES if cap is None else cap
     if settings.max_boxes != Settings().max_boxes or settings.max_boxes <= cap:
         return settings, False
     return replace(settings, max_boxes=cap), True
 
 
-def explosion_hint(error_bound: float, min_size: float, cap: int = MAX_PASS_BOXES) -> str:
+def explosion_hint(error_bound: float, min_size: float) -> str:
     """The message of a pass stopped by :data:`MAX_PASS_BOXES`."""
+    cap = MAX_PASS_BOXES
     return (
         f"stopped after {cap} boxes: the paving would explode; the band (--error-bound "
         f"{error_bound:g}) is wide for the scene or --min-size {min_size:g} is small; try a "

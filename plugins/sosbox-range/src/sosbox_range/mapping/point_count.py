@@ -6,8 +6,8 @@ At a position ``x``, with ``d_i = |x - p_i|``:
 * scale model (band ``e``, ``s`` in ``[s_lo, s_hi]``): the fewest ranges any
   ``s`` violates is ``N`` minus the largest number of the intervals
   ``[(d_i - e) / r_i, (d_i + e) / r_i]`` clipped to ``[s_lo, s_hi]`` that
-  share a point, found by sweeping their end points; that point is the
-  witness scale.
+  share a point, found by sweeping their end points; the middle of that
+  deepest overlap is the witness scale.
 
 The exact model (``e = 0``) has no such count: a point is consistent with a
 range only on a circle.  No certificate is involved: these are witnesses
@@ -92,5 +92,8 @@ def _sweep(
     deepest = depth.argmax(axis=1)
     rows = np.arange(d.shape[0])
     best = depth[rows, deepest]
-    where = np.take_along_axis(ends, order, axis=1)[rows, deepest]
+    at = np.take_along_axis(ends, order, axis=1)
+    # The deepest overlap spans from its last opening end to the next end: take its middle.
+    following = at[rows, np.minimum(deepest + 1, 2 * n - 1)]
+    where = (at[rows, deepest] + following) / 2
     return n - np.maximum(best, 0), np.where(best > 0, where, np.nan)

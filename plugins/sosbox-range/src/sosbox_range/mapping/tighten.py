@@ -24,7 +24,7 @@ import numpy as np
 
 from sosbox.plugin_api import LeafKind, SearchResult, Settings, search
 from sosbox_range.io.measurements import BeaconData
-from sosbox_range.mapping.deadline import MAX_PASS_BOXES, Deadline
+from sosbox_range.mapping.deadline import Deadline
 from sosbox_range.mapping.options import MapOptions
 from sosbox_range.mapping.passes import position_clusters, search_pass
 from sosbox_range.mapping.results import BeaconResult
@@ -32,10 +32,24 @@ from sosbox_range.mapping.results import BeaconResult
 if TYPE_CHECKING:
     from sosbox.plugin_api import Cluster, ProgressCallback
 
-__all__ = ["FINER", "finer_settings", "search_tightened"]
+__all__ = [
+    "CLUSTER_SECONDS_PER_LEAF",
+    "FINER",
+    "MAX_TIGHTEN_BOXES",
+    "finer_settings",
+    "search_tightened",
+]
 
 #: The tightening's leaf is this many times smaller than the pass's (``min_size``, ``min_width``).
 FINER = 10.0
+
+#: Boxes the tightening may evaluate in all (its leaves are clustered several times).
+MAX_TIGHTEN_BOXES = 200_000
+
+#: Seconds per leaf of the clustering after the tightening (measured: 30-50 us per pass
+#: over the leaves, three passes): a tightening whose clustering would overrun the
+#: deadline is dropped.
+CLUSTER_SECONDS_PER_LEAF = 2e-4
 
 
 def finer_settings(settings: Settings) -> Settings:
@@ -82,6 +96,7 @@ def search_tightened(
             record["skipped"] = parts
             return base
         record["hulls"] = len(hulls)
+        record["boxes"] = sum(p.stats.boxes_evaluated for p in parts)
         return _merged(base, parts)
 
     result = search_pass(beacon, options, settings, truth, progress, run=tightened)
@@ -97,7 +112,7 @@ def search_tightened(
         info["after"] = info["before"]
         info["skipped"] = record["skipped"]
     else:
-        info["hulls"] = record["hulls"]
+        info["hulls"], info["boxes"] = record["hulls"], record["boxes"]
     return replace(result, tightening=info)
 
 
@@ -115,9 +130,9 @@ def _hull_searches(
     for hull in hulls:
         if deadline.passed:
             return "no time left of the time budget"
-        share = MAX_PASS_BOXES - boxes
+        share = MAX_TIGHTEN_BOXES - boxes
         if share <= 0:
-            return f"more than {MAX_PASS_BOXES} boxes"
+            return f"more than {MAX_TIGHTEN_BOXES} boxes"
         settings = replace(deadline.bound(fine), max_boxes=min(fine.max_boxes, share))
         box = (np.array(hull.lo), np.array(hull.hi))
         part = run(*problem, box, settings=settings, progress=progress)
@@ -125,6 +140,9 @@ def _hull_searches(
             return f"stopped by the {part.stop_reason} guard"
         boxes += part.stats.boxes_evaluated
         parts.append(part)
+    left = deadline.left()
+    if left is not None and sum(p.n_leaves for p in parts) * CLUSTER_SECONDS_PER_LEAF > left:
+        return "no time left of the time budget to cluster the tightened leaves"
     return parts
 
 
