@@ -142,16 +142,18 @@ def tuned_budget(
             settings, outlier_fraction=fraction_for(count, n), inner_boxes=False
         )
         first = _first_pass(beacon, options, limit.bound(first_settings), progress, run)
-        assert first.search is not None
-        c_lo = _fewest_outliers(first.search)
-        if c_lo is not None or not first.search.complete or limit.passed:
+        found = first.search
+        assert found is not None
+        c_lo = _fewest_outliers(found)
+        if c_lo is not None or not found.complete or limit.passed:
             break
+    assert found is not None
     info: dict[str, Any] = {"c_lo": c_lo, "c_hi": None, "K": k, "tolerated": None}
     info.update(how=None, first_pass=count, witness=None)
-    if c_lo is None or not first.search.complete:
+    if c_lo is None or not found.complete:
         return info, first
     if has_witness(options.model):
-        witness = _witness(beacon, options, first.search)
+        witness = _witness(beacon, options, found)
         base, info["witness"] = max(witness["count"], c_lo), witness
         info["c_hi"] = witness["count"]
         info["how"] = "c_hi + ceil(K sqrt(c_hi + 1)), c_hi counted at a point"

@@ -157,9 +157,13 @@ def _merged(base: SearchResult, parts: list[SearchResult]) -> SearchResult:
         leaf_kinds=base.leaf_kinds[dead],
         clusters=[],
     )
-    same = {
-        "initial_box": base.initial_box,
-        "settings": base.settings,
-        "outliers_tolerated": base.outliers_tolerated,
-    }
-    return SearchResult.merge([kept, *(replace(p, **same) for p in parts)])
+    own = [
+        replace(
+            p,
+            initial_box=base.initial_box,
+            settings=base.settings,
+            outliers_tolerated=base.outliers_tolerated,
+        )
+        for p in parts
+    ]
+    return SearchResult.merge([kept, *own])
