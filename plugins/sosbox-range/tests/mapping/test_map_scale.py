@@ -102,8 +102,9 @@ def test_scale_model_from_the_command_line(
         assert b["extras"]["s"][0] >= b["scale"]["lo"] and b["extras"]["s"][1] <= b["scale"]["hi"]
         if outliers == "auto":
             budget = b["budget"]
-            assert budget["K"] == 4.0 and budget["c_min"] <= 4  # 4 gross outliers of 40
-            assert budget["tolerated"] == auto_tolerated(budget["c_min"], 4.0)
+            assert budget["K"] == 1.0 and budget["c_lo"] <= 4  # 4 gross outliers of 40
+            assert budget["c_lo"] <= budget["c_hi"]
+            assert budget["tolerated"] == auto_tolerated(budget["c_hi"], 1.0)
             assert b["outliers_tolerated"] == budget["tolerated"]
         else:
             assert "budget" not in b and b["outliers_tolerated"] == 6
@@ -276,7 +277,7 @@ def test_the_auto_budget_on_a_constructed_case() -> None:
         info, first = tuned_budget(BeaconData("b", pos, r), opts, opts.settings)
         # 10 % of 20, doubled while no point fits (k = 3 > 2)
         assert first.outliers_tolerated == (2 if k <= 2 else 4)
-        assert info["c_min"] == k
+        assert info["c_lo"] == k and info["c_hi"] == k  # noise-free: a point witnesses k
         assert info["tolerated"] == k + math.ceil(1.5 * math.sqrt(k + 1))
         res = search_beacon(BeaconData("b", pos, r), opts, truth=beacon)
         assert res.outliers_tolerated == info["tolerated"] and res.budget == info
@@ -290,7 +291,7 @@ def test_auto_with_all_ranges_wrong_stops_at_half_and_reports_no_budget() -> Non
     r[:] = np.where(np.arange(12) % 2 == 0, 0.5, 29.0)  # no point fits half of them
     opts = MapOptions.create(min_size=0.5, box=((-2, -2), (2, 2)), auto_outliers=4.0)
     res = search_beacon(BeaconData("b", pos, r), opts)
-    assert res.budget is not None and res.budget["c_min"] is None
+    assert res.budget is not None and res.budget["c_lo"] is None
     assert res.budget["tolerated"] is None and res.status == "empty"
 
 

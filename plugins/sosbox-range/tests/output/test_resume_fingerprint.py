@@ -101,11 +101,11 @@ SETTINGS: dict[str, tuple[Flags, Flags, str]] = {
         "was written with --error-bound 1, this run has 0.5",
     ),
     "outlier fraction": (("--outliers", "0.2"), (), "with --outliers 0.2, this run has 0.1"),
-    "outliers auto": ((), ("--outliers", "auto"), "with --outliers 0.1, this run has auto:4"),
+    "outliers auto": ((), ("--outliers", "auto"), "with --outliers 0.1, this run has auto:1"),
     "outliers auto K": (
         ("--outliers", "auto:2"),
         ("--outliers", "auto"),
-        "with --outliers auto:2, this run has auto:4",
+        "with --outliers auto:2, this run has auto:1",
     ),
     "min size": (("--min-size", "0.1"), (), "with --min-size 0.1, this run has 0.05"),
     "box": (("--box", "-20", "-20", "20", "20"), (), "with --box -20 -20 20 20, this run has none"),

@@ -87,7 +87,7 @@ def leaf_boxes(b: BeaconOutcome) -> list[dict[str, Any]]:
 
 
 def _unknown_entries(b: BeaconResult) -> dict[str, Any]:
-    """``extras`` (the best cluster's), the certified ``scale`` interval and the ``budget``."""
+    """``extras`` (the best cluster's), the certified ``scale``, the ``budget``, the ``tightening``."""
     out: dict[str, Any] = {}
     if b.extras:
         out["extras"] = {k: list(v) for k, v in b.extras.items()}
@@ -95,6 +95,8 @@ def _unknown_entries(b: BeaconResult) -> dict[str, Any]:
         out["scale"] = None if b.scale is None else {"lo": b.scale[0], "hi": b.scale[1]}
     if b.budget is not None:
         out["budget"] = dict(b.budget)
+    if b.tightening is not None:
+        out["tightening"] = dict(b.tightening)
     return out
 
 
