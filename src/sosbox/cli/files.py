@@ -1,4 +1,4 @@
-"""File helpers of the command line: CSV records, output checks and atomic writes.
+"""File helpers of the command line: CSV tables, output checks and atomic writes.
 
 :func:`json_bytes` (standard JSON for an output file) lives in :mod:`sosbox.jsonio`
 and is re-exported here.
@@ -23,19 +23,23 @@ import os
 import re
 import secrets
 import time
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 
 from sosbox.core.box import FloatArray
-from sosbox.core.numbers import parse_float, syntax_note
+from sosbox.core.numbers import normal, parse_float, syntax_note
 from sosbox.errors import ConfigError, DataError
 from sosbox.jsonio import json_bytes
 
 __all__ = [
     "STALE_AFTER",
+    "FieldCheck",
+    "Layout",
+    "Table",
     "Writer",
     "check_distinct",
     "check_writable",
@@ -106,20 +110,74 @@ def read_records(path: str | Path) -> list[tuple[int, list[str]]]:
     return records
 
 
-def read_table(
-    path: str | Path, required: Sequence[str], note: str = "", first_missing_only: bool = False
-) -> tuple[list[str], Iterator[tuple[int, list[str]]]]:
-    """The stripped header of a CSV file with ``required`` columns, and its ``(line, fields)`` rows.
+#: Which columns :func:`read_table` reads, given the header: ``(columns, note)``.
+Layout = Callable[[list[str]], tuple[Sequence[str], str]]
 
-    Blank rows are skipped; a row whose field count differs from the header's
-    raises when it is reached.  A missing column is named (only the first
-    with ``first_missing_only``), ``note`` and the columns found in brackets.
+#: A check of one parsed field: ``check(value, text)`` is a reason to refuse it, or None.
+FieldCheck = Callable[[Any, str], "str | None"]
+
+
+@dataclass(frozen=True)
+class Table:
+    """The columns of a CSV file read by :func:`read_table`, parsed and checked.
+
+    ``lines`` holds the line each row starts on (the header is line 1, blank
+    rows are skipped); ``values`` maps a column to its values in row order:
+    floats for a number column, stripped strings for a text column.
+    """
+
+    path: Path
+    header: list[str]
+    lines: list[int]
+    values: dict[str, list[Any]]
+
+    def texts(self, name: str) -> list[str]:
+        """The stripped fields of text column ``name``."""
+        return list(self.values[name])
+
+    def numbers(self, name: str) -> FloatArray:
+        """The ``(N,)`` values of number column ``name``."""
+        return np.asarray(self.values[name], dtype=np.float64)
+
+    def array(self, names: Sequence[str]) -> FloatArray:
+        """The ``(N, len(names))`` values of number columns ``names``, a row per line."""
+        columns = [self.values[n] for n in names]
+        return np.asarray(list(zip(*columns, strict=True)), dtype=np.float64).reshape(
+            -1, len(names)
+        )
+
+
+def read_table(
+    path: str | Path,
+    columns: Sequence[str] | Layout,
+    *,
+    note: str = "",
+    first_missing_only: bool = False,
+    text: Collection[str] = (),
+    empty: Mapping[str, str] | None = None,
+    max_abs: float | None = None,
+    too_large: str = "",
+    normal: bool = False,
+    checks: Mapping[str, FieldCheck] | None = None,
+) -> Table:
+    """The ``columns`` of a CSV file (other columns ignored), each field parsed and checked once.
+
+    ``columns`` names the columns in the order they are checked on each row,
+    or is a function of the stripped header giving them and the ``note`` of a
+    missing one.  A column is a number (:func:`parse_number`: finite, decimal
+    notation) unless it is in ``text`` (its stripped field).  Row by row and
+    column by column: an empty field of a column in ``empty`` is refused with
+    ``"{column} {empty[column]}"``; a number with ``|v| > max_abs`` with
+    ``"{column} {text} is too large{too_large}"``; a subnormal number with
+    ``normal``; and ``checks[column](value, text)``, when it gives a reason, with it.
 
     Raises
     ------
     DataError
-        As :func:`read_records`, or a repeated or missing column, or a row of
-        the wrong length; every message names the file and, for a row, the line.
+        As :func:`read_records`, a repeated or missing column (a missing one
+        named, only the first with ``first_missing_only``, ``note`` and the
+        columns found in brackets), a row of the wrong length, or a field
+        refused as above; every message names the file and, for a row, its line.
     """
     p = Path(path)
     records = read_records(p)
@@ -127,14 +185,53 @@ def read_table(
     repeated = sorted({h for h in header if h and header.count(h) > 1})
     if repeated:
         raise DataError(f"{p}, line 1: column {repeated[0]} appears more than once")
-    missing = [c for c in required if c not in header]
+    names, note = (list(columns), note) if isinstance(columns, Sequence) else columns(header)
+    missing = [c for c in names if c not in header]
     if missing:
         shown = missing[:1] if first_missing_only else missing
         raise DataError(
             f"{p}: missing column{'s' if len(shown) > 1 else ''} {', '.join(shown)} "
             f"({note}found: {', '.join(header) or 'none'})"
         )
-    return header, _table_rows(p, header, records[1:])
+    rules = _Rules(set(text), dict(empty or {}), max_abs, too_large, normal, dict(checks or {}))
+    index = [(n, header.index(n)) for n in names]
+    lines: list[int] = []
+    values: dict[str, list[Any]] = {n: [] for n in names}
+    for line, row in _table_rows(p, header, records[1:]):
+        lines.append(line)
+        for name, k in index:
+            values[name].append(rules.field(p, line, name, row[k].strip()))
+    return Table(p, header, lines, values)
+
+
+@dataclass(frozen=True)
+class _Rules:
+    """How :func:`read_table` parses and checks a field (its keyword arguments)."""
+
+    text: set[str]
+    empty: dict[str, str]
+    max_abs: float | None
+    too_large: str
+    normal: bool
+    checks: dict[str, FieldCheck]
+
+    def field(self, path: Path, line: int, name: str, field: str) -> Any:
+        """The value of ``field`` in column ``name`` of row ``line``, checked."""
+        where = f"{path}, line {line}"
+        if field == "" and name in self.empty:
+            raise DataError(f"{where}: {name} {self.empty[name]}")
+        value: Any = field
+        if name not in self.text:
+            value = parse_number(path, line, name, field)
+            if self.max_abs is not None and abs(value) > self.max_abs:
+                raise DataError(f"{where}: {name} {field} is too large{self.too_large}")
+            if self.normal:
+                normal(value, f"{where}: {name}", DataError)
+        check = self.checks.get(name)
+        reason = None if check is None else check(value, field)
+        if reason is not None:
+            raise DataError(f"{where}: {reason}")
+        return value
 
 
 def _table_rows(
@@ -154,18 +251,11 @@ def read_parameters(path: str | Path, names: Sequence[str]) -> FloatArray:
     Other columns are ignored.  Every error names the file and the line (the
     header is line 1).
     """
-    p = Path(path)
     note = f"the family's parameters: {', '.join(names)}; "
-    header, rows = read_table(p, names, note=note, first_missing_only=True)
-    index = [header.index(n) for n in names]
-    values = []
-    for line, row in rows:
-        values.append(
-            [parse_number(p, line, name, row[k]) for name, k in zip(names, index, strict=True)]
-        )
-    if not values:
-        raise DataError(f"{p}: no measurements (only a header row)")
-    return np.asarray(values, dtype=np.float64)
+    table = read_table(path, names, note=note, first_missing_only=True)
+    if not table.lines:
+        raise DataError(f"{table.path}: no measurements (only a header row)")
+    return table.array(names)
 
 
 def parse_number(path: str | Path, line: int, name: str, text: str) -> float:

@@ -14,15 +14,17 @@ file and the line (the header is line 1).
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
+from functools import partial
 from importlib import resources
 from pathlib import Path
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from sosbox.plugin_api import DataError, normal, parse_number, read_table
+from sosbox.plugin_api import DataError, read_table
 
 __all__ = [
     "BeaconData",
@@ -35,12 +37,31 @@ __all__ = [
     "load_timed_trajectory",
     "load_trajectory",
     "load_truth",
+    "match_truth",
     "plaza1",
     "seconds",
 ]
 
 FloatArray = NDArray[np.float64]
 _AXES = ("x", "y", "z")
+#: Which columns a reader reads, given the header: ``(columns, note of a missing one)``.
+Layout = Callable[[list[str]], tuple[Sequence[str], str]]
+#: A check of a parsed field, ``check(value, text)``: a reason to refuse it, or None.
+FieldCheck = Callable[[Any, str], "str | None"]
+
+
+class _Table(Protocol):
+    """What the readers use of :func:`~sosbox.plugin_api.read_table`'s table."""
+
+    @property
+    def header(self) -> list[str]: ...
+    @property
+    def lines(self) -> list[int]: ...
+    @property
+    def values(self) -> dict[str, list[Any]]: ...
+    def texts(self, name: str) -> list[str]: ...
+    def numbers(self, name: str) -> FloatArray: ...
+    def array(self, names: Sequence[str]) -> FloatArray: ...
 
 
 @dataclass(frozen=True)
@@ -119,35 +140,65 @@ class Measurements:
         return sum(len(b) for b in self.beacons)
 
 
-def _rows(
-    path: Path, required: Sequence[str]
-) -> tuple[list[str], Iterator[tuple[int, dict[str, str]]]]:
-    """The header and ``(line number, row)`` pairs of a CSV file, checked for columns.
-
-    A row's line number is the line it starts on (a quoted field may span lines).
-    """
-    header, rows = read_table(path, required)
-    return header, (
-        (line, {h: v.strip() for h, v in zip(header, values, strict=True)}) for line, values in rows
-    )
-
-
 #: Largest coordinate, range or error bound accepted: squares and sums of
 #: squares must stay far from the double-precision overflow at 1.8e308.
 MAX_ABS_VALUE = 1e100
 
+#: What an empty field of a column says.
+_EMPTY = {
+    c: "is empty" for c in ("beacon_id", "robot_x", "robot_y", "range", "t", "x", "y", "z")
+} | {
+    "robot_z": "is empty; mixed 2D and 3D rows (a file with a robot_z column needs it on every row)"
+}
+_TOO_LARGE = (
+    " (the search squares distances in double precision; "
+    f"|values| up to {MAX_ABS_VALUE:g}): use larger units"
+)
 
-def _number(path: Path, line: int, column: str, text: str) -> float:
-    """A coordinate, range or time: finite, normal (or 0) and at most :data:`MAX_ABS_VALUE`."""
-    if text == "":
-        raise DataError(f"{path}, line {line}: {column} is empty")
-    value = parse_number(path, line, column, text)
-    if abs(value) > MAX_ABS_VALUE:
-        raise DataError(
-            f"{path}, line {line}: {column} {text} is too large (the search squares distances "
-            f"in double precision; |values| up to {MAX_ABS_VALUE:g}): use larger units"
-        )
-    return normal(value, f"{path}, line {line}: {column}", DataError)
+
+def _read(
+    path: Path, columns: Sequence[str] | Layout, checks: Mapping[str, FieldCheck] | None = None
+) -> _Table:
+    """The ``columns`` of a CSV file, every field checked as it is parsed.
+
+    Beacon ids are text, every other column a number: no field empty, numbers
+    finite, normal (or 0) and at most :data:`MAX_ABS_VALUE` in magnitude,
+    ranges ``>= 0``, and ``checks``.
+    """
+    return read_table(
+        path,
+        columns,
+        text=("beacon_id",),
+        empty=_EMPTY,
+        max_abs=MAX_ABS_VALUE,
+        too_large=_TOO_LARGE,
+        normal=True,
+        checks={"range": _not_negative, **(checks or {})},
+    )
+
+
+def _not_negative(r: float, text: str) -> str | None:
+    return f"range {r:g} is negative" if r < 0 else None
+
+
+def _measurement_columns(timed: bool, header: list[str]) -> tuple[Sequence[str], str]:
+    """The columns of a measurement file and the note of a missing one.
+
+    Without robot positions, and with a trajectory (``timed``): ``t``,
+    ``beacon_id``, ``range``; otherwise ``beacon_id``, ``robot_x``,
+    ``robot_y``, ``range`` and ``robot_z`` if there is one.
+    """
+    positions = bool({"robot_x", "robot_y"} & set(header))
+    if timed and not positions:
+        return ("t", "beacon_id", "range"), "robot positions from --trajectory; "
+    note = "" if positions else "a file without robot positions needs --trajectory; "
+    return ("beacon_id", "robot_x", "robot_y", "range", *_axes(header, "robot_")[2:]), note
+
+
+def _axes(header: list[str], prefix: str = "") -> tuple[str, ...]:
+    """The columns ``x``, ``y`` and, if the header has it, ``z``, each after ``prefix``."""
+    names = tuple(prefix + a for a in _AXES)
+    return names[: 3 if names[2] in header else 2]
 
 
 def load_measurements(
@@ -172,96 +223,44 @@ def load_measurements(
         outside the trajectory's time span.
     """
     p = Path(path)
-    header, rows = _rows(p, ())
-    if trajectory is not None and not {"robot_x", "robot_y"} & set(header):
+    table = _read(p, partial(_measurement_columns, trajectory is not None))
+    if not table.lines:
+        raise DataError(f"{p}: no measurements (only a header row)")
+    ids, ranges = table.texts("beacon_id"), table.numbers("range")
+    if "t" in table.values:
+        assert trajectory is not None
         traj = (
             trajectory if isinstance(trajectory, Trajectory) else load_timed_trajectory(trajectory)
         )
-        return _interpolated(p, header, rows, traj)
-    note = (
-        ""
-        if {"robot_x", "robot_y"} & set(header)
-        else "a file without robot positions needs --trajectory; "
-    )
-    _require(p, header, ("beacon_id", "robot_x", "robot_y", "range"), note)
-    dim = 3 if "robot_z" in header else 2
-    coords = [f"robot_{a}" for a in _AXES[:dim]]
-    groups: dict[str, tuple[list[list[float]], list[float]]] = {}
-    for line, row in rows:
-        beacon, r = _beacon_range(p, line, row)
-        if dim == 3 and row["robot_z"] == "":
-            raise DataError(
-                f"{p}, line {line}: robot_z is empty; mixed 2D and 3D rows "
-                "(a file with a robot_z column needs it on every row)"
-            )
-        pos = [_number(p, line, c, row[c]) for c in coords]
-        positions, ranges = groups.setdefault(beacon, ([], []))
-        positions.append(pos)
-        ranges.append(r)
-    if not groups:
-        raise DataError(f"{p}: no measurements (only a header row)")
-    return Measurements(str(p), dim, _grouped(groups))
+        return _interpolated(p, ids, ranges, table.numbers("t"), traj)
+    coords = _axes(table.header, "robot_")
+    return Measurements(str(p), len(coords), _grouped(ids, table.array(coords), ranges))
 
 
-def _require(path: Path, header: Sequence[str], required: Sequence[str], note: str = "") -> None:
-    """Refuse a header without the ``required`` columns (named, with those found)."""
-    missing = [c for c in required if c not in header]
-    if missing:
-        raise DataError(
-            f"{path}: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
-            f"({note}found: {', '.join(header) or 'none'})"
-        )
-
-
-def _beacon_range(path: Path, line: int, row: dict[str, str]) -> tuple[str, float]:
-    """The beacon id and the range of a row, checked."""
-    beacon = row["beacon_id"]
-    if beacon == "":
-        raise DataError(f"{path}, line {line}: beacon_id is empty")
-    r = _number(path, line, "range", row["range"])
-    if r < 0:
-        raise DataError(f"{path}, line {line}: range {r:g} is negative")
-    return beacon, r
-
-
-def _grouped(groups: dict[str, tuple[list[list[float]], list[float]]]) -> tuple[BeaconData, ...]:
+def _grouped(ids: list[str], positions: FloatArray, ranges: FloatArray) -> tuple[BeaconData, ...]:
+    """The rows of each beacon, the beacons in order of first appearance."""
+    column = np.asarray(ids, dtype=object)
     return tuple(
-        BeaconData(b, np.asarray(pos, dtype=np.float64), np.asarray(r, dtype=np.float64))
-        for b, (pos, r) in groups.items()
+        BeaconData(b, positions[column == b], ranges[column == b]) for b in dict.fromkeys(ids)
     )
 
 
 def _interpolated(
-    path: Path,
-    header: Sequence[str],
-    rows: Iterator[tuple[int, dict[str, str]]],
-    trajectory: Trajectory,
+    path: Path, ids: list[str], ranges: FloatArray, times: FloatArray, trajectory: Trajectory
 ) -> Measurements:
     """The measurements of a ``t,beacon_id,range`` file, positions from ``trajectory``."""
-    _require(path, header, ("t", "beacon_id", "range"), "robot positions from --trajectory; ")
-    read = [
-        (line, *_beacon_range(path, line, row), _number(path, line, "t", row["t"]))
-        for line, row in rows
-    ]
-    if not read:
-        raise DataError(f"{path}: no measurements (only a header row)")
-    times = np.array([t for *_, t in read], dtype=np.float64)
     positions, inside = interpolate_positions(trajectory, times)
     t0, t1 = trajectory.span
     if not inside.any():
         raise DataError(
-            f"{path}: all {len(read)} ranges lie outside the time span of {trajectory.source} "
+            f"{path}: all {len(ids)} ranges lie outside the time span of {trajectory.source} "
             f"(t = {seconds(t0)} to {seconds(t1)} s; ranges from t = {seconds(times.min())} "
             f"to {seconds(times.max())} s)"
         )
-    groups: dict[str, tuple[list[list[float]], list[float]]] = {}
-    for (_, beacon, r, _), pos, keep in zip(read, positions.tolist(), inside, strict=True):
-        if keep:
-            pos_list, ranges = groups.setdefault(beacon, ([], []))
-            pos_list.append(pos)
-            ranges.append(r)
+    kept = [b for b, keep in zip(ids, inside, strict=True) if keep]
+    beacons = _grouped(kept, positions[inside], ranges[inside])
     dropped = int(np.count_nonzero(~inside))
-    return Measurements(str(path), trajectory.dim, _grouped(groups), dropped, (t0, t1))
+    return Measurements(str(path), trajectory.dim, beacons, dropped, (t0, t1))
 
 
 def seconds(t: float) -> str:
@@ -350,35 +349,83 @@ def load_truth(path: str | Path, dim: int | None = None) -> dict[str, tuple[floa
     or the reverse, a DataError.
     """
     p = Path(path)
-    header, rows = _rows(p, ("beacon_id", "x", "y"))
+    table = _read(p, partial(_truth_columns, p, dim), {"beacon_id": _listed_once()})
+    if not table.lines:
+        raise DataError(f"{p}: no beacons (only a header row)")
+    axes = [a for a in _AXES if a in table.values]
+    return dict(zip(table.texts("beacon_id"), map(tuple, table.array(axes).tolist()), strict=True))
+
+
+def _truth_columns(path: Path, dim: int | None, header: list[str]) -> tuple[Sequence[str], str]:
+    """``beacon_id`` and the axes of a truth file; a DataError if they are not ``dim``'s."""
+    required = ("beacon_id", "x", "y")
+    if not set(required) <= set(header):
+        return required, ""  # read_table names the missing columns
     file_dim = 3 if "z" in header else 2
     if dim is not None and dim == 3 and file_dim == 2:
-        raise DataError(f"{p}: the measurements are 3D but the truth file has no z column")
+        raise DataError(f"{path}: the measurements are 3D but the truth file has no z column")
     if dim is not None and dim == 2 and file_dim == 3:
-        raise DataError(f"{p}: the measurements are 2D but the truth file has a z column")
-    use = dim or file_dim
-    out: dict[str, tuple[float, ...]] = {}
-    for line, row in rows:
-        beacon = row["beacon_id"]
-        if beacon == "":
-            raise DataError(f"{p}, line {line}: beacon_id is empty")
-        if beacon in out:
-            raise DataError(f"{p}, line {line}: beacon {beacon!r} is listed twice")
-        out[beacon] = tuple(_number(p, line, a, row[a]) for a in _AXES[:use])
-    if not out:
-        raise DataError(f"{p}: no beacons (only a header row)")
-    return out
+        raise DataError(f"{path}: the measurements are 2D but the truth file has a z column")
+    return ("beacon_id", *_AXES[: dim or file_dim]), ""
+
+
+def _listed_once() -> FieldCheck:
+    """A check refusing a beacon id met before (in this file)."""
+    seen: set[str] = set()
+
+    def check(beacon: str, text: str) -> str | None:
+        if beacon in seen:
+            return f"beacon {beacon!r} is listed twice"
+        seen.add(beacon)
+        return None
+
+    return check
+
+
+def match_truth(
+    data: Measurements, truth: Mapping[str, Sequence[float]] | None, selected: bool
+) -> dict[str, tuple[float, ...] | None]:
+    """The true position of each beacon of ``data`` (None without ``truth``), checked.
+
+    Unless only some beacons were ``selected``, a truth beacon without
+    measurements is refused; a measured beacon without a truth position, or
+    one of another dimension, always is.
+    """
+    if truth is None:
+        return {b.id: None for b in data.beacons}
+    if not selected:
+        extra = [k for k in truth if k not in data.ids]
+        if extra:
+            raise DataError(
+                f"truth: beacon {extra[0]!r} has no measurements in {data.source} "
+                f"(measured beacons: {', '.join(data.ids)})"
+            )
+    missing = [b for b in data.ids if b not in truth]
+    if missing:
+        raise DataError(f"truth: no position for beacon {missing[0]!r}")
+    for k in data.ids:
+        if len(truth[k]) != data.dim:
+            raise DataError(
+                f"truth: beacon {k!r} has {len(truth[k])} coordinates, the data is {data.dim}D"
+            )
+    return {b: tuple(float(v) for v in truth[b]) for b in data.ids}
+
+
+def _plain_axes(header: list[str]) -> tuple[Sequence[str], str]:
+    return _axes(header), ""
+
+
+def _timed_axes(header: list[str]) -> tuple[Sequence[str], str]:
+    return ("t", *_axes(header)), ""
 
 
 def load_trajectory(path: str | Path) -> FloatArray:
     """Read a robot path CSV (``x``, ``y``, optional ``z``) as an ``(K, n)`` array."""
     p = Path(path)
-    header, rows = _rows(p, ("x", "y"))
-    axes = _AXES[: 3 if "z" in header else 2]
-    points = [[_number(p, line, a, row[a]) for a in axes] for line, row in rows]
-    if not points:
+    table = _read(p, _plain_axes)
+    if not table.lines:
         raise DataError(f"{p}: no trajectory points (only a header row)")
-    return np.asarray(points, dtype=np.float64)
+    return table.array(_axes(table.header))
 
 
 def load_timed_trajectory(path: str | Path) -> Trajectory:
@@ -391,22 +438,28 @@ def load_timed_trajectory(path: str | Path) -> Trajectory:
         than 2 points, or times that do not strictly increase (the line named).
     """
     p = Path(path)
-    header, rows = _rows(p, ("t", "x", "y"))
-    axes = _AXES[: 3 if "z" in header else 2]
-    times: list[float] = []
-    points: list[list[float]] = []
-    for line, row in rows:
-        t = _number(p, line, "t", row["t"])
-        if times and t <= times[-1]:
-            raise DataError(
-                f"{p}, line {line}: t = {row['t']} does not increase (the previous point has "
-                f"t = {times[-1]!r}); a trajectory to interpolate needs strictly increasing times"
+    table = _read(p, _timed_axes, {"t": _increasing()})
+    if len(table.lines) < 2:
+        raise DataError(
+            f"{p}: {len(table.lines)} trajectory point(s); interpolating needs at least 2"
+        )
+    return Trajectory(table.numbers("t"), table.array(_axes(table.header)), str(p))
+
+
+def _increasing() -> FieldCheck:
+    """A check refusing a time not after the previous one (in this file)."""
+    previous: list[float] = []
+
+    def check(t: float, text: str) -> str | None:
+        if previous and t <= previous[-1]:
+            return (
+                f"t = {text} does not increase (the previous point has t = {previous[-1]!r}); "
+                "a trajectory to interpolate needs strictly increasing times"
             )
-        times.append(t)
-        points.append([_number(p, line, a, row[a]) for a in axes])
-    if len(times) < 2:
-        raise DataError(f"{p}: {len(times)} trajectory point(s); interpolating needs at least 2")
-    return Trajectory(np.asarray(times), np.asarray(points), str(p))
+        previous[:] = [t]
+        return None
+
+    return check
 
 
 @dataclass(frozen=True)
