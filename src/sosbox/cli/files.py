@@ -122,29 +122,15 @@ class Table:
     """The columns of a CSV file read by :func:`read_table`, parsed and checked.
 
     ``lines`` holds the line each row starts on (the header is line 1, blank
-    rows are skipped); ``values`` maps a column to its values in row order:
-    floats for a number column, stripped strings for a text column.
+    rows are skipped); ``numbers`` maps a number column to its ``(N,)``
+    values, ``texts`` a text column to its stripped fields, in row order.
     """
 
     path: Path
     header: list[str]
     lines: list[int]
-    values: dict[str, list[Any]]
-
-    def texts(self, name: str) -> list[str]:
-        """The stripped fields of text column ``name``."""
-        return list(self.values[name])
-
-    def numbers(self, name: str) -> FloatArray:
-        """The ``(N,)`` values of number column ``name``."""
-        return np.asarray(self.values[name], dtype=np.float64)
-
-    def array(self, names: Sequence[str]) -> FloatArray:
-        """The ``(N, len(names))`` values of number columns ``names``, a row per line."""
-        columns = [self.values[n] for n in names]
-        return np.asarray(list(zip(*columns, strict=True)), dtype=np.float64).reshape(
-            -1, len(names)
-        )
+    numbers: dict[str, FloatArray]
+    texts: dict[str, list[str]]
 
 
 def read_table(
@@ -201,7 +187,8 @@ def read_table(
         lines.append(line)
         for name, k in index:
             values[name].append(rules.field(p, line, name, row[k].strip()))
-    return Table(p, header, lines, values)
+    numbers = {n: np.asarray(v, dtype=np.float64) for n, v in values.items() if n not in text}
+    return Table(p, header, lines, numbers, {n: values[n] for n in names if n in text})
 
 
 @dataclass(frozen=True)
@@ -255,7 +242,7 @@ def read_parameters(path: str | Path, names: Sequence[str]) -> FloatArray:
     table = read_table(path, names, note=note, first_missing_only=True)
     if not table.lines:
         raise DataError(f"{table.path}: no measurements (only a header row)")
-    return table.array(names)
+    return np.column_stack([table.numbers[n] for n in names])
 
 
 def parse_number(path: str | Path, line: int, name: str, text: str) -> float:

@@ -58,10 +58,9 @@ class _Table(Protocol):
     @property
     def lines(self) -> list[int]: ...
     @property
-    def values(self) -> dict[str, list[Any]]: ...
-    def texts(self, name: str) -> list[str]: ...
-    def numbers(self, name: str) -> FloatArray: ...
-    def array(self, names: Sequence[str]) -> FloatArray: ...
+    def numbers(self) -> dict[str, FloatArray]: ...
+    @property
+    def texts(self) -> dict[str, list[str]]: ...
 
 
 @dataclass(frozen=True)
@@ -192,13 +191,8 @@ def _measurement_columns(timed: bool, header: list[str]) -> tuple[Sequence[str],
     if timed and not positions:
         return ("t", "beacon_id", "range"), "robot positions from --trajectory; "
     note = "" if positions else "a file without robot positions needs --trajectory; "
-    return ("beacon_id", "robot_x", "robot_y", "range", *_axes(header, "robot_")[2:]), note
-
-
-def _axes(header: list[str], prefix: str = "") -> tuple[str, ...]:
-    """The columns ``x``, ``y`` and, if the header has it, ``z``, each after ``prefix``."""
-    names = tuple(prefix + a for a in _AXES)
-    return names[: 3 if names[2] in header else 2]
+    z = ("robot_z",) if "robot_z" in header else ()
+    return ("beacon_id", "robot_x", "robot_y", "range", *z), note
 
 
 def load_measurements(
@@ -226,15 +220,15 @@ def load_measurements(
     table = _read(p, partial(_measurement_columns, trajectory is not None))
     if not table.lines:
         raise DataError(f"{p}: no measurements (only a header row)")
-    ids, ranges = table.texts("beacon_id"), table.numbers("range")
-    if "t" in table.values:
+    ids, ranges = table.texts["beacon_id"], table.numbers["range"]
+    if "t" in table.numbers:
         assert trajectory is not None
         traj = (
             trajectory if isinstance(trajectory, Trajectory) else load_timed_trajectory(trajectory)
         )
-        return _interpolated(p, ids, ranges, table.numbers("t"), traj)
-    coords = _axes(table.header, "robot_")
-    return Measurements(str(p), len(coords), _grouped(ids, table.array(coords), ranges))
+        return _interpolated(p, ids, ranges, table.numbers["t"], traj)
+    coords = [table.numbers[c] for c in ("robot_x", "robot_y", "robot_z") if c in table.numbers]
+    return Measurements(str(p), len(coords), _grouped(ids, np.column_stack(coords), ranges))
 
 
 def _grouped(ids: list[str], positions: FloatArray, ranges: FloatArray) -> tuple[BeaconData, ...]:
@@ -352,8 +346,8 @@ def load_truth(path: str | Path, dim: int | None = None) -> dict[str, tuple[floa
     table = _read(p, partial(_truth_columns, p, dim), {"beacon_id": _listed_once()})
     if not table.lines:
         raise DataError(f"{p}: no beacons (only a header row)")
-    axes = [a for a in _AXES if a in table.values]
-    return dict(zip(table.texts("beacon_id"), map(tuple, table.array(axes).tolist()), strict=True))
+    coords = np.column_stack([table.numbers[a] for a in _AXES if a in table.numbers])
+    return dict(zip(table.texts["beacon_id"], map(tuple, coords.tolist()), strict=True))
 
 
 def _truth_columns(path: Path, dim: int | None, header: list[str]) -> tuple[Sequence[str], str]:
@@ -411,12 +405,22 @@ def match_truth(
     return {b: tuple(float(v) for v in truth[b]) for b in data.ids}
 
 
+def _z(header: list[str]) -> tuple[str, ...]:
+    """``("z",)`` if the header has a column ``z``, else ``()``."""
+    return ("z",) if "z" in header else ()
+
+
 def _plain_axes(header: list[str]) -> tuple[Sequence[str], str]:
-    return _axes(header), ""
+    return ("x", "y", *_z(header)), ""
 
 
 def _timed_axes(header: list[str]) -> tuple[Sequence[str], str]:
-    return ("t", *_axes(header)), ""
+    return ("t", "x", "y", *_z(header)), ""
+
+
+def _points(table: _Table) -> FloatArray:
+    """The ``(K, n)`` points of a trajectory table."""
+    return np.column_stack([table.numbers[a] for a in _AXES if a in table.numbers])
 
 
 def load_trajectory(path: str | Path) -> FloatArray:
@@ -425,7 +429,7 @@ def load_trajectory(path: str | Path) -> FloatArray:
     table = _read(p, _plain_axes)
     if not table.lines:
         raise DataError(f"{p}: no trajectory points (only a header row)")
-    return table.array(_axes(table.header))
+    return _points(table)
 
 
 def load_timed_trajectory(path: str | Path) -> Trajectory:
@@ -443,7 +447,7 @@ def load_timed_trajectory(path: str | Path) -> Trajectory:
         raise DataError(
             f"{p}: {len(table.lines)} trajectory point(s); interpolating needs at least 2"
         )
-    return Trajectory(table.numbers("t"), table.array(_axes(table.header)), str(p))
+    return Trajectory(table.numbers["t"], _points(table), str(p))
 
 
 def _increasing() -> FieldCheck:

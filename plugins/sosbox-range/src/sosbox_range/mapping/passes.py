@@ -1,12 +1,18 @@
-"""One search of one beacon with the settings as given (the step every mapping repeats)."""
+"""One search of one beacon with the settings as given (the step every mapping repeats).
+
+A plan checks each beacon once and prepares its search (:func:`plan_beacon`: the
+initial box, the problem moved near the origin, the settings with the model's
+resolution); :func:`search_pass` starts from those inputs when they fit.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, replace
+from dataclasses import asdict, dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 from sosbox.plugin_api import (
     Cluster,
@@ -24,17 +30,23 @@ from sosbox_range.mapping.options import MapOptions
 from sosbox_range.mapping.results import BeaconResult
 from sosbox_range.mapping.status import status_of
 from sosbox_range.models.bounds import check_distinct_positions, check_enough_measurements
-from sosbox_range.models.range_models import RangeModel
+from sosbox_range.models.range_models import Corners, RangeModel
 
 if TYPE_CHECKING:
-    from sosbox.plugin_api import ProgressCallback
+    from sosbox.plugin_api import FamilyTemplate, ProgressCallback
+
+FloatArray = NDArray[np.float64]
 
 __all__ = [
+    "PlannedBeacon",
+    "SearchInputs",
     "as_truth",
     "check_beacon",
     "check_beacon_resolution",
     "check_measurements",
+    "plan_beacon",
     "position_clusters",
+    "prepare_search",
     "scaled",
     "search_pass",
     "with_model_resolution",
@@ -60,36 +72,126 @@ def as_truth(truth: Sequence[float] | None) -> tuple[float, ...] | None:
     return None if truth is None else tuple(float(v) for v in truth)
 
 
-def _initial_box(
-    beacon: BeaconData, options: MapOptions, budget: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """The searched box: the given position box or the model's default, with its unknowns."""
+@dataclass(frozen=True)
+class SearchInputs:
+    """What one search of a beacon starts from, prepared once (:func:`plan_beacon`).
+
+    Attributes
+    ----------
+    positions, ranges
+        The measurements it was prepared from (ranges scaled by a known scale).
+    model, box, settings
+        The model, the given box (None: the model's default box) and the
+        settings (with the model's resolution) it was prepared for.
+    lo, hi
+        The initial box, with the extra unknowns.
+    local
+        The problem moved near the origin (:func:`~sosbox.plugin_api.recentre`).
+    local_lo, local_hi
+        ``local``'s box with the extra unknowns: what is searched.
+    template
+        The model's family template in the beacon's dimension.
+    """
+
+    positions: FloatArray
+    ranges: FloatArray
+    model: RangeModel
+    box: Corners | None
+    settings: Settings
+    lo: FloatArray
+    hi: FloatArray
+    local: Recentred
+    local_lo: FloatArray
+    local_hi: FloatArray
+    template: FamilyTemplate
+
+    def fits(self, beacon: BeaconData, options: MapOptions, settings: Settings) -> bool:
+        """Whether these are the inputs of a search of ``beacon`` with ``options`` and ``settings``.
+
+        Equal settings give equal budgets, so the initial box is the same too.
+        """
+        return (
+            settings == self.settings
+            and options.model == self.model
+            and options.box == self.box
+            and np.array_equal(beacon.ranges, self.ranges)
+            and np.array_equal(beacon.positions, self.positions)
+        )
+
+
+@dataclass(frozen=True)
+class PlannedBeacon(BeaconData):
+    """A beacon of a checked plan: its measurements, and its search prepared (None: not).
+
+    :func:`search_pass` uses ``prepared`` when it :meth:`~SearchInputs.fits`
+    the search asked for, and prepares the search itself otherwise.
+    """
+
+    prepared: SearchInputs | None = None
+
+
+def prepare_search(
+    beacon: BeaconData, options: MapOptions, budget: int, settings: Settings
+) -> SearchInputs:
+    """The inputs of a search of ``beacon`` (ranges scaled already) tolerating ``budget``.
+
+    The initial box is the given position box or the model's default box for
+    ``budget`` (:meth:`~sosbox_range.models.range_models.RangeModel.default_box`), with the
+    unknowns' intervals; the measurements and that box are moved near the origin.
+    """
     model, dim = options.model, beacon.dim
     if options.box is None:
-        return model.default_box(beacon.positions, beacon.ranges, budget)
-    if len(options.box[0]) != dim:
+        lo, hi = model.default_box(beacon.positions, beacon.ranges, budget)
+    elif len(options.box[0]) != dim:
         raise ConfigError(
             f"box has {len(options.box[0])} axes but the measurements are {dim}D "
             f"({2 * dim} numbers needed)"
         )
-    return model.with_unknowns(*options.box)
-
-
-def _searched(
-    beacon: BeaconData, options: MapOptions, budget: int
-) -> tuple[np.ndarray, np.ndarray, Recentred]:
-    """The initial box, and the beacon's problem moved near the origin (what is searched)."""
-    lo, hi = _initial_box(beacon, options, budget)
-    model, dim = options.model, beacon.dim
+    else:
+        lo, hi = model.with_unknowns(*options.box)
     theta = model.parameters(beacon.positions, beacon.ranges)
-    return lo, hi, recentre(theta, model.axes(dim, theta.shape[1]), lo[:dim], hi[:dim])
+    local = recentre(theta, model.axes(dim, theta.shape[1]), lo[:dim], hi[:dim])
+    local_lo, local_hi = model.with_unknowns(local.lo, local.hi)
+    return SearchInputs(
+        beacon.positions,
+        beacon.ranges,
+        model,
+        options.box,
+        settings,
+        lo,
+        hi,
+        local,
+        local_lo,
+        local_hi,
+        model.template(dim),
+    )
+
+
+def plan_beacon(beacon: BeaconData, options: MapOptions) -> PlannedBeacon:
+    """``beacon`` checked (:func:`check_measurements`) with its sosbox search prepared.
+
+    The search is prepared for a fixed budget only; with ``options.auto_outliers``
+    the budget-0 box is checked for its resolution but not kept.
+
+    Raises
+    ------
+    DataError
+        Too few measurements for the budget, or positions not distinct.
+    ConfigError
+        A box of another dimension, or a resolution finer than the
+        floating-point grid of the box (:func:`~sosbox.plugin_api.check_resolution`).
+    """
+    budget = check_measurements(beacon, options)
+    if options.method != "sosbox":
+        return PlannedBeacon(beacon.id, beacon.positions, beacon.ranges)
+    inputs = _checked_inputs(beacon, options, budget)
+    kept = inputs if options.auto_outliers is None else None
+    return PlannedBeacon(beacon.id, beacon.positions, beacon.ranges, kept)
 
 
 def check_beacon(beacon: BeaconData, options: MapOptions) -> None:
     """Refuse a beacon that cannot be searched with its budget or at its resolution."""
-    budget = check_measurements(beacon, options)
-    if options.method == "sosbox":
-        check_beacon_resolution(beacon, options, budget)
+    plan_beacon(beacon, options)
 
 
 def check_measurements(beacon: BeaconData, options: MapOptions) -> int:
@@ -107,14 +209,18 @@ def check_measurements(beacon: BeaconData, options: MapOptions) -> int:
 
 def check_beacon_resolution(beacon: BeaconData, options: MapOptions, budget: int) -> None:
     """Refuse, before any search, a resolution finer than the floating-point grid of its box."""
-    data = scaled(beacon, options.range_scale)
-    *_, local = _searched(data, options, budget)
+    _checked_inputs(beacon, options, budget)
+
+
+def _checked_inputs(beacon: BeaconData, options: MapOptions, budget: int) -> SearchInputs:
+    """The search of ``beacon`` prepared for ``budget``, its resolution checked."""
     settings = with_model_resolution(options.settings, options.model, beacon.dim)
-    names = options.model.template(beacon.dim).variables
+    inputs = prepare_search(scaled(beacon, options.range_scale), options, budget, settings)
     try:
-        check_resolution(settings, *options.model.with_unknowns(local.lo, local.hi), "", names)
+        check_resolution(settings, inputs.local_lo, inputs.local_hi, "", inputs.template.variables)
     except ConfigError as exc:
         raise ConfigError(f"beacon {beacon.id!r}: {exc}") from None
+    return inputs
 
 
 def search_pass(
@@ -127,23 +233,26 @@ def search_pass(
 ) -> BeaconResult:
     """One search of ``beacon`` with ``opts.model`` and ``settings`` as given, by ``run``.
 
-    The beacon is trusted: :func:`check_measurements` has passed.
+    The beacon is trusted: :func:`check_measurements` has passed.  A beacon
+    of a plan brings its prepared inputs (:class:`PlannedBeacon`), used when
+    they fit; otherwise they are prepared here (:func:`prepare_search`).
     """
     model = opts.model
     n, dim = len(beacon), beacon.dim
-    budget = settings.budget(n)
-    lo, hi, local = _searched(beacon, opts, budget)
-    name = model.family(dim)
-    local_lo, local_hi = model.with_unknowns(local.lo, local.hi)
+    inputs = beacon.prepared if isinstance(beacon, PlannedBeacon) else None
+    if inputs is None or not inputs.fits(beacon, opts, settings):
+        inputs = prepare_search(beacon, opts, settings.budget(n), settings)
+    lo, hi, local = inputs.lo, inputs.hi, inputs.local
     result = run(
-        model.template(dim),
+        inputs.template,
         local.parameters,
-        (local_lo, local_hi),
+        (inputs.local_lo, inputs.local_hi),
         settings=settings,
         progress=progress,
     )
     if local.moved:
         result = result.translated(np.concatenate([local.origin, np.zeros(len(lo) - dim)]))
+    name = model.family(dim)
     clusters = position_clusters(result, dim) if model.extra_unknowns else result.clusters
     best = clusters[0] if clusters else None
     status, message = status_of(result, clusters, result.outliers_tolerated, n, dim)

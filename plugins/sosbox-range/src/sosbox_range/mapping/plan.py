@@ -2,8 +2,9 @@
 
 :func:`plan_mapping` checks everything that can be checked before a search
 (registry names, the box's dimension, the method's options, the backend and
-its options, each beacon's measurements and resolution); what runs a
-:class:`MapPlan` (:func:`~sosbox_range.mapping.batch.run_plan`) trusts it.
+its options, each beacon's measurements and resolution) and prepares each
+beacon's search once; what runs a :class:`MapPlan`
+(:func:`~sosbox_range.mapping.batch.run_plan`) trusts it and starts from those inputs.
 """
 
 from __future__ import annotations
@@ -13,16 +14,15 @@ from dataclasses import dataclass, replace
 
 from sosbox.plugin_api import (
     ConfigError,
-    DataError,
     PluginError,
     Settings,
     get_registry,
     make_backend,
 )
 from sosbox_range.estimators.registry import get_estimator
-from sosbox_range.io.measurements import Measurements
+from sosbox_range.io.measurements import Measurements, match_truth
 from sosbox_range.mapping.options import MapOptions
-from sosbox_range.mapping.passes import check_beacon
+from sosbox_range.mapping.passes import plan_beacon
 
 __all__ = ["MapPlan", "check_names", "plan_mapping"]
 
@@ -38,7 +38,8 @@ class MapPlan:
     options
         The mapping options.
     data
-        The beacons to map, in order.
+        The beacons to map, in order, each a
+        :class:`~sosbox_range.mapping.passes.PlannedBeacon` (its search prepared).
     truths
         Each mapped beacon's true position (None: not given).
     """
@@ -75,17 +76,16 @@ def plan_mapping(
         few measurements (or positions that are not distinct) for its budget.
     """
     opts = options or MapOptions()
-    check_names(opts.settings, labels)
     _check_box(opts, data, (labels or {}).get("box"))
+    check_names(opts.settings, labels)
     chosen = data.select(beacons)
-    truths = _truth_for(chosen, truth, selected=beacons is not None)
+    truths = match_truth(chosen, truth, selected=beacons is not None)
     if opts.method != "sosbox":  # options of the data's dimension (x0), not per beacon
         get_estimator(opts.method).check(opts.method_options, chosen.dim)
     else:
         make_backend(opts.model.template(chosen.dim), opts.settings)
-    for b in chosen.beacons:
-        check_beacon(b, opts)
-    return MapPlan(data.source, data.dim, opts, chosen, truths)
+    planned = tuple(plan_beacon(b, opts) for b in chosen.beacons)
+    return MapPlan(data.source, data.dim, opts, replace(chosen, beacons=planned), truths)
 
 
 def _check_box(options: MapOptions, data: Measurements, label: str | None) -> None:
@@ -113,26 +113,3 @@ def check_names(settings: Settings, labels: Mapping[str, str] | None = None) -> 
             getattr(registry, table).get(value)
         except PluginError as exc:
             raise ConfigError(f"{(labels or {}).get(key, key)}: {exc}") from None
-
-
-def _truth_for(
-    data: Measurements, truth: Mapping[str, Sequence[float]] | None, selected: bool
-) -> dict[str, tuple[float, ...] | None]:
-    if truth is None:
-        return {b.id: None for b in data.beacons}
-    if not selected:
-        extra = [k for k in truth if k not in data.ids]
-        if extra:
-            raise DataError(
-                f"truth: beacon {extra[0]!r} has no measurements in {data.source} "
-                f"(measured beacons: {', '.join(data.ids)})"
-            )
-    missing = [b for b in data.ids if b not in truth]
-    if missing:
-        raise DataError(f"truth: no position for beacon {missing[0]!r}")
-    for k in data.ids:
-        if len(truth[k]) != data.dim:
-            raise DataError(
-                f"truth: beacon {k!r} has {len(truth[k])} coordinates, the data is {data.dim}D"
-            )
-    return {b: tuple(float(v) for v in truth[b]) for b in data.ids}
