@@ -315,7 +315,7 @@ _LABELS = {
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``sosbox map``; returns the exit status (errors raise SosboxError)."""
-    from sosbox_range.cli.map_config import flag_values, resolve_args
+    from sosbox_range.cli.map_config import resolve_args
     from sosbox_range.cli.map_report import report, warn_outside_span
     from sosbox_range.io.measurements import load_measurements, load_trajectory, load_truth
     from sosbox_range.mapping.plan import plan_mapping
@@ -323,12 +323,11 @@ def run(args: argparse.Namespace) -> int:
 
     check_outputs(args)
     outputs = OutputPlan.from_args(args)
-    flags = flag_values(args)
     data = load_measurements(args.measurements, trajectory=args.trajectory)
-    warn_outside_span(data, args.trajectory)
-    cfg = resolve_args(args, flags, data.dim)
     truth = load_truth(args.truth, data.dim) if args.truth else None
     trajectory = load_trajectory(args.trajectory) if args.trajectory else None
+    warn_outside_span(data, args.trajectory)
+    cfg = resolve_args(args, data.dim)
     plan = plan_mapping(data, cfg.options, truth, cfg.beacons, _LABELS)
     todo = outputs.remaining(plan.data, cfg.options, truth)  # all unless --resume found some
     try:
@@ -356,14 +355,14 @@ def _map(
     from sosbox_range.mapping.batch import run_plan
     from sosbox_range.parallel.executors import start_executor
 
-    level = verbosity(args)
-    log = logging.getLogger("sosbox.range")
     pool, close_pool, workers = start_executor(
         cfg.executor,
         workers=cfg.jobs if cfg.jobs_given else None,
         scheduler=cfg.scheduler,
         connect_timeout=cfg.connect_timeout,
     )
+    level = verbosity(args)
+    log = logging.getLogger("sosbox.range")
     try:
         with (
             console(level) as handler,

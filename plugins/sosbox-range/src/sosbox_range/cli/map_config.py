@@ -28,8 +28,9 @@ in a ``[map]`` table::
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -51,9 +52,16 @@ from sosbox.plugin_api import (
 from sosbox_range.io.measurements import MAX_ABS_VALUE
 from sosbox_range.mapping.budget import AUTO_K
 from sosbox_range.mapping.options import METHODS, MapOptions
-from sosbox_range.models.range_models import BoundedError, ExactRange, RangeModel, ScaledRange
+from sosbox_range.models.range_models import (
+    DEFAULT_SCALE_RESOLUTION,
+    SCALE,
+    RangeModel,
+    ScaledRange,
+    model_for,
+)
 from sosbox_range.models.registry import MODELS
-from sosbox_range.parallel.executors import CONNECT_TIMEOUT
+from sosbox_range.parallel.executors import CONNECT_TIMEOUT, check_executor
+from sosbox_range.parallel.workers import resolve_jobs
 
 if TYPE_CHECKING:
     import argparse
@@ -63,7 +71,6 @@ __all__ = [
     "MAP_KEYS",
     "ModelFlags",
     "RunConfig",
-    "flag_values",
     "parse_outliers",
     "resolve",
     "resolve_args",
@@ -85,13 +92,40 @@ MAP_KEYS = (
     "fail_fast",
     "connect_timeout",
 )
-#: The ``[map]`` key of each model option -> its flag.
-_MODEL_FLAG = {
+#: The ``[map]`` key of each option -> its flag.
+_FLAG = {
+    "error_bound": "--error-bound",
+    "box": "--box",
+    "jobs": "--jobs",
+    "beacons": "--beacon",
+    "method": "--method",
     "model": "--model",
     "scale_interval": "--scale-interval",
     "scale": "--scale",
     "scale_resolution": "--scale-resolution",
     "calibration": "--calibration",
+    "executor": "--executor",
+    "scheduler": "--scheduler",
+    "fail_fast": "--fail-fast",
+    "connect_timeout": "--connect-timeout",
+}
+#: The model options: only the value that wins (a flag over the file's key) is checked.
+_MODEL_KEYS = ("model", "scale_interval", "scale", "scale_resolution", "calibration")
+#: The default ``--model``: the registry's first.
+DEFAULT_MODEL = next(iter(MODELS))
+
+_POSITIVE = partial(positive, wanted="a finite number > 0", is_normal=True)
+#: How a number option is checked, and what its messages call it.
+_NUMBERS: dict[str, tuple[Callable[..., float], str]] = {
+    "error_bound": (
+        partial(non_negative, shown=lambda v: f"{v:g}", is_normal=True),
+        "error bound",
+    ),
+    "box": (normal, "box corner"),
+    "scale": (_POSITIVE, "the scale"),
+    "scale_interval": (_POSITIVE, "a scale bound"),
+    "scale_resolution": (_POSITIVE, "the scale resolution"),
+    "connect_timeout": (_POSITIVE, "connect_timeout"),
 }
 
 
@@ -125,54 +159,24 @@ class RunConfig:
     connect_timeout: float = CONNECT_TIMEOUT
 
 
-def _box_from_numbers(numbers: Sequence[float], source: str) -> tuple[list[float], list[float]]:
-    if len(numbers) not in (4, 6):
-        raise ConfigError(
-            f"{source}: needs 4 numbers (XMIN YMIN XMAX YMAX) or 6 "
-            f"(XMIN YMIN ZMIN XMAX YMAX ZMAX), got {len(numbers)}"
-        )
-    half = len(numbers) // 2
-    return _normal_corners(list(numbers[:half]), list(numbers[half:]), source)
+@dataclass
+class _Given:
+    """The options as given, their shapes and choices checked (their numbers not yet).
 
+    ``numbers`` maps a number option to its ``(value, source)`` pairs in the
+    order they are checked: the file's, then the flag's (both are checked).
+    """
 
-def _box_from_toml(value: Any, source: str) -> tuple[list[float], list[float]]:
-    try:
-        lo, hi = value
-        lo, hi = [_toml_number(v) for v in lo], [_toml_number(v) for v in hi]
-    except (TypeError, ValueError):
-        raise ConfigError(f"{source}: box must be [[lo...], [hi...]], got {value!r}") from None
-    return _normal_corners(lo, hi, source)
-
-
-def _toml_number(value: Any) -> float:
-    """A box corner of the file: a TOML number (a string such as "1_0" is no number)."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise TypeError(value)
-    return float(value)
-
-
-def _normal_corners(
-    lo: list[float], hi: list[float], source: str
-) -> tuple[list[float], list[float]]:
-    for corner in (*lo, *hi):
-        normal(corner, f"{source}: box corner")
-    return lo, hi
-
-
-def _jobs(value: Any, source: str) -> int:
-    from sosbox_range.parallel.workers import resolve_jobs
-
-    return resolve_jobs(value, source)
-
-
-def _error_bound(value: Any, source: str) -> float:
-    non_negative(value, f"{source}: error bound", shown=lambda v: f"{v:g}", is_normal=True)
-    if value > MAX_ABS_VALUE:
-        raise ConfigError(
-            f"{source}: error bound {value:g} is too large (at most {MAX_ABS_VALUE:g}: "
-            "the search squares distances in double precision)"
-        )
-    return float(value)
+    numbers: dict[str, list[tuple[Any, str]]] = field(default_factory=dict)
+    jobs: list[tuple[Any, str]] = field(default_factory=list)
+    jobs_given: bool = False
+    box: tuple[Any, str] = (None, "--box")
+    beacons: tuple[str, ...] | None = None
+    method: str = "sosbox"
+    model: str = DEFAULT_MODEL
+    calibration: tuple[str, str] | None = None
+    executor: tuple[Any, Any, str] = ("process", None, "--executor")
+    fail_fast: bool = False
 
 
 def parse_outliers(text: str) -> tuple[float | None, float | None]:
@@ -193,95 +197,6 @@ def parse_outliers(text: str) -> tuple[float | None, float | None]:
             f"--outliers: expected a fraction in [0, 1), auto or auto:K, got {text!r}"
             f"{syntax_note(text)}"
         ) from None
-
-
-def _merged(flags: ModelFlags, extra: Mapping[str, Any], src: str) -> dict[str, tuple[Any, str]]:
-    """Model option -> ``(value, source)``, a flag over the file's ``[map]`` key."""
-    out: dict[str, tuple[Any, str]] = {}
-    for key, flag in _MODEL_FLAG.items():
-        value = getattr(flags, key)
-        if value is not None:
-            out[key] = (value, flag)
-        elif key in extra:
-            out[key] = (extra[key], f"{src} {key}")
-    return out
-
-
-def _positive(value: Any, source: str, what: str) -> float:
-    return positive(value, f"{source}: {what}", wanted="a finite number > 0", is_normal=True)
-
-
-def _scale_interval(value: Any, source: str) -> tuple[float, float]:
-    if isinstance(value, str) or not isinstance(value, Sequence) or len(value) != 2:
-        raise ConfigError(f"{source}: the scale interval must be two numbers LO HI, got {value!r}")
-    lo, hi = (_positive(v, source, "a scale bound") for v in value)
-    if not lo < hi:
-        raise ConfigError(f"{source}: the scale interval must have LO < HI, got {lo:g} {hi:g}")
-    return lo, hi
-
-
-def _calibrated_interval(path: Any, source: str, dim: int | None) -> tuple[float, float]:
-    """The scale interval of a calibration file (loaded lazily: a module of its own)."""
-    if not isinstance(path, str):
-        raise ConfigError(f"{source}: calibration must be a file path, got {path!r}")
-    from sosbox_range.mapping.calibration import load_calibration
-
-    lo, hi = load_calibration(path, dim or 2)
-    return _scale_interval([lo, hi], f"{source} {path}")
-
-
-def _model(
-    flags: ModelFlags, extra: Mapping[str, Any], src: str, e: float, dim: int | None
-) -> tuple[RangeModel, float | None]:
-    """The range model and the known scale (None) the options select."""
-    given = _merged(flags, extra, src)
-    name, name_src = given.get("model", ("range", "--model"))
-    if name not in MODELS:
-        head = f"{name_src}: unknown model {name!r}"
-        raise ConfigError(unknown_name(head, name, MODELS, f"choose from {', '.join(MODELS)}"))
-    if "scale" in given:
-        clash = [given[k][1] for k in ("scale_interval", "calibration") if k in given]
-        if name == "scale":
-            clash.insert(0, name_src.replace("--model", "--model scale"))
-        if clash:
-            raise ConfigError(
-                f"{given['scale'][1]}: a known scale cannot be combined with {clash[0]} "
-                "(the scale model searches s)"
-            )
-        scale = _positive(given["scale"][0], given["scale"][1], "the scale")
-        return (BoundedError(e) if e > 0 else ExactRange()), scale
-    if name != "scale":
-        for key in ("scale_interval", "scale_resolution", "calibration"):
-            if key in given:
-                raise ConfigError(f"{given[key][1]}: needs --model scale (model is {name!r})")
-        return (BoundedError(e) if e > 0 else ExactRange()), None
-    if "scale_interval" in given and "calibration" in given:
-        raise ConfigError(
-            f"{given['calibration'][1]}: cannot be combined with {given['scale_interval'][1]}"
-        )
-    interval = (0.8, 1.2)
-    if "scale_interval" in given:
-        interval = _scale_interval(*given["scale_interval"])
-    if "calibration" in given:
-        interval = _calibrated_interval(*given["calibration"], dim)
-    resolution = ScaledRange(e).scale_resolution
-    if "scale_resolution" in given:
-        resolution = _positive(*given["scale_resolution"], "the scale resolution")
-    return ScaledRange(e, interval, resolution), None
-
-
-def _make_options(
-    settings: Settings,
-    error_bound: float,
-    box: Any,
-    source: str,
-    method: str = "sosbox",
-    **model_options: Any,
-) -> MapOptions:
-    try:
-        return MapOptions(settings, error_bound, box, method, **model_options)
-    except ConfigError as exc:
-        raise ConfigError(f"{source}: {exc}") from None
 
 
 def resolve(
@@ -308,38 +223,247 @@ def resolve(
     holds the model flags, ``auto_outliers`` the ``K`` of ``--outliers
     auto:K``; ``dim`` is the measurements' (for a calibration file).
     """
+    given = {
+        "error_bound": error_bound,
+        "box": box,
+        "jobs": jobs,
+        "beacons": beacons,
+        "method": method,
+        **vars(model or ModelFlags()),
+        "executor": executor,
+        "scheduler": scheduler,
+        "fail_fast": fail_fast,
+        "connect_timeout": connect_timeout,
+    }
+    return _resolve(given, config_file, dim, lambda fraction: flags, None, auto_outliers)
+
+
+def resolve_args(args: argparse.Namespace, dim: int) -> RunConfig:
+    """The run's options from ``sosbox map``'s arguments: defaults < ``--config`` < flags."""
+    given = {key: getattr(args, key) for key in MAP_KEYS if key != "beacons"}
+    given |= {"beacons": args.beacon, "fail_fast": args.fail_fast or None}
+
+    def settings_flags(fraction: float | None) -> dict[str, Any]:
+        return {
+            **settings_overrides(args),
+            "outlier_fraction": fraction,
+            "record_explored": True if args.show_explored else None,
+        }
+
+    return _resolve(given, args.config, dim, settings_flags, args.outliers_spec, None)
+
+
+def _resolve(
+    flags: Mapping[str, Any],
+    config_file: str | Path | None,
+    dim: int | None,
+    settings_flags: Callable[[float | None], Mapping[str, Any]],
+    outliers: str | None,
+    auto_k: float | None,
+) -> RunConfig:
+    """The run's options: each value read once (a flag over the file's ``[map]`` key) and checked.
+
+    The shapes and choices first (:func:`_given`), then every number, the
+    settings and backend options, the jobs and the executor; the model and
+    the :class:`MapOptions` are built once from the checked values.
+    """
     settings, extra = _read_config(config_file)
-    settings = apply_overrides(settings, flags)
-    check_backend_options(settings)
     src = f"{config_file} [map]"
-    e = _error_bound_of(extra, src, error_bound)
-    corners, box_source = _box_of(extra, src, box)
-    n_jobs = _jobs(extra.get("jobs", 1), src)
-    if jobs is not None:
-        n_jobs = _jobs(jobs, "--jobs")
-    ids = _beacons_of(extra, src, beacons)
-    chosen_method = _method_of(extra, src, method)
-    chosen_model, scale = _model(model or ModelFlags(), extra, src, e, dim)
-    options = _make_options(
-        settings,
-        e,
-        corners,
-        box_source,
-        chosen_method,
-        model=chosen_model,
-        range_scale=scale,
-        auto_outliers=auto_outliers,
-    )
-    timeout = _timeout_of(extra, src, connect_timeout)
-    run = _run_options(extra, src, executor, scheduler, fail_fast)
+    given = _given(flags, extra, src)
+    fraction, k = (None, auto_k) if outliers is None else parse_outliers(outliers)
+    numbers = {
+        key: [check(v, f"{where}: {what}") for v, where in given.numbers.get(key, [])]
+        for key, (check, what) in _NUMBERS.items()
+    }
+    for e, (_, where) in zip(numbers["error_bound"], given.numbers["error_bound"], strict=True):
+        if e > MAX_ABS_VALUE:
+            raise ConfigError(
+                f"{where}: error bound {e:g} is too large (at most {MAX_ABS_VALUE:g}: "
+                "the search squares distances in double precision)"
+            )
+    interval = None
+    if numbers["scale_interval"]:
+        lo, hi = numbers["scale_interval"]
+        interval = (lo, hi)
+        if not lo < hi:
+            where = given.numbers["scale_interval"][0][1]
+            raise ConfigError(f"{where}: the scale interval must have LO < HI, got {lo:g} {hi:g}")
+    settings = apply_overrides(settings, settings_flags(fraction))
+    check_backend_options(settings)
+    n_jobs = [resolve_jobs(value, where) for value, where in given.jobs][-1]
+    chosen, address = check_executor(*given.executor)
+    if given.calibration is not None:
+        interval = _calibrated_interval(*given.calibration, dim)
+    e = ([0.0] + numbers["error_bound"])[-1]
+    scale = numbers["scale"][-1] if numbers["scale"] else None
+    model: RangeModel = model_for(e)  # the range model: exact, or bounded error with e > 0
+    if given.model == SCALE.name:
+        resolution = (numbers["scale_resolution"] or [DEFAULT_SCALE_RESOLUTION])[-1]
+        model = ScaledRange(e, interval or (0.8, 1.2), resolution)
+    corners, box_source = given.box
+    try:
+        options = MapOptions(
+            settings,
+            box=corners,
+            method=given.method,
+            model=model,
+            range_scale=scale,
+            auto_outliers=k,
+        )
+    except ConfigError as exc:
+        raise ConfigError(f"{box_source}: {exc}") from None
     return RunConfig(
         options,
         n_jobs,
-        ids,
-        *run,
-        jobs_given=jobs is not None or "jobs" in extra,
-        connect_timeout=timeout,
+        given.beacons,
+        chosen,
+        address,
+        given.fail_fast,
+        jobs_given=given.jobs_given,
+        connect_timeout=([CONNECT_TIMEOUT] + numbers["connect_timeout"])[-1],
     )
+
+
+def _given(flags: Mapping[str, Any], extra: Mapping[str, Any], src: str) -> _Given:
+    """Each option of ``flags`` (None: not given) over the ``[map]`` table ``extra``, read once.
+
+    Choices (method, model, executor), lists and shapes are checked here;
+    the numbers are collected with their sources for :func:`_resolve`.
+    """
+    g = _Given()
+
+    def both(key: str) -> list[tuple[Any, str]]:
+        file = [(extra[key], src)] if key in extra else []
+        return file + ([(flags[key], _FLAG[key])] if flags.get(key) is not None else [])
+
+    g.numbers["error_bound"] = both("error_bound")
+    g.numbers["connect_timeout"] = both("connect_timeout")
+    flag_jobs = flags.get("jobs")
+    g.jobs = [(extra.get("jobs", 1), src)] + ([] if flag_jobs is None else [(flag_jobs, "--jobs")])
+    g.jobs_given = flag_jobs is not None or "jobs" in extra
+    boxes = [(_box_from_toml(extra["box"], src), src)] if "box" in extra else []
+    if flags.get("box") is not None:
+        boxes.append((_box_from_numbers(flags["box"], "--box"), "--box"))
+    g.numbers["box"] = [(c, w) for (lo, hi), w in boxes for c in (*lo, *hi)]
+    g.box = boxes[-1] if boxes else (None, "--box")
+    g.beacons = _beacons(extra.get("beacons"), flags.get("beacons"), src)
+    g.method = _method(*(both("method") or [("sosbox", src)])[-1])
+    model: dict[str, tuple[Any, str]] = {}
+    for key in _MODEL_KEYS:
+        if flags.get(key) is not None:
+            model[key] = (flags[key], _FLAG[key])
+        elif key in extra:
+            model[key] = (extra[key], f"{src} {key}")
+    _model(g, model)
+    name, name_src = extra.get("executor", "process"), f"{src} executor"
+    if flags.get("executor") is not None:
+        name, name_src = flags["executor"], "--executor"
+    address = flags.get("scheduler")
+    g.executor = (name, extra.get("scheduler") if address is None else address, name_src)
+    stop = extra.get("fail_fast", False)
+    if not isinstance(stop, bool):
+        raise ConfigError(f"{src}: fail_fast must be true or false, got {stop!r}")
+    g.fail_fast = bool(flags.get("fail_fast")) or stop
+    return g
+
+
+def _model(g: _Given, given: Mapping[str, tuple[Any, str]]) -> None:
+    """The model of ``g`` and its options (``given``: key -> the winning value and source)."""
+    name, name_src = given.get("model", (DEFAULT_MODEL, "--model"))
+    if name not in MODELS:
+        head = f"{name_src}: unknown model {name!r}"
+        raise ConfigError(unknown_name(head, name, MODELS, f"choose from {', '.join(MODELS)}"))
+    g.model = name
+    if "scale" in given:
+        clash = [given[k][1] for k in ("scale_interval", "calibration") if k in given]
+        if name == SCALE.name:
+            clash.insert(0, name_src.replace("--model", f"--model {SCALE.name}"))
+        if clash:
+            raise ConfigError(
+                f"{given['scale'][1]}: a known scale cannot be combined with {clash[0]} "
+                "(the scale model searches s)"
+            )
+        g.numbers["scale"] = [given["scale"]]
+        return
+    if name != SCALE.name:
+        for key in ("scale_interval", "scale_resolution", "calibration"):
+            if key in given:
+                raise ConfigError(f"{given[key][1]}: needs --model scale (model is {name!r})")
+        return
+    if "scale_interval" in given and "calibration" in given:
+        raise ConfigError(
+            f"{given['calibration'][1]}: cannot be combined with {given['scale_interval'][1]}"
+        )
+    if "scale_interval" in given:
+        value, where = given["scale_interval"]
+        if isinstance(value, str) or not isinstance(value, Sequence) or len(value) != 2:
+            raise ConfigError(
+                f"{where}: the scale interval must be two numbers LO HI, got {value!r}"
+            )
+        g.numbers["scale_interval"] = [(v, where) for v in value]
+    if "calibration" in given:
+        path, where = given["calibration"]
+        if not isinstance(path, str):
+            raise ConfigError(f"{where}: calibration must be a file path, got {path!r}")
+        g.calibration = (path, where)
+    if "scale_resolution" in given:
+        g.numbers["scale_resolution"] = [given["scale_resolution"]]
+
+
+def _box_from_numbers(numbers: Sequence[float], source: str) -> tuple[list[float], list[float]]:
+    if len(numbers) not in (4, 6):
+        raise ConfigError(
+            f"{source}: needs 4 numbers (XMIN YMIN XMAX YMAX) or 6 "
+            f"(XMIN YMIN ZMIN XMAX YMAX ZMAX), got {len(numbers)}"
+        )
+    half = len(numbers) // 2
+    return list(numbers[:half]), list(numbers[half:])
+
+
+def _box_from_toml(value: Any, source: str) -> tuple[list[float], list[float]]:
+    try:
+        lo, hi = value
+        return [_toml_number(v) for v in lo], [_toml_number(v) for v in hi]
+    except (TypeError, ValueError):
+        raise ConfigError(f"{source}: box must be [[lo...], [hi...]], got {value!r}") from None
+
+
+def _toml_number(value: Any) -> float:
+    """A box corner of the file: a TOML number (a string such as "1_0" is no number)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TypeError(value)
+    return float(value)
+
+
+def _beacons(chosen: Any, flag: Sequence[str] | None, src: str) -> tuple[str, ...] | None:
+    """The beacon ids to map (None: every beacon): ``--beacon`` over the file's list."""
+    if chosen is not None and (
+        not isinstance(chosen, list) or not all(isinstance(b, str | int) for b in chosen)
+    ):
+        raise ConfigError(f"{src}: beacons must be a list of ids, got {chosen!r}")
+    if flag is not None:
+        chosen = list(flag)
+    return None if chosen is None else tuple(str(b) for b in chosen)
+
+
+def _method(chosen: Any, source: str) -> str:
+    """The mapping method, one of :data:`~sosbox_range.mapping.options.METHODS`."""
+    if not isinstance(chosen, str) or chosen not in METHODS:
+        head = f"{source}: unknown method {chosen!r}"
+        raise ConfigError(unknown_name(head, chosen, METHODS, f"choose from {', '.join(METHODS)}"))
+    return chosen
+
+
+def _calibrated_interval(path: str, source: str, dim: int | None) -> tuple[float, float]:
+    """The scale interval of a calibration file (loaded lazily: a module of its own)."""
+    from sosbox_range.mapping.calibration import load_calibration
+
+    lo, hi = load_calibration(path, dim or 2)
+    where = f"{source} {path}"
+    lo, hi = (_POSITIVE(v, f"{where}: a scale bound") for v in (lo, hi))
+    if not lo < hi:
+        raise ConfigError(f"{where}: the scale interval must have LO < HI, got {lo:g} {hi:g}")
+    return lo, hi
 
 
 def _read_config(config_file: str | Path | None) -> tuple[Settings, dict[str, Any]]:
@@ -355,123 +479,3 @@ def _read_config(config_file: str | Path | None) -> tuple[Settings, dict[str, An
         rest = f"valid: {', '.join(MAP_KEYS)}"
         raise ConfigError(unknown_name(head, unknown[0], MAP_KEYS, rest))
     return settings, extra
-
-
-def _error_bound_of(extra: Mapping[str, Any], src: str, flag: float | None) -> float:
-    """The error bound: ``--error-bound`` over the file's, else 0."""
-    e = 0.0
-    if "error_bound" in extra:
-        e = _error_bound(extra["error_bound"], src)
-    if flag is not None:
-        e = _error_bound(flag, "--error-bound")
-    return e
-
-
-def _box_of(extra: Mapping[str, Any], src: str, flag: Sequence[float] | None) -> tuple[Any, str]:
-    """The box's corners (None: the default box) and where they were given."""
-    corners: Any = None
-    box_source = "--box"
-    if "box" in extra:
-        corners, box_source = _box_from_toml(extra["box"], src), src
-    if flag is not None:
-        corners, box_source = _box_from_numbers(flag, "--box"), "--box"
-    return corners, box_source
-
-
-def _beacons_of(
-    extra: Mapping[str, Any], src: str, flag: Sequence[str] | None
-) -> tuple[str, ...] | None:
-    """The beacon ids to map (None: every beacon): ``--beacon`` over the file's list."""
-    chosen = extra.get("beacons")
-    if chosen is not None and (
-        not isinstance(chosen, list) or not all(isinstance(b, str | int) for b in chosen)
-    ):
-        raise ConfigError(f"{src}: beacons must be a list of ids, got {chosen!r}")
-    if flag is not None:
-        chosen = list(flag)
-    return None if chosen is None else tuple(str(b) for b in chosen)
-
-
-def _method_of(extra: Mapping[str, Any], src: str, flag: str | None) -> str:
-    """The mapping method: ``--method`` over the file's, else ``sosbox``."""
-    chosen_method = extra.get("method", "sosbox")
-    method_source = src
-    if flag is not None:
-        chosen_method, method_source = flag, "--method"
-    if not isinstance(chosen_method, str) or chosen_method not in METHODS:
-        head = f"{method_source}: unknown method {chosen_method!r}"
-        rest = f"choose from {', '.join(METHODS)}"
-        raise ConfigError(unknown_name(head, chosen_method, METHODS, rest))
-    return chosen_method
-
-
-def _timeout_of(extra: Mapping[str, Any], src: str, flag: float | None) -> float:
-    """Dask's connect timeout: ``--connect-timeout`` over the file's, else the default."""
-    timeout = CONNECT_TIMEOUT
-    if "connect_timeout" in extra:
-        timeout = _positive(extra["connect_timeout"], src, "connect_timeout")
-    if flag is not None:
-        timeout = _positive(flag, "--connect-timeout", "connect_timeout")
-    return timeout
-
-
-def flag_values(args: argparse.Namespace) -> tuple[dict[str, Any], ModelFlags, float | None]:
-    """The Settings flags, the model flags and ``K`` of ``--outliers auto:K``."""
-    fraction, auto_k = (
-        (None, None) if args.outliers_spec is None else parse_outliers(args.outliers_spec)
-    )
-    model_flags = ModelFlags(
-        args.model, args.scale_interval, args.scale, args.scale_resolution, args.calibration
-    )
-    settings_flags = {
-        **settings_overrides(args),
-        "outlier_fraction": fraction,
-        "record_explored": True if args.show_explored else None,
-    }
-    return settings_flags, model_flags, auto_k
-
-
-def resolve_args(
-    args: argparse.Namespace,
-    flags: tuple[dict[str, Any], ModelFlags, float | None],
-    dim: int,
-) -> RunConfig:
-    """The run's options: defaults < ``--config`` < flags (:func:`resolve`)."""
-    settings_flags, model_flags, auto_k = flags
-    return resolve(
-        settings_flags,
-        args.config,
-        error_bound=args.error_bound,
-        box=args.box,
-        jobs=args.jobs,
-        beacons=args.beacon,
-        method=args.method,
-        model=model_flags,
-        auto_outliers=auto_k,
-        dim=dim,
-        executor=args.executor,
-        scheduler=args.scheduler,
-        fail_fast=args.fail_fast or None,
-        connect_timeout=args.connect_timeout,
-    )
-
-
-def _run_options(
-    extra: Mapping[str, Any],
-    src: str,
-    executor: str | None,
-    scheduler: str | None,
-    fail_fast: bool | None,
-) -> tuple[str, str | None, bool]:
-    """``(executor, scheduler, fail_fast)``: a flag over the file's ``[map]`` key."""
-    from sosbox_range.parallel.executors import check_executor
-
-    name, name_src = extra.get("executor", "process"), f"{src} executor"
-    if executor is not None:
-        name, name_src = executor, "--executor"
-    address = scheduler if scheduler is not None else extra.get("scheduler")
-    chosen, address = check_executor(name, address, name_src)
-    stop = extra.get("fail_fast", False)
-    if not isinstance(stop, bool):
-        raise ConfigError(f"{src}: fail_fast must be true or false, got {stop!r}")
-    return chosen, address, bool(fail_fast) or stop

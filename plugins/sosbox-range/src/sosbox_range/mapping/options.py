@@ -77,9 +77,11 @@ class MapOptions:
         auto_outliers: float | None = None,
     ) -> None:
         e = error_bound
-        wanted = "a finite number >= 0"
-        non_negative(e, "error_bound", wanted=wanted, bound=wanted, is_normal=True)
-        if model is not None and e and float(e) != model.error_bound:
+        if model is None:  # the model validates its own error bound
+            wanted = "a finite number >= 0"
+            non_negative(e, "error_bound", wanted=wanted, bound=wanted, is_normal=True)
+            model = model_for(float(e))
+        elif e and float(e) != model.error_bound:
             raise ConfigError(
                 f"error_bound {e!r} contradicts the model's error bound {model.error_bound!r}"
             )
@@ -92,7 +94,7 @@ class MapOptions:
             checked = Box.from_bounds(*box)
             box = (checked.lo, checked.hi)
         object.__setattr__(self, "settings", settings if settings is not None else Settings())
-        object.__setattr__(self, "model", model if model is not None else model_for(float(e)))
+        object.__setattr__(self, "model", model)
         object.__setattr__(self, "box", box)
         object.__setattr__(self, "method", method)
         object.__setattr__(self, "method_options", options)

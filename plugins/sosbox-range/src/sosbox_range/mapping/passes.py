@@ -237,11 +237,10 @@ def search_pass(
     of a plan brings its prepared inputs (:class:`PlannedBeacon`), used when
     they fit; otherwise they are prepared here (:func:`prepare_search`).
     """
-    model = opts.model
-    n, dim = len(beacon), beacon.dim
+    model, dim = opts.model, beacon.dim
     inputs = beacon.prepared if isinstance(beacon, PlannedBeacon) else None
     if inputs is None or not inputs.fits(beacon, opts, settings):
-        inputs = prepare_search(beacon, opts, settings.budget(n), settings)
+        inputs = prepare_search(beacon, opts, settings.budget(len(beacon)), settings)
     lo, hi, local = inputs.lo, inputs.hi, inputs.local
     result = run(
         inputs.template,
@@ -252,7 +251,7 @@ def search_pass(
     )
     if local.moved:
         result = result.translated(np.concatenate([local.origin, np.zeros(len(lo) - dim)]))
-    name = model.family(dim)
+    n, name = len(beacon), model.family(dim)
     clusters = position_clusters(result, dim) if model.extra_unknowns else result.clusters
     best = clusters[0] if clusters else None
     status, message = status_of(result, clusters, result.outliers_tolerated, n, dim)
