@@ -33,7 +33,7 @@ from sosbox_range.models.bounds import check_distinct_positions, check_enough_me
 from sosbox_range.models.range_models import Corners, RangeModel
 
 if TYPE_CHECKING:
-    from sosbox.plugin_api import FamilyTemplate, ProgressCallback
+    from sosbox.plugin_api import ProgressCallback
 
 FloatArray = NDArray[np.float64]
 
@@ -89,8 +89,10 @@ class SearchInputs:
         The problem moved near the origin (:func:`~sosbox.plugin_api.recentre`).
     local_lo, local_hi
         ``local``'s box with the extra unknowns: what is searched.
-    template
-        The model's family template in the beacon's dimension.
+
+    The family template is not kept: it is built once per process
+    (:meth:`~sosbox_range.models.range_models.RangeModel.template`), and inputs
+    sent to a worker must not carry one to rebuild there.
     """
 
     positions: FloatArray
@@ -103,7 +105,6 @@ class SearchInputs:
     local: Recentred
     local_lo: FloatArray
     local_hi: FloatArray
-    template: FamilyTemplate
 
     def fits(self, beacon: BeaconData, options: MapOptions, settings: Settings) -> bool:
         """Whether these are the inputs of a search of ``beacon`` with ``options`` and ``settings``.
@@ -163,7 +164,6 @@ def prepare_search(
         local,
         local_lo,
         local_hi,
-        model.template(dim),
     )
 
 
@@ -217,7 +217,8 @@ def _checked_inputs(beacon: BeaconData, options: MapOptions, budget: int) -> Sea
     settings = with_model_resolution(options.settings, options.model, beacon.dim)
     inputs = prepare_search(scaled(beacon, options.range_scale), options, budget, settings)
     try:
-        check_resolution(settings, inputs.local_lo, inputs.local_hi, "", inputs.template.variables)
+        names = options.model.template(beacon.dim).variables
+        check_resolution(settings, inputs.local_lo, inputs.local_hi, "", names)
     except ConfigError as exc:
         raise ConfigError(f"beacon {beacon.id!r}: {exc}") from None
     return inputs
@@ -243,7 +244,7 @@ def search_pass(
         inputs = prepare_search(beacon, opts, settings.budget(len(beacon)), settings)
     lo, hi, local = inputs.lo, inputs.hi, inputs.local
     result = run(
-        inputs.template,
+        model.template(dim),
         local.parameters,
         (inputs.local_lo, inputs.local_hi),
         settings=settings,
