@@ -79,7 +79,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         "--beacons",
         metavar="SURVEYED.csv",
         help="surveyed beacon positions, columns beacon_id, x, y[, z] in metres, as --truth of "
-        "sosbox map (required, here or in --config)",
+        "sosbox map (default: none, required here or in --config)",
     )
     p.add_argument(
         "--trajectory",
@@ -106,7 +106,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         type=float_flag,
         metavar="E",
         help="scaled ranges are within +-E metres of the true distance: |s r - d| <= E "
-        "(required, here or in --config)",
+        "(default: none, required here or in --config)",
     )
     g.add_argument(
         "--scale-interval",

@@ -24,14 +24,11 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from sosbox.plugin_api import DataError
-
-if TYPE_CHECKING:
-    from sosbox_range.mapping.calibration import BeaconScale
 
 __all__ = ["Consensus", "Dropped", "auto_budget", "consensus", "fewest_violated"]
 
@@ -81,6 +78,21 @@ def fewest_violated(parameters: np.ndarray, interval: tuple[float, float]) -> tu
 def auto_budget(fewest: int, k: float, n: int) -> int:
     """The tolerated outliers of ``--outliers auto:K``: ``c + ceil(K sqrt(c + 1))``, below ``n``."""
     return min(fewest + math.ceil(k * math.sqrt(fewest + 1)), n - 1)
+
+
+class BeaconScale(Protocol):
+    """What the consensus reads of a beacon's certified scale interval (None: no scale fits)."""
+
+    @property
+    def id(self) -> str: ...
+    @property
+    def lo(self) -> float | None: ...
+    @property
+    def hi(self) -> float | None: ...
+    @property
+    def n_measurements(self) -> int: ...
+    @property
+    def outliers_tolerated(self) -> int: ...
 
 
 @dataclass(frozen=True)

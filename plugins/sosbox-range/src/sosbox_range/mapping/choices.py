@@ -100,9 +100,8 @@ def choose_for_beacon(
             )
         lo, hi = model.default_box(beacon.positions, beacon.ranges, settings.budget(len(beacon)))
         dim = beacon.dim
-        resolution = choose_resolution(
-            model.error_bound, beacon.ranges, (lo[:dim], hi[:dim]), interval
-        )
+        box = (tuple(map(float, lo[:dim])), tuple(map(float, hi[:dim])))
+        resolution = choose_resolution(model.error_bound, beacon.ranges, box, interval)
         min_size = _rounded(resolution.min_size, up=False)
         settings = replace(settings, min_size=min_size)
         record = {**resolution.to_dict(), "min_size": min_size}

@@ -87,7 +87,7 @@ def leaf_boxes(b: BeaconOutcome) -> list[dict[str, Any]]:
 
 
 def _unknown_entries(b: BeaconResult) -> dict[str, Any]:
-    """``extras`` (the best cluster's), the certified ``scale``, the ``budget``, the ``tightening``."""
+    """The best cluster's ``extras``, the certified ``scale``, ``budget`` and ``tightening``."""
     out: dict[str, Any] = {}
     if b.extras:
         out["extras"] = {k: list(v) for k, v in b.extras.items()}
