@@ -64,9 +64,10 @@ def test_every_setting_but_the_config_only_ones_has_a_flag() -> None:
     assert set(FLAG_FOR) == {f.name for f in fields(Settings)} - CONFIG_ONLY
 
 
-#: ``sosbox map --outliers`` also takes ``auto[:K]`` (a data-tuned budget), so it is
-#: its own flag there; it must still exist and mean ``outlier_fraction``.
-MAP_OWN = {"--outliers"}
+#: ``sosbox map --outliers`` also takes ``auto[:K]`` (a data-tuned budget) and
+#: ``--min-size`` ``auto`` (a leaf from the band), so they are its own flags there;
+#: they must still exist and mean ``outlier_fraction`` and ``min_size``.
+MAP_OWN = {"--outliers", "--min-size"}
 
 
 def test_search_and_map_expose_the_same_engine_flags() -> None:
@@ -75,8 +76,8 @@ def test_search_and_map_expose_the_same_engine_flags() -> None:
     assert {k: v for k, v in search.items() if k not in MAP_OWN} == {
         k: v for k, v in mapping.items() if k not in MAP_OWN
     }
-    args = subparser("map").parse_args(["m.csv", "--outliers", "0.25"])
-    assert args.outliers_spec == "0.25"
+    args = subparser("map").parse_args(["m.csv", "--outliers", "0.25", "--min-size", "0.5"])
+    assert args.outliers_spec == "0.25" and args.min_size_spec == 0.5
 
 
 @pytest.mark.parametrize("command", ["search", "map"])
@@ -88,7 +89,11 @@ def test_help_shows_every_default(command: str) -> None:
         value = getattr(defaults, spec.field)
         shown = "none" if value is None else str(value)
         action = next(a for a in parser._actions if spec.flag in a.option_strings)
-        assert action.help is not None and action.help.endswith(f"(default: {shown})")
+        assert action.help is not None
+        if command == "map" and spec.flag in MAP_OWN:  # its auto default is said after
+            assert f"(default: {shown};" in action.help
+            continue
+        assert action.help.endswith(f"(default: {shown})")
         assert f"(default: {shown})" in text
 
 

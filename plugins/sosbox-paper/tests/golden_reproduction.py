@@ -23,7 +23,9 @@ import scipy
 TIMES = ("elapsed", "cputime")
 
 #: The digest of the quick run's results.json (numpy 2.4.6 / scipy 1.17.1 and 1.26.0 / 1.11.0).
-DIGEST = "674f089e39781756"
+#: 674f089e39781756 until an ambiguous beacon's JSON gained its ``hull`` (every other
+#: value of the file unchanged, checked member by member).
+DIGEST = "d573ca4e3849f932"
 
 
 def _strip(value: Any) -> Any:

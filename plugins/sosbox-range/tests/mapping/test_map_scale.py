@@ -304,7 +304,7 @@ def test_plaza1_one_beacon_with_auto_budget() -> None:
     data = plaza1()
     beacon = load_measurements(data.ranges).select(["0"]).beacons[0]
     truth = load_truth(data.beacons)["0"]
-    opts = MapOptions.create(model=ScaledRange(1.0), min_size=0.01, auto_outliers=4.0)
+    opts = MapOptions.create(model=ScaledRange(1.0), min_size=0.01, auto_outliers=1.0)
     res = search_beacon(beacon, opts, truth=truth)
     assert res.contains_truth and res.size is not None and res.size <= 2.5
     assert res.error is not None and res.error <= 0.3

@@ -47,8 +47,6 @@ failed (results still written, a hint line says what to try); 2 bad input.
 #: Help of the shared search flags where ``sosbox map`` says more.
 _SEARCH_HELP = {
     "outlier_fraction": "tolerated outlier share",
-    "min_size": "stop splitting at this size: m^2 in 2D, m^3 in 3D (--model scale: the "
-    "position's area / volume)",
     "backend": "LMI backend (see `sosbox plugins`)",
     "fallback_split": "split for dead ends ('none': off)",
     "max_boxes": "guard: stop after N boxes",
@@ -72,6 +70,7 @@ _FIELDS = (
 
 def _add_model_flags(g: argparse._ArgumentGroup) -> None:
     from sosbox.plugin_api import float_flag
+    from sosbox_range.cli.map_defaults import number_or_auto
     from sosbox_range.models.registry import MODELS, model_help
 
     g.add_argument("--model", choices=tuple(MODELS), help=model_help())
@@ -91,9 +90,10 @@ def _add_model_flags(g: argparse._ArgumentGroup) -> None:
     )
     g.add_argument(
         "--scale-resolution",
-        type=float_flag,
-        metavar="W",
-        help="--model scale: s is not split below this width (default: 0.002)",
+        type=number_or_auto,
+        metavar="W|auto",
+        help="--model scale: s is not split below this width; auto: E/10 over the largest "
+        "range (default: 0.002; auto with --error-bound auto)",
     )
     g.add_argument(
         "--calibration",
@@ -189,7 +189,9 @@ def _add_input_flags(p: argparse.ArgumentParser) -> None:
 def _add_search_flags(p: argparse.ArgumentParser) -> None:
     """The ``search`` group: method, model, box, beacons, outliers, the shared search flags."""
     from sosbox.plugin_api import add_search_flags, float_flag
+    from sosbox_range.cli.map_defaults import number_or_auto
     from sosbox_range.estimators.registry import estimator_list
+    from sosbox_range.mapping.budget import AUTO_K
 
     g = p.add_argument_group("search")
     g.add_argument(
@@ -200,9 +202,26 @@ def _add_search_flags(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--error-bound",
-        type=float_flag,
-        metavar="E",
-        help="ranges are within +-E metres of the true distance (default: 0, the exact model)",
+        type=number_or_auto,
+        metavar="E|auto",
+        help="ranges are within +-E metres of the true distance; auto: E = 2 sigma of each "
+        "beacon's residuals at its own robust fit, with --min-size, --scale-resolution and "
+        "--outliers auto unless given, --tighten and a point estimate (default: 0, the exact "
+        "model)",
+    )
+    g.add_argument(
+        "--min-size",
+        dest="min_size_spec",
+        type=number_or_auto,
+        metavar="S|auto",
+        help="stop splitting at this size: m^2 in 2D, m^3 in 3D (--model scale: the position's "
+        "area / volume); auto: a leaf of E/10 (default: 0.01; auto with --error-bound auto)",
+    )
+    g.add_argument(
+        "--tighten",
+        action=argparse.BooleanOptionalAction,
+        help="search each surviving hull again with a leaf 10 times finer, same budget "
+        "(default: off; on with --error-bound auto)",
     )
     g.add_argument(
         "--box",
@@ -224,9 +243,11 @@ def _add_search_flags(p: argparse.ArgumentParser) -> None:
         dest="outliers_spec",
         metavar="FRACTION|auto[:K]",
         help="tolerated outlier share, or auto[:K]: a budget tuned on each beacon's data, "
-        "c_min + ceil(K sqrt(c_min + 1)) (K default 4) (default: 0.0)",
+        "c_hi + ceil(K sqrt(c_hi + 1)), c_hi the fewest outliers a point is seen to have "
+        f"(K default {AUTO_K:g}) (default: 0.0; auto with --error-bound auto)",
     )
-    add_search_flags(g, include=[f for f in _FIELDS if f != "outlier_fraction"], help=_SEARCH_HELP)
+    shared = [f for f in _FIELDS if f not in ("outlier_fraction", "min_size")]
+    add_search_flags(g, include=shared, help=_SEARCH_HELP)
 
 
 def _add_run_flags(p: argparse.ArgumentParser) -> None:

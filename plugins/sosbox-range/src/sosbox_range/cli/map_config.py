@@ -49,12 +49,22 @@ from sosbox.plugin_api import (
     syntax_note,
     unknown_name,
 )
+from sosbox_range.cli.map_defaults import data_choices, is_auto
+from sosbox_range.cli.map_values import (
+    beacons_of,
+    box_from_numbers,
+    box_from_toml,
+    calibrated_interval,
+    method_of,
+    tighten_of,
+)
 from sosbox_range.io.measurements import MAX_ABS_VALUE
 from sosbox_range.mapping.budget import AUTO_K
-from sosbox_range.mapping.options import METHODS, MapOptions
+from sosbox_range.mapping.options import MapOptions
 from sosbox_range.models.range_models import (
     DEFAULT_SCALE_RESOLUTION,
     SCALE,
+    BoundedError,
     RangeModel,
     ScaledRange,
     model_for,
@@ -91,6 +101,7 @@ MAP_KEYS = (
     "scheduler",
     "fail_fast",
     "connect_timeout",
+    "tighten",
 )
 #: The ``[map]`` key of each option -> its flag.
 _FLAG = {
@@ -108,7 +119,10 @@ _FLAG = {
     "scheduler": "--scheduler",
     "fail_fast": "--fail-fast",
     "connect_timeout": "--connect-timeout",
+    "tighten": "--tighten",
 }
+#: Number options that also take ``auto`` (the data's choice).
+_AUTO_KEYS = ("error_bound", "scale_resolution")
 #: The model options: only the value that wins (a flag over the file's key) is checked.
 _MODEL_KEYS = ("model", "scale_interval", "scale", "scale_resolution", "calibration")
 #: The default ``--model``: the registry's first.
@@ -235,7 +249,16 @@ def resolve(
         "fail_fast": fail_fast,
         "connect_timeout": connect_timeout,
     }
-    return _resolve(given, config_file, dim, lambda fraction: flags, None, auto_outliers)
+    settings_flags = {k: v for k, v in flags.items() if not (k == "min_size" and is_auto(v))}
+    return _resolve(
+        given,
+        config_file,
+        dim,
+        lambda fraction: settings_flags,
+        None,
+        auto_outliers,
+        min_size=flags.get("min_size"),
+    )
 
 
 def resolve_args(args: argparse.Namespace, dim: int) -> RunConfig:
@@ -243,14 +266,19 @@ def resolve_args(args: argparse.Namespace, dim: int) -> RunConfig:
     given = {key: getattr(args, key) for key in MAP_KEYS if key != "beacons"}
     given |= {"beacons": args.beacon, "fail_fast": args.fail_fast or None}
 
+    min_size = args.min_size_spec
+
     def settings_flags(fraction: float | None) -> dict[str, Any]:
         return {
             **settings_overrides(args),
             "outlier_fraction": fraction,
+            "min_size": None if is_auto(min_size) else min_size,
             "record_explored": True if args.show_explored else None,
         }
 
-    return _resolve(given, args.config, dim, settings_flags, args.outliers_spec, None)
+    return _resolve(
+        given, args.config, dim, settings_flags, args.outliers_spec, None, min_size=min_size
+    )
 
 
 def _resolve(
@@ -260,6 +288,7 @@ def _resolve(
     settings_flags: Callable[[float | None], Mapping[str, Any]],
     outliers: str | None,
     auto_k: float | None,
+    min_size: Any = None,
 ) -> RunConfig:
     """The run's options: each value read once (a flag over the file's ``[map]`` key) and checked.
 
@@ -267,20 +296,40 @@ def _resolve(
     settings and backend options, the jobs and the executor; the model and
     the :class:`MapOptions` are built once from the checked values.
     """
-    settings, extra = _read_config(config_file)
+    settings, extra, search_keys = _read_config(config_file)
     src = f"{config_file} [map]"
     given = _given(flags, extra, src)
     fraction, k = (None, auto_k) if outliers is None else parse_outliers(outliers)
     numbers = {
-        key: [check(v, f"{where}: {what}") for v, where in given.numbers.get(key, [])]
+        key: [
+            v if key in _AUTO_KEYS and is_auto(v) else check(v, f"{where}: {what}")
+            for v, where in given.numbers.get(key, [])
+        ]
         for key, (check, what) in _NUMBERS.items()
     }
-    for e, (_, where) in zip(numbers["error_bound"], given.numbers["error_bound"], strict=True):
-        if e > MAX_ABS_VALUE:
+    auto = data_choices(
+        error_bounds=numbers["error_bound"],
+        min_size=min_size if min_size is not None else search_keys.get("min_size"),
+        scale_resolution=(numbers["scale_resolution"] or [None])[-1],
+        scale_model=given.model == SCALE.name,
+        outliers_given=outliers is not None
+        or auto_k is not None
+        or "outlier_fraction" in search_keys,
+        auto_k=AUTO_K,
+        tighten=tighten_of(flags.get("tighten"), extra, src),
+    )
+    bounds = zip(numbers["error_bound"], given.numbers["error_bound"], strict=True)
+    for e, (_, where) in bounds:
+        if not is_auto(e) and e > MAX_ABS_VALUE:
             raise ConfigError(
                 f"{where}: error bound {e:g} is too large (at most {MAX_ABS_VALUE:g}: "
                 "the search squares distances in double precision)"
             )
+    numbers["error_bound"] = [e for e in numbers["error_bound"] if not is_auto(e)]
+    numbers["scale_resolution"] = [w for w in numbers["scale_resolution"] if not is_auto(w)]
+    if "error_bound" in auto.choose:
+        numbers["error_bound"] = []
+    k = k if auto.auto_outliers is None else auto.auto_outliers
     interval = None
     if numbers["scale_interval"]:
         lo, hi = numbers["scale_interval"]
@@ -293,10 +342,12 @@ def _resolve(
     n_jobs = [resolve_jobs(value, where) for value, where in given.jobs][-1]
     chosen, address = check_executor(*given.executor)
     if given.calibration is not None:
-        interval = _calibrated_interval(*given.calibration, dim)
+        interval = calibrated_interval(*given.calibration, dim)
     e = ([0.0] + numbers["error_bound"])[-1]
     scale = numbers["scale"][-1] if numbers["scale"] else None
     model: RangeModel = model_for(e)  # the range model: exact, or bounded error with e > 0
+    if "error_bound" in auto.choose:
+        model = BoundedError(0.0)  # its band is each beacon's own
     if given.model == SCALE.name:
         resolution = (numbers["scale_resolution"] or [DEFAULT_SCALE_RESOLUTION])[-1]
         model = ScaledRange(e, interval or (0.8, 1.2), resolution)
@@ -309,6 +360,9 @@ def _resolve(
             model=model,
             range_scale=scale,
             auto_outliers=k,
+            choose=auto.choose if given.method == "sosbox" else (),
+            tighten=auto.tighten,
+            point_estimate=auto.point_estimate,
         )
     except ConfigError as exc:
         raise ConfigError(f"{box_source}: {exc}") from None
@@ -341,13 +395,13 @@ def _given(flags: Mapping[str, Any], extra: Mapping[str, Any], src: str) -> _Giv
     flag_jobs = flags.get("jobs")
     g.jobs = [(extra.get("jobs", 1), src)] + ([] if flag_jobs is None else [(flag_jobs, "--jobs")])
     g.jobs_given = flag_jobs is not None or "jobs" in extra
-    boxes = [(_box_from_toml(extra["box"], src), src)] if "box" in extra else []
+    boxes = [(box_from_toml(extra["box"], src), src)] if "box" in extra else []
     if flags.get("box") is not None:
-        boxes.append((_box_from_numbers(flags["box"], "--box"), "--box"))
+        boxes.append((box_from_numbers(flags["box"], "--box"), "--box"))
     g.numbers["box"] = [(c, w) for (lo, hi), w in boxes for c in (*lo, *hi)]
     g.box = boxes[-1] if boxes else (None, "--box")
-    g.beacons = _beacons(extra.get("beacons"), flags.get("beacons"), src)
-    g.method = _method(*(both("method") or [("sosbox", src)])[-1])
+    g.beacons = beacons_of(extra.get("beacons"), flags.get("beacons"), src)
+    g.method = method_of(*(both("method") or [("sosbox", src)])[-1])
     model: dict[str, tuple[Any, str]] = {}
     for key in _MODEL_KEYS:
         if flags.get(key) is not None:
@@ -410,67 +464,13 @@ def _model(g: _Given, given: Mapping[str, tuple[Any, str]]) -> None:
         g.numbers["scale_resolution"] = [given["scale_resolution"]]
 
 
-def _box_from_numbers(numbers: Sequence[float], source: str) -> tuple[list[float], list[float]]:
-    if len(numbers) not in (4, 6):
-        raise ConfigError(
-            f"{source}: needs 4 numbers (XMIN YMIN XMAX YMAX) or 6 "
-            f"(XMIN YMIN ZMIN XMAX YMAX ZMAX), got {len(numbers)}"
-        )
-    half = len(numbers) // 2
-    return list(numbers[:half]), list(numbers[half:])
-
-
-def _box_from_toml(value: Any, source: str) -> tuple[list[float], list[float]]:
-    try:
-        lo, hi = value
-        return [_toml_number(v) for v in lo], [_toml_number(v) for v in hi]
-    except (TypeError, ValueError):
-        raise ConfigError(f"{source}: box must be [[lo...], [hi...]], got {value!r}") from None
-
-
-def _toml_number(value: Any) -> float:
-    """A box corner of the file: a TOML number (a string such as "1_0" is no number)."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise TypeError(value)
-    return float(value)
-
-
-def _beacons(chosen: Any, flag: Sequence[str] | None, src: str) -> tuple[str, ...] | None:
-    """The beacon ids to map (None: every beacon): ``--beacon`` over the file's list."""
-    if chosen is not None and (
-        not isinstance(chosen, list) or not all(isinstance(b, str | int) for b in chosen)
-    ):
-        raise ConfigError(f"{src}: beacons must be a list of ids, got {chosen!r}")
-    if flag is not None:
-        chosen = list(flag)
-    return None if chosen is None else tuple(str(b) for b in chosen)
-
-
-def _method(chosen: Any, source: str) -> str:
-    """The mapping method, one of :data:`~sosbox_range.mapping.options.METHODS`."""
-    if not isinstance(chosen, str) or chosen not in METHODS:
-        head = f"{source}: unknown method {chosen!r}"
-        raise ConfigError(unknown_name(head, chosen, METHODS, f"choose from {', '.join(METHODS)}"))
-    return chosen
-
-
-def _calibrated_interval(path: str, source: str, dim: int | None) -> tuple[float, float]:
-    """The scale interval of a calibration file (loaded lazily: a module of its own)."""
-    from sosbox_range.mapping.calibration import load_calibration
-
-    lo, hi = load_calibration(path, dim or 2)
-    where = f"{source} {path}"
-    lo, hi = (_POSITIVE(v, f"{where}: a scale bound") for v in (lo, hi))
-    if not lo < hi:
-        raise ConfigError(f"{where}: the scale interval must have LO < HI, got {lo:g} {hi:g}")
-    return lo, hi
-
-
-def _read_config(config_file: str | Path | None) -> tuple[Settings, dict[str, Any]]:
-    """The search settings and the ``[map]`` table of ``config_file`` (defaults if None)."""
+def _read_config(
+    config_file: str | Path | None,
+) -> tuple[Settings, dict[str, Any], dict[str, Any]]:
+    """The search settings, the ``[map]`` table and the top-level keys of ``config_file``."""
     if config_file is None:
-        return Settings(), {}
-    search, sections = load_toml(config_file, sections=["map"])
+        return Settings(), {}, {}
+    search, sections = load_toml(config_file, sections=["map", "calibrate"])
     settings = Settings.from_mapping(search, source=str(config_file))
     extra = sections.get("map", {})
     unknown = sorted(set(extra) - set(MAP_KEYS))
@@ -478,4 +478,4 @@ def _read_config(config_file: str | Path | None) -> tuple[Settings, dict[str, An
         head = f"{config_file}: unknown [map] option {unknown[0]!r}"
         rest = f"valid: {', '.join(MAP_KEYS)}"
         raise ConfigError(unknown_name(head, unknown[0], MAP_KEYS, rest))
-    return settings, extra
+    return settings, extra, dict(search)

@@ -22,10 +22,12 @@ from sosbox_range.mapping.deadline import Deadline, capped, explosion_hint
 from sosbox_range.mapping.options import MapOptions
 from sosbox_range.mapping.passes import as_truth, search_pass
 from sosbox_range.mapping.point_count import counts_at, has_witness
+from sosbox_range.mapping.point_estimate import estimate_in_box
 from sosbox_range.mapping.results import BeaconResult
 from sosbox_range.mapping.status import BeaconStatus
 from sosbox_range.mapping.tighten import search_tightened
 from sosbox_range.models.bounds import min_measurements
+from sosbox_range.models.range_models import ScaledRange
 
 if TYPE_CHECKING:
     from sosbox.plugin_api import ProgressCallback
@@ -62,6 +64,16 @@ CANDIDATE_LEAVES = 512
 
 #: Leaves of the lowest counts whose ``3^dim`` grid points are counted too.
 GRID_LEAVES = 8
+
+#: The first pass's leaves are this many times wider than the final pass's (a model
+#: with a point witness: :func:`coarser`).
+FIRST_PASS_COARSER = 8.0
+
+#: Robust fits start at this many of the best leaves ...
+FIT_LEAVES = 8
+
+#: ... each bounded to this many leaf widths around its leaf.
+FIT_REACH = 5.0
 
 
 def auto_tolerated(c: int, k: float) -> int:
@@ -115,13 +127,15 @@ def tuned_budget(
       (not dead-end) leaves.  A point in such a leaf violates at least that
       leaf's certified count; a point outside them was pruned with more than
       the pass's budget, which is ``>= c_lo``; so no point violates fewer.
-      The pass splits every surviving box down to ``min_size`` (no inside
-      leaves), so the counts are those of one resolution.
+      The pass splits every surviving box down to its ``min_size`` (no inside
+      leaves; :func:`coarser` leaves with a point witness), so the counts are
+      those of one resolution.
     * ``c_hi`` (witnessed): the fewest ranges violated, counted exactly
       (:func:`~sosbox_range.mapping.point_count.counts_at`), at the centres of
       the :data:`CANDIDATE_LEAVES` leaves of lowest certified count and a
-      ``3^dim`` grid in each of the :data:`GRID_LEAVES` lowest; ``witness``
-      holds the point, its scale and count.
+      ``3^dim`` grid in each of the :data:`GRID_LEAVES` lowest, and at robust
+      fits started from the :data:`FIT_LEAVES` lowest; ``witness`` holds the
+      point, its scale and count.
 
     The budget is ``c_hi + ceil(K sqrt(c_hi + 1))`` (at most all but
     ``dim + 1`` ranges), ``K = options.auto_outliers``.  The exact model
@@ -141,6 +155,8 @@ def tuned_budget(
         first_settings = replace(
             settings, outlier_fraction=fraction_for(count, n), inner_boxes=False
         )
+        if has_witness(options.model):
+            first_settings = coarser(first_settings, dim)
         first = _first_pass(beacon, options, limit.bound(first_settings), progress, run)
         found = first.search
         assert found is not None
@@ -162,6 +178,24 @@ def tuned_budget(
         info["how"] = "c_lo + ceil(K sqrt(c_lo + 1)): the exact model has no point witness"
     info["tolerated"] = min(auto_tolerated(base, k), _max_tolerated(n, dim))
     return info, first
+
+
+def coarser(settings: Settings, dim: int) -> Settings:
+    """``settings`` with leaves :data:`FIRST_PASS_COARSER` times wider on every axis.
+
+    The first pass of a model with a point witness only has to bring the
+    candidate points near the consistent set (the robust fits from the best
+    leaves land on it) and to certify ``c_lo``; a coarser paving does both
+    for a fraction of the boxes.  The exact model's budget rests on ``c_lo``
+    alone and keeps the final resolution.
+    """
+    widths = settings.min_width
+    wider = (
+        None
+        if widths is None
+        else tuple(None if w is None else w * FIRST_PASS_COARSER for w in widths)
+    )
+    return replace(settings, min_size=settings.min_size * FIRST_PASS_COARSER**dim, min_width=wider)
 
 
 def _first_pass(
@@ -222,7 +256,9 @@ def _witness(beacon: BeaconData, options: MapOptions, first: SearchResult) -> di
     steps = steps.reshape(-1, dim)
     best = slice(0, GRID_LEAVES)
     grid = lo[best, None, :] + steps[None, :, :] * (hi[best] - lo[best])[:, None, :]
-    points = np.concatenate([(lo + hi) / 2, grid.reshape(-1, dim)])
+    points = np.concatenate(
+        [(lo + hi) / 2, grid.reshape(-1, dim), _fitted(beacon, options, lo, hi)]
+    )
     counted = counts_at(points, beacon.positions, beacon.ranges, options.model)
     at = int(np.argmin(counted.counts))
     s = float(counted.scales[at])
@@ -232,6 +268,26 @@ def _witness(beacon: BeaconData, options: MapOptions, first: SearchResult) -> di
         "count": int(counted.counts[at]),
         "points": int(points.shape[0]),
     }
+
+
+def _fitted(beacon: BeaconData, options: MapOptions, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Robust fits near the :data:`FIT_LEAVES` best leaves: points a narrow band needs.
+
+    A leaf centre is within a leaf width of the consistent set, which a band
+    much narrower than the leaf (noise-free ranges) misses; a robust fit of
+    ``(x, s)`` bounded to :data:`FIT_REACH` leaf widths around the leaf lands
+    on it.
+    """
+    model = options.model
+    interval = model.scale_interval if isinstance(model, ScaledRange) else None
+    e = model.error_bound
+    out = []
+    for k in range(min(FIT_LEAVES, lo.shape[0])):
+        half = FIT_REACH * (hi[k] - lo[k]) / 2
+        centre = (lo[k] + hi[k]) / 2
+        fit = estimate_in_box(beacon, centre - half, centre + half, e, interval)
+        out.append(fit.point)
+    return np.asarray(out, dtype=np.float64).reshape(-1, beacon.dim)
 
 
 def _stopped(result: BeaconResult, message: str) -> BeaconResult:
@@ -292,4 +348,17 @@ def search_tuned(
         final = search_pass(beacon, options, final_settings, truth, progress, run)
     if was_capped and final.stop_reason == StopReason.MAX_BOXES:
         final = replace(final, message=explosion_hint(options.error_bound, settings.min_size))
-    return replace(final, budget=info, elapsed=first.elapsed + final.elapsed)
+    return replace(final, budget=_raised_floor(info, final), elapsed=first.elapsed + final.elapsed)
+
+
+def _raised_floor(info: dict[str, Any], final: BeaconResult) -> dict[str, Any]:
+    """``info`` with ``c_lo`` raised to the final paving's fewest certified count.
+
+    Sound for the same reason as the first pass's: a point outside the final
+    surviving leaves violates more than ``tolerated``, which is at least the
+    count of every surviving leaf; the final (finer) leaves certify more.
+    """
+    fewest = None if final.search is None else _fewest_outliers(final.search)
+    if fewest is None or info["c_lo"] is None or fewest <= info["c_lo"]:
+        return info
+    return {**info, "c_lo": fewest}

@@ -2,7 +2,8 @@
 
 ``--error-bound auto`` sets the band ``E`` of the model from the beacon's own
 robust fit (:func:`~sosbox_range.mapping.band.band_from_fit`); ``--min-size
-auto`` sets the leaf size and the scale resolution from ``E`` and the scene
+auto`` and ``--scale-resolution auto`` set the leaf size and the scale
+resolution from ``E`` and the scene
 (:func:`~sosbox_range.mapping.leaf_resolution.choose_resolution`).  A search
 with chosen settings is guaranteed *conditionally on them*: every point
 consistent with all but the tolerated ranges within the chosen band is kept.
@@ -25,7 +26,7 @@ from sosbox_range.models.range_models import RangeModel, ScaledRange
 __all__ = ["CHOOSABLE", "BeaconChoice", "check_choosable", "choose_for_beacon"]
 
 #: The settings the data can choose, in the order they are chosen.
-CHOOSABLE = ("error_bound", "resolution")
+CHOOSABLE = ("error_bound", "min_size", "scale_resolution")
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,7 @@ def choose_for_beacon(
     ``error_bound``: ``E = 2 sigma + |centre|`` of the residuals ``s r - |x - p|``
     at the beacon's robust fit, floored at the ranges' resolution, rounded up
     to 3 significant digits.
-    ``resolution``: a leaf of width ``E / 10`` (``min_size = (E/10)^dim``, at
+    ``min_size``, ``scale_resolution``: a leaf of width ``E / 10`` (``min_size = (E/10)^dim``, at
     most a million leaves in the initial box) and ``s`` split down to ``E /
     10`` over the largest range.  Deterministic: the same data give the same
     choice.
@@ -92,7 +93,7 @@ def choose_for_beacon(
         model = replace(model, bound=e)  # type: ignore[call-arg]
         how = f"{band.how}; E = {e:g} as used (rounded up to {DIGITS} digits)"
         chosen["error_bound"] = {**band.to_dict(), "value": e, "how": how}
-    if "resolution" in choose:
+    if choose & {"min_size", "scale_resolution"}:
         if model.error_bound <= 0:
             raise ConfigError(
                 f"beacon {beacon.id!r}: the resolution is chosen from the band, "
@@ -102,12 +103,13 @@ def choose_for_beacon(
         dim = beacon.dim
         box = (tuple(map(float, lo[:dim])), tuple(map(float, hi[:dim])))
         resolution = choose_resolution(model.error_bound, beacon.ranges, box, interval)
-        min_size = _rounded(resolution.min_size, up=False)
-        settings = replace(settings, min_size=min_size)
-        record = {**resolution.to_dict(), "min_size": min_size}
-        if isinstance(model, ScaledRange) and resolution.scale_resolution is not None:
-            step = _rounded(resolution.scale_resolution, up=False)
-            model = replace(model, scale_resolution=step)
-            record["scale_resolution"] = step
+        record: dict[str, Any] = {"how": resolution.how}
+        if "min_size" in choose:
+            record["min_size"] = _rounded(resolution.min_size, up=False)
+            settings = replace(settings, min_size=record["min_size"])
+        step = resolution.scale_resolution
+        if "scale_resolution" in choose and isinstance(model, ScaledRange) and step is not None:
+            record["scale_resolution"] = _rounded(step, up=False)
+            model = replace(model, scale_resolution=record["scale_resolution"])
         chosen["resolution"] = record
     return BeaconChoice(model, settings, chosen)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -14,6 +14,7 @@ from sosbox.plugin_api import (
     positive,
 )
 from sosbox_range.estimators.registry import ESTIMATORS, get_estimator
+from sosbox_range.mapping.choices import CHOOSABLE, check_choosable
 from sosbox_range.models.range_models import Corners, RangeModel, model_for
 
 __all__ = ["METHODS", "MapOptions"]
@@ -54,6 +55,18 @@ class MapOptions:
     auto_outliers
         ``K`` of the data-tuned outlier budget (``--outliers auto:K``), or None
         for ``settings.outlier_fraction``: see :func:`tuned_budget`.
+    choose
+        The settings each beacon's own data choose (``CHOOSABLE``): ``error_bound``
+        sets the model's band, ``min_size`` the leaf size, ``scale_resolution``
+        that of ``s`` (:func:`~sosbox_range.mapping.choices.choose_for_beacon`).
+        Empty (default): the settings as given.
+    tighten
+        Search each surviving hull again with a leaf ten times finer, same budget
+        (:func:`~sosbox_range.mapping.tighten.search_tightened`).
+    point_estimate
+        Fit a robust point estimate inside the box
+        (:func:`~sosbox_range.mapping.point_estimate.estimate_in_box`); the box centre
+        stays the result's ``centre``.
     """
 
     settings: Settings
@@ -63,6 +76,9 @@ class MapOptions:
     method_options: Mapping[str, Any]
     range_scale: float | None
     auto_outliers: float | None
+    choose: frozenset[str]
+    tighten: bool
+    point_estimate: bool
 
     def __init__(
         self,
@@ -75,6 +91,9 @@ class MapOptions:
         model: RangeModel | None = None,
         range_scale: float | None = None,
         auto_outliers: float | None = None,
+        choose: Iterable[str] = (),
+        tighten: bool = False,
+        point_estimate: bool = False,
     ) -> None:
         e = error_bound
         if model is None:  # the model validates its own error bound
@@ -100,6 +119,9 @@ class MapOptions:
         object.__setattr__(self, "method_options", options)
         object.__setattr__(self, "range_scale", _check_range_scale(range_scale, self.model))
         object.__setattr__(self, "auto_outliers", _check_auto(auto_outliers))
+        object.__setattr__(self, "choose", check_choosable(model, choose))
+        object.__setattr__(self, "tighten", bool(tighten))
+        object.__setattr__(self, "point_estimate", bool(point_estimate))
 
     @property
     def error_bound(self) -> float:
@@ -118,6 +140,9 @@ class MapOptions:
         model: RangeModel | None = None,
         range_scale: float | None = None,
         auto_outliers: float | None = None,
+        choose: Iterable[str] = (),
+        tighten: bool = False,
+        point_estimate: bool = False,
         **overrides: Any,
     ) -> MapOptions:
         """Options from base settings plus :class:`~sosbox.core.settings.Settings` overrides."""
@@ -132,6 +157,9 @@ class MapOptions:
             model=model,
             range_scale=range_scale,
             auto_outliers=auto_outliers,
+            choose=choose,
+            tighten=tighten,
+            point_estimate=point_estimate,
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -145,6 +173,17 @@ class MapOptions:
             out["range_scale"] = self.range_scale
         if self.auto_outliers is not None:
             out["outliers"] = {"mode": "auto", "K": self.auto_outliers}
+        if "error_bound" in self.choose:
+            out["error_bound"] = "auto"
+        for name in self.choose & {"min_size", "scale_resolution"}:
+            if name in out:
+                out[name] = "auto"
+        if self.choose:
+            out["chosen_from_data"] = [name for name in CHOOSABLE if name in self.choose]
+        if self.tighten:
+            out["tighten"] = True
+        if self.point_estimate:
+            out["point_estimate"] = True
         return out
 
 

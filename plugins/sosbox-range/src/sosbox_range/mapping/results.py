@@ -32,7 +32,11 @@ class BeaconResult:
 
     ``box`` is the position hull of the best cluster of the paving (None when
     no box is consistent with all but ``outliers_tolerated`` measurements);
-    ``estimate`` is its centre; ``extras`` the intervals of the model's extra
+    ``centre`` is its centre and ``estimate`` the robust point fitted inside it
+    (``point``: :meth:`~sosbox_range.mapping.point_estimate.PointEstimate.to_dict`;
+    the centre when none was fitted); ``chosen`` the settings the beacon's
+    data chose (:func:`~sosbox_range.mapping.choices.choose_for_beacon`; None:
+    as given); ``extras`` the intervals of the model's extra
     unknowns over that cluster (``s`` for the scale model).  ``unknowns`` holds
     each extra unknown's certified interval: its projection over every
     surviving leaf (:meth:`~sosbox.engine.result.SearchResult.surviving_interval`),
@@ -71,6 +75,8 @@ class BeaconResult:
     budget: dict[str, Any] | None = None
     cluster_kinds: tuple[str, ...] = ()
     tightening: dict[str, Any] | None = None
+    chosen: dict[str, Any] | None = None
+    point: dict[str, Any] | None = None
 
     @property
     def scale(self) -> tuple[float, float] | None:
@@ -88,11 +94,27 @@ class BeaconResult:
         return None if self.box is None else float(np.prod(np.subtract(self.box[1], self.box[0])))
 
     @property
-    def estimate(self) -> tuple[float, ...] | None:
+    def centre(self) -> tuple[float, ...] | None:
         """The centre of ``box``."""
         if self.box is None:
             return None
         return tuple((a + b) / 2 for a, b in zip(*self.box, strict=True))
+
+    @property
+    def hull(self) -> Corners | None:
+        """The position hull of every cluster (an ``ambiguous`` beacon's places together)."""
+        if not self.clusters:
+            return None
+        lo = np.min([c.lo[: self.dim] for c in self.clusters], axis=0)
+        hi = np.max([c.hi[: self.dim] for c in self.clusters], axis=0)
+        return tuple(map(float, lo)), tuple(map(float, hi))
+
+    @property
+    def estimate(self) -> tuple[float, ...] | None:
+        """The robust point estimate inside ``box`` (``point``) if fitted, else :attr:`centre`."""
+        if self.point is not None and self.box is not None:
+            return tuple(float(v) for v in self.point["point"])
+        return self.centre
 
     @property
     def contains_truth(self) -> bool | None:

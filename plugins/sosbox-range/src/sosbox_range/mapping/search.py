@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
-from sosbox.plugin_api import SearchResult, Settings, search_split
+from sosbox.plugin_api import SearchResult, Settings, search, search_split
 from sosbox_range.estimators.registry import Start, get_estimator
 from sosbox_range.io.measurements import BeaconData
 from sosbox_range.mapping.budget import search_tuned
+from sosbox_range.mapping.choices import choose_for_beacon
+from sosbox_range.mapping.deadline import Deadline
 from sosbox_range.mapping.options import MapOptions
 from sosbox_range.mapping.passes import (
     check_measurements,
@@ -18,7 +20,9 @@ from sosbox_range.mapping.passes import (
     search_pass,
     with_model_resolution,
 )
+from sosbox_range.mapping.point_estimate import PointEstimate, estimate_in_box
 from sosbox_range.mapping.results import BeaconOutcome, BeaconResult
+from sosbox_range.mapping.tighten import search_tightened
 
 if TYPE_CHECKING:
     from sosbox.plugin_api import ProgressCallback
@@ -59,11 +63,48 @@ def _search_checked(
     progress: ProgressCallback | None = None,
 ) -> BeaconResult:
     """:func:`search_beacon` of a beacon already checked (:func:`check_measurements`)."""
+    return _search_steps(beacon, options, truth, progress, search)
+
+
+def _search_steps(
+    beacon: BeaconData,
+    options: MapOptions,
+    truth: Sequence[float] | None,
+    progress: ProgressCallback | None,
+    run: Callable[..., SearchResult],
+) -> BeaconResult:
+    """The steps of one beacon's search, every search made by ``run``.
+
+    The known scale applied; the settings ``options.choose`` names chosen
+    from the beacon's data; one pass (a fixed budget) or the tuned budget's
+    passes, then the final tightening (``options.tighten``), all under one
+    deadline; the point estimate inside the box (``options.point_estimate``).
+    """
     data = scaled(beacon, options.range_scale)
+    chosen = None
+    if options.choose:
+        choice = choose_for_beacon(data, options.model, options.settings, options.choose)
+        options = replace(options, model=choice.model, settings=choice.settings, choose=frozenset())
+        chosen = choice.chosen
     settings = with_model_resolution(options.settings, options.model, data.dim)
-    if options.auto_outliers is None:
-        return search_pass(data, options, settings, truth, progress)
-    return search_tuned(data, options, settings, truth, progress)
+    if options.auto_outliers is not None:
+        result = search_tuned(data, options, settings, truth, progress, run, options.tighten)
+    elif options.tighten:
+        deadline = Deadline.start(settings)
+        result = search_tightened(data, options, settings, truth, progress, run, deadline)
+    else:
+        result = search_pass(data, options, settings, truth, progress, run)
+    if options.point_estimate and result.box is not None:
+        result = replace(result, point=_point_estimate(data, options, result).to_dict())
+    return replace(result, chosen=chosen)
+
+
+def _point_estimate(beacon: BeaconData, options: MapOptions, result: BeaconResult) -> PointEstimate:
+    """The robust fit inside ``result``'s box and its cluster's interval of ``s``."""
+    assert result.box is not None
+    scale = result.extras.get("s") if options.model.extra_unknowns else None
+    lo, hi = result.box
+    return estimate_in_box(beacon, lo, hi, options.error_bound, scale)
 
 
 def search_beacon_split(
@@ -87,8 +128,6 @@ def search_beacon_split(
     """
     opts = options or MapOptions()
     check_measurements(beacon, opts)
-    data = scaled(beacon, opts.range_scale)
-    settings = with_model_resolution(opts.settings, opts.model, data.dim)
 
     def run(
         family: Any, parameters: Any, box: Any, *, settings: Settings, progress: Any = None
@@ -97,9 +136,7 @@ def search_beacon_split(
         name = family.name if executor is not None else family
         return search_split(name, parameters, box, pieces, executor=executor, settings=settings)
 
-    if opts.auto_outliers is None:
-        return search_pass(data, opts, settings, truth, run=run)
-    return search_tuned(data, opts, settings, truth, run=run)
+    return _search_steps(beacon, opts, truth, None, run)
 
 
 def _search_start(
@@ -160,7 +197,14 @@ def map_checked(
     if _starts_from_sosbox(options):
         start = _search_start(beacon, options, truth, progress)
     data = scaled(beacon, options.range_scale)
-    return get_estimator(options.method).estimate(data, options.method_options, truth, start)
+    return get_estimator(options.method).estimate(
+        data,
+        options.method_options,
+        truth,
+        start,
+        model=options.model,
+        range_scale=options.range_scale,
+    )
 
 
 def _starts_from_sosbox(options: MapOptions) -> bool:

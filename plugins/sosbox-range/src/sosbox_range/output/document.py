@@ -18,6 +18,7 @@ from sosbox.plugin_api import LEAF_KINDS, commit, discard, dumps, prepare, write
 from sosbox.plugin_api import write_atomically as atomic_write
 from sosbox_range.estimators.registry import EstimateResult
 from sosbox_range.mapping.results import BeaconOutcome, BeaconResult, MappingResult
+from sosbox_range.output.chosen_report import chosen_footer, chosen_summary
 
 __all__ = [
     "atomic_write",
@@ -97,6 +98,13 @@ def _unknown_entries(b: BeaconResult) -> dict[str, Any]:
         out["budget"] = dict(b.budget)
     if b.tightening is not None:
         out["tightening"] = dict(b.tightening)
+    if b.status == "ambiguous" and len(b.clusters) > 1:
+        out["hull"] = _corners(b.hull)
+    if b.point is not None:
+        out["centre"] = None if b.centre is None else list(b.centre)
+        out["point_estimate"] = dict(b.point)
+    if b.chosen:
+        out["chosen"] = dict(b.chosen)
     return out
 
 
@@ -174,6 +182,9 @@ def to_dict(
     settings["dim"] = result.dim
     settings["measurements"] = result.source
     settings.update(inputs or {})
+    chosen = chosen_summary(result)
+    if chosen is not None:
+        settings["chosen"] = chosen
     return {
         "format": "sosbox-range-map",
         "format_version": FORMAT_VERSION,
@@ -241,4 +252,5 @@ def format_table(result: MappingResult) -> str:
         f"{len(result.beacons)} beacons, searched in {result.total:.2f} s "
         f"(wall {result.wall:.2f} s, {result.jobs} job{'s' if result.jobs > 1 else ''})"
     )
+    lines += chosen_footer(result)
     return "\n".join(lines)
