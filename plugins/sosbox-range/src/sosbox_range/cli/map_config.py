@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -49,18 +48,21 @@ from sosbox.plugin_api import (
     syntax_note,
     unknown_name,
 )
-from sosbox_range.cli.map_defaults import data_choices, is_auto
+from sosbox_range.cli.map_defaults import AUTO, data_choices
 from sosbox_range.cli.map_values import (
-    beacons_of,
-    box_from_numbers,
-    box_from_toml,
+    AUTO_KEYS,
+    DEFAULT_MODEL,
+    FLAG_OF,
+    MAP_KEYS,
+    MODEL_KEYS,
+    Given,
+    ModelFlags,
+    RunConfig,
     calibrated_interval,
-    method_of,
-    tighten_of,
 )
 from sosbox_range.io.measurements import MAX_ABS_VALUE
 from sosbox_range.mapping.budget import AUTO_K
-from sosbox_range.mapping.options import MapOptions
+from sosbox_range.mapping.options import METHODS, MapOptions
 from sosbox_range.models.range_models import (
     DEFAULT_SCALE_RESOLUTION,
     SCALE,
@@ -86,47 +88,6 @@ __all__ = [
     "resolve_args",
 ]
 
-MAP_KEYS = (
-    "error_bound",
-    "box",
-    "jobs",
-    "beacons",
-    "method",
-    "model",
-    "scale_interval",
-    "scale",
-    "scale_resolution",
-    "calibration",
-    "executor",
-    "scheduler",
-    "fail_fast",
-    "connect_timeout",
-    "tighten",
-)
-#: The ``[map]`` key of each option -> its flag.
-_FLAG = {
-    "error_bound": "--error-bound",
-    "box": "--box",
-    "jobs": "--jobs",
-    "beacons": "--beacon",
-    "method": "--method",
-    "model": "--model",
-    "scale_interval": "--scale-interval",
-    "scale": "--scale",
-    "scale_resolution": "--scale-resolution",
-    "calibration": "--calibration",
-    "executor": "--executor",
-    "scheduler": "--scheduler",
-    "fail_fast": "--fail-fast",
-    "connect_timeout": "--connect-timeout",
-    "tighten": "--tighten",
-}
-#: Number options that also take ``auto`` (the data's choice).
-_AUTO_KEYS = ("error_bound", "scale_resolution")
-#: The model options: only the value that wins (a flag over the file's key) is checked.
-_MODEL_KEYS = ("model", "scale_interval", "scale", "scale_resolution", "calibration")
-#: The default ``--model``: the registry's first.
-DEFAULT_MODEL = next(iter(MODELS))
 
 _POSITIVE = partial(positive, wanted="a finite number > 0", is_normal=True)
 #: How a number option is checked, and what its messages call it.
@@ -141,56 +102,6 @@ _NUMBERS: dict[str, tuple[Callable[..., float], str]] = {
     "scale_resolution": (_POSITIVE, "the scale resolution"),
     "connect_timeout": (_POSITIVE, "connect_timeout"),
 }
-
-
-@dataclass(frozen=True)
-class ModelFlags:
-    """The model flags of ``sosbox map`` (None: not given)."""
-
-    model: str | None = None
-    scale_interval: Sequence[float] | None = None
-    scale: float | None = None
-    scale_resolution: float | None = None
-    calibration: str | None = None
-
-
-@dataclass(frozen=True)
-class RunConfig:
-    """The resolved options of one ``sosbox map`` run."""
-
-    options: MapOptions
-    jobs: int
-    beacons: tuple[str, ...] | None
-    #: ``process`` (the built-in pool) or ``dask`` (see :mod:`sosbox_range.parallel.executors`).
-    executor: str = "process"
-    #: A Dask scheduler's address (None: a LocalCluster).
-    scheduler: str | None = None
-    #: Stop at the first beacon whose task raises.
-    fail_fast: bool = False
-    #: Whether ``jobs`` was given (by the flag or the file), not the default.
-    jobs_given: bool = False
-    #: Dask: seconds to reach the scheduler and hear it answer.
-    connect_timeout: float = CONNECT_TIMEOUT
-
-
-@dataclass
-class _Given:
-    """The options as given, their shapes and choices checked (their numbers not yet).
-
-    ``numbers`` maps a number option to its ``(value, source)`` pairs in the
-    order they are checked: the file's, then the flag's (both are checked).
-    """
-
-    numbers: dict[str, list[tuple[Any, str]]] = field(default_factory=dict)
-    jobs: list[tuple[Any, str]] = field(default_factory=list)
-    jobs_given: bool = False
-    box: tuple[Any, str] = (None, "--box")
-    beacons: tuple[str, ...] | None = None
-    method: str = "sosbox"
-    model: str = DEFAULT_MODEL
-    calibration: tuple[str, str] | None = None
-    executor: tuple[Any, Any, str] = ("process", None, "--executor")
-    fail_fast: bool = False
 
 
 def parse_outliers(text: str) -> tuple[float | None, float | None]:
@@ -249,7 +160,7 @@ def resolve(
         "fail_fast": fail_fast,
         "connect_timeout": connect_timeout,
     }
-    settings_flags = {k: v for k, v in flags.items() if not (k == "min_size" and is_auto(v))}
+    settings_flags = {k: v for k, v in flags.items() if not (k == "min_size" and _is_auto(v))}
     return _resolve(
         given,
         config_file,
@@ -272,7 +183,7 @@ def resolve_args(args: argparse.Namespace, dim: int) -> RunConfig:
         return {
             **settings_overrides(args),
             "outlier_fraction": fraction,
-            "min_size": None if is_auto(min_size) else min_size,
+            "min_size": None if _is_auto(min_size) else min_size,
             "record_explored": True if args.show_explored else None,
         }
 
@@ -302,7 +213,7 @@ def _resolve(
     fraction, k = (None, auto_k) if outliers is None else parse_outliers(outliers)
     numbers = {
         key: [
-            v if key in _AUTO_KEYS and is_auto(v) else check(v, f"{where}: {what}")
+            v if key in AUTO_KEYS and _is_auto(v) else check(v, f"{where}: {what}")
             for v, where in given.numbers.get(key, [])
         ]
         for key, (check, what) in _NUMBERS.items()
@@ -320,13 +231,13 @@ def _resolve(
     )
     bounds = zip(numbers["error_bound"], given.numbers["error_bound"], strict=True)
     for e, (_, where) in bounds:
-        if not is_auto(e) and e > MAX_ABS_VALUE:
+        if not _is_auto(e) and e > MAX_ABS_VALUE:
             raise ConfigError(
                 f"{where}: error bound {e:g} is too large (at most {MAX_ABS_VALUE:g}: "
                 "the search squares distances in double precision)"
             )
-    numbers["error_bound"] = [e for e in numbers["error_bound"] if not is_auto(e)]
-    numbers["scale_resolution"] = [w for w in numbers["scale_resolution"] if not is_auto(w)]
+    numbers["error_bound"] = [e for e in numbers["error_bound"] if not _is_auto(e)]
+    numbers["scale_resolution"] = [w for w in numbers["scale_resolution"] if not _is_auto(w)]
     if "error_bound" in auto.choose:
         numbers["error_bound"] = []
     k = k if auto.auto_outliers is None else auto.auto_outliers
@@ -378,17 +289,17 @@ def _resolve(
     )
 
 
-def _given(flags: Mapping[str, Any], extra: Mapping[str, Any], src: str) -> _Given:
+def _given(flags: Mapping[str, Any], extra: Mapping[str, Any], src: str) -> Given:
     """Each option of ``flags`` (None: not given) over the ``[map]`` table ``extra``, read once.
 
     Choices (method, model, executor), lists and shapes are checked here;
     the numbers are collected with their sources for :func:`_resolve`.
     """
-    g = _Given()
+    g = Given()
 
     def both(key: str) -> list[tuple[Any, str]]:
         file = [(extra[key], src)] if key in extra else []
-        return file + ([(flags[key], _FLAG[key])] if flags.get(key) is not None else [])
+        return file + ([(flags[key], FLAG_OF[key])] if flags.get(key) is not None else [])
 
     g.numbers["error_bound"] = both("error_bound")
     g.numbers["connect_timeout"] = both("connect_timeout")
@@ -403,9 +314,9 @@ def _given(flags: Mapping[str, Any], extra: Mapping[str, Any], src: str) -> _Giv
     g.beacons = beacons_of(extra.get("beacons"), flags.get("beacons"), src)
     g.method = method_of(*(both("method") or [("sosbox", src)])[-1])
     model: dict[str, tuple[Any, str]] = {}
-    for key in _MODEL_KEYS:
+    for key in MODEL_KEYS:
         if flags.get(key) is not None:
-            model[key] = (flags[key], _FLAG[key])
+            model[key] = (flags[key], FLAG_OF[key])
         elif key in extra:
             model[key] = (extra[key], f"{src} {key}")
     _model(g, model)
@@ -421,7 +332,7 @@ def _given(flags: Mapping[str, Any], extra: Mapping[str, Any], src: str) -> _Giv
     return g
 
 
-def _model(g: _Given, given: Mapping[str, tuple[Any, str]]) -> None:
+def _model(g: Given, given: Mapping[str, tuple[Any, str]]) -> None:
     """The model of ``g`` and its options (``given``: key -> the winning value and source)."""
     name, name_src = given.get("model", (DEFAULT_MODEL, "--model"))
     if name not in MODELS:
@@ -479,3 +390,62 @@ def _read_config(
         rest = f"valid: {', '.join(MAP_KEYS)}"
         raise ConfigError(unknown_name(head, unknown[0], MAP_KEYS, rest))
     return settings, extra, dict(search)
+
+
+def box_from_numbers(numbers: Sequence[float], source: str) -> tuple[list[float], list[float]]:
+    if len(numbers) not in (4, 6):
+        raise ConfigError(
+            f"{source}: needs 4 numbers (XMIN YMIN XMAX YMAX) or 6 "
+            f"(XMIN YMIN ZMIN XMAX YMAX ZMAX), got {len(numbers)}"
+        )
+    half = len(numbers) // 2
+    return list(numbers[:half]), list(numbers[half:])
+
+
+def box_from_toml(value: Any, source: str) -> tuple[list[float], list[float]]:
+    try:
+        lo, hi = value
+        return [_toml_number(v) for v in lo], [_toml_number(v) for v in hi]
+    except (TypeError, ValueError):
+        raise ConfigError(f"{source}: box must be [[lo...], [hi...]], got {value!r}") from None
+
+
+def _toml_number(value: Any) -> float:
+    """A box corner of the file: a TOML number (a string such as "1_0" is no number)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TypeError(value)
+    return float(value)
+
+
+def beacons_of(chosen: Any, flag: Sequence[str] | None, src: str) -> tuple[str, ...] | None:
+    """The beacon ids to map (None: every beacon): ``--beacon`` over the file's list."""
+    if chosen is not None and (
+        not isinstance(chosen, list) or not all(isinstance(b, str | int) for b in chosen)
+    ):
+        raise ConfigError(f"{src}: beacons must be a list of ids, got {chosen!r}")
+    if flag is not None:
+        chosen = list(flag)
+    return None if chosen is None else tuple(str(b) for b in chosen)
+
+
+def method_of(chosen: Any, source: str) -> str:
+    """The mapping method, one of :data:`~sosbox_range.mapping.options.METHODS`."""
+    if not isinstance(chosen, str) or chosen not in METHODS:
+        head = f"{source}: unknown method {chosen!r}"
+        raise ConfigError(unknown_name(head, chosen, METHODS, f"choose from {', '.join(METHODS)}"))
+    return chosen
+
+
+def tighten_of(flag: bool | None, extra: Mapping[str, Any], src: str) -> bool | None:
+    """``--tighten`` / ``--no-tighten`` over the file's ``tighten`` (None: neither)."""
+    if flag is not None:
+        return flag
+    value = extra.get("tighten")
+    if value is not None and not isinstance(value, bool):
+        raise ConfigError(f"{src}: tighten must be true or false, got {value!r}")
+    return value
+
+
+def _is_auto(value: Any) -> bool:
+    """Whether a given value asks for the data's choice (``auto``)."""
+    return isinstance(value, str) and value == AUTO

@@ -1,73 +1,35 @@
-"""The values of ``sosbox map``'s options, each parsed and checked where it is read.
+"""The tables and records of ``sosbox map``'s options, and a calibration file's interval.
 
-Boxes (four or six numbers, or a TOML ``[[lo...], [hi...]]``), the beacon
-selection, the method name and a calibration file's scale interval; the
-numbers themselves are checked by :mod:`sosbox_range.cli.map_config`.
+:data:`MAP_KEYS` names the ``[map]`` keys and :data:`FLAG_OF` their flags;
+:class:`Given` holds the options as given and :class:`RunConfig` the resolved
+run (:mod:`sosbox_range.cli.map_config` builds both).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from functools import partial
 from typing import Any
 
-from sosbox.plugin_api import ConfigError, positive, unknown_name
-from sosbox_range.mapping.options import METHODS
+from sosbox.plugin_api import ConfigError, positive
+from sosbox_range.mapping.options import MapOptions
+from sosbox_range.models.registry import MODELS
+from sosbox_range.parallel.executors import CONNECT_TIMEOUT
 
 __all__ = [
-    "beacons_of",
-    "box_from_numbers",
-    "box_from_toml",
+    "AUTO_KEYS",
+    "DEFAULT_MODEL",
+    "FLAG_OF",
+    "MAP_KEYS",
+    "MODEL_KEYS",
+    "Given",
+    "ModelFlags",
+    "RunConfig",
     "calibrated_interval",
-    "method_of",
-    "tighten_of",
 ]
 
 _POSITIVE = partial(positive, wanted="a finite number > 0", is_normal=True)
-
-
-def box_from_numbers(numbers: Sequence[float], source: str) -> tuple[list[float], list[float]]:
-    if len(numbers) not in (4, 6):
-        raise ConfigError(
-            f"{source}: needs 4 numbers (XMIN YMIN XMAX YMAX) or 6 "
-            f"(XMIN YMIN ZMIN XMAX YMAX ZMAX), got {len(numbers)}"
-        )
-    half = len(numbers) // 2
-    return list(numbers[:half]), list(numbers[half:])
-
-
-def box_from_toml(value: Any, source: str) -> tuple[list[float], list[float]]:
-    try:
-        lo, hi = value
-        return [_toml_number(v) for v in lo], [_toml_number(v) for v in hi]
-    except (TypeError, ValueError):
-        raise ConfigError(f"{source}: box must be [[lo...], [hi...]], got {value!r}") from None
-
-
-def _toml_number(value: Any) -> float:
-    """A box corner of the file: a TOML number (a string such as "1_0" is no number)."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise TypeError(value)
-    return float(value)
-
-
-def beacons_of(chosen: Any, flag: Sequence[str] | None, src: str) -> tuple[str, ...] | None:
-    """The beacon ids to map (None: every beacon): ``--beacon`` over the file's list."""
-    if chosen is not None and (
-        not isinstance(chosen, list) or not all(isinstance(b, str | int) for b in chosen)
-    ):
-        raise ConfigError(f"{src}: beacons must be a list of ids, got {chosen!r}")
-    if flag is not None:
-        chosen = list(flag)
-    return None if chosen is None else tuple(str(b) for b in chosen)
-
-
-def method_of(chosen: Any, source: str) -> str:
-    """The mapping method, one of :data:`~sosbox_range.mapping.options.METHODS`."""
-    if not isinstance(chosen, str) or chosen not in METHODS:
-        head = f"{source}: unknown method {chosen!r}"
-        raise ConfigError(unknown_name(head, chosen, METHODS, f"choose from {', '.join(METHODS)}"))
-    return chosen
 
 
 def calibrated_interval(path: str, source: str, dim: int | None) -> tuple[float, float]:
@@ -82,11 +44,98 @@ def calibrated_interval(path: str, source: str, dim: int | None) -> tuple[float,
     return lo, hi
 
 
-def tighten_of(flag: bool | None, extra: Mapping[str, Any], src: str) -> bool | None:
-    """``--tighten`` / ``--no-tighten`` over the file's ``tighten`` (None: neither)."""
-    if flag is not None:
-        return flag
-    value = extra.get("tighten")
-    if value is not None and not isinstance(value, bool):
-        raise ConfigError(f"{src}: tighten must be true or false, got {value!r}")
-    return value
+MAP_KEYS = (
+    "error_bound",
+    "box",
+    "jobs",
+    "beacons",
+    "method",
+    "model",
+    "scale_interval",
+    "scale",
+    "scale_resolution",
+    "calibration",
+    "executor",
+    "scheduler",
+    "fail_fast",
+    "connect_timeout",
+    "tighten",
+)
+
+#: The ``[map]`` key of each option -> its flag.
+FLAG_OF = {
+    "error_bound": "--error-bound",
+    "box": "--box",
+    "jobs": "--jobs",
+    "beacons": "--beacon",
+    "method": "--method",
+    "model": "--model",
+    "scale_interval": "--scale-interval",
+    "scale": "--scale",
+    "scale_resolution": "--scale-resolution",
+    "calibration": "--calibration",
+    "executor": "--executor",
+    "scheduler": "--scheduler",
+    "fail_fast": "--fail-fast",
+    "connect_timeout": "--connect-timeout",
+    "tighten": "--tighten",
+}
+
+#: Number options that also take ``auto`` (the data's choice).
+AUTO_KEYS = ("error_bound", "scale_resolution")
+
+#: The model options: only the value that wins (a flag over the file's key) is checked.
+MODEL_KEYS = ("model", "scale_interval", "scale", "scale_resolution", "calibration")
+
+#: The default ``--model``: the registry's first.
+DEFAULT_MODEL = next(iter(MODELS))
+
+
+@dataclass(frozen=True)
+class ModelFlags:
+    """The model flags of ``sosbox map`` (None: not given)."""
+
+    model: str | None = None
+    scale_interval: Sequence[float] | None = None
+    scale: float | None = None
+    scale_resolution: float | None = None
+    calibration: str | None = None
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """The resolved options of one ``sosbox map`` run."""
+
+    options: MapOptions
+    jobs: int
+    beacons: tuple[str, ...] | None
+    #: ``process`` (the built-in pool) or ``dask`` (see :mod:`sosbox_range.parallel.executors`).
+    executor: str = "process"
+    #: A Dask scheduler's address (None: a LocalCluster).
+    scheduler: str | None = None
+    #: Stop at the first beacon whose task raises.
+    fail_fast: bool = False
+    #: Whether ``jobs`` was given (by the flag or the file), not the default.
+    jobs_given: bool = False
+    #: Dask: seconds to reach the scheduler and hear it answer.
+    connect_timeout: float = CONNECT_TIMEOUT
+
+
+@dataclass
+class Given:
+    """The options as given, their shapes and choices checked (their numbers not yet).
+
+    ``numbers`` maps a number option to its ``(value, source)`` pairs in the
+    order they are checked: the file's, then the flag's (both are checked).
+    """
+
+    numbers: dict[str, list[tuple[Any, str]]] = field(default_factory=dict)
+    jobs: list[tuple[Any, str]] = field(default_factory=list)
+    jobs_given: bool = False
+    box: tuple[Any, str] = (None, "--box")
+    beacons: tuple[str, ...] | None = None
+    method: str = "sosbox"
+    model: str = DEFAULT_MODEL
+    calibration: tuple[str, str] | None = None
+    executor: tuple[Any, Any, str] = ("process", None, "--executor")
+    fail_fast: bool = False
