@@ -372,7 +372,7 @@ def _fit_scale(d: FloatArray, r: FloatArray, interval: Interval) -> float:
         sol = least_squares(
             lambda t: t[0] * r - d,
             [s],
-            jac=lambda t: r[:, None],
+            jac=lambda t: r[:, None].copy(),  # scipy 1.11 scales the Jacobian in place
             bounds=([interval[0]], [interval[1]]),
             loss=loss,
             f_scale=f_scale,
