@@ -219,7 +219,7 @@ def test_the_beacons_a_broken_pool_cannot_map_are_failed(
 def test_sosbox_map_with_its_fork_server_and_a_worker_killed_ends_and_stays_sound(
     seed: int, tmp_path: Path
 ) -> None:
-    ranges = BENCH.write_data(tmp_path, beacons=16)
+    ranges = BENCH.write_data(tmp_path, beacons=24)
     reference = BENCH.run_once(ranges, tmp_path / "reference.json", [])
     assert reference.status == 0 and reference.beacons is not None, reference.stderr
     plan = BENCH.plan_for(random.Random(seed), window=1.0)
