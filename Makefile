@@ -44,7 +44,6 @@ demo: $(VENV)/.runtime-installed
 	$(BIN)/sosbox map plugins/sosbox-range/src/sosbox_range/data/plaza1/ranges.csv \
 	    --truth plugins/sosbox-range/src/sosbox_range/data/plaza1/beacons.csv \
 	    --trajectory plugins/sosbox-range/src/sosbox_range/data/plaza1/trajectory.csv \
-	    --model scale --error-bound 1 --outliers auto --min-size 0.01 \
 	    -o $(OUT)/plaza1.json --plot $(OUT)/plaza1.png
 
 # Earlier versions installed the test plugin into $(VENV) (stamp .test-installed):

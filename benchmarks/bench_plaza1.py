@@ -76,6 +76,8 @@ def cli_wall() -> float:
             str(d.beacons),
             "--trajectory",
             str(d.trajectory),
+            "--model",
+            "range",
             "--outliers",
             "0.1",
             "--error-bound",

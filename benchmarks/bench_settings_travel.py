@@ -153,12 +153,17 @@ def used_settings(doc: dict[str, Any], b: dict[str, Any]) -> tuple[float, tuple[
     """The band ``E`` and the searched scale interval of beacon ``b`` (range model: (1, 1))."""
     settings = doc.get("settings", {})
     chosen = settings.get("chosen") or {}
-    e = b.get("error_bound", _value(chosen.get("error_bound", settings.get("error_bound", 0.0))))
+    own = (b.get("chosen") or {}).get("error_bound")
+    e = _value(own) if own is not None else settings.get("error_bound", 0.0)
+    if not isinstance(e, int | float):  # "auto" without a beacon's own record
+        e = (chosen.get("error_bound") or {}).get("per_beacon", {}).get(b["id"], 0.0)
     scale = b.get("scale_interval", _value(chosen.get("scale_interval")))
     if scale is None and settings.get("model") == "scaled":
         scale = settings.get("scale")
     if scale is None and isinstance(settings.get("scale"), int | float):
         scale = (settings["scale"], settings["scale"])
+    if isinstance(scale, dict):
+        scale = (scale["lo"], scale["hi"])
     lo, hi = scale if scale is not None else (1.0, 1.0)
     return float(e), (float(lo), float(hi))
 

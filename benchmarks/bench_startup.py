@@ -42,7 +42,8 @@ from pathlib import Path
 from sosbox_range.io.measurements import plaza1
 
 BEACON = "0"
-MAP_FLAGS = ["--beacon", BEACON, "--outliers", "0.1", "--error-bound", "4", "--quiet"]
+MAP_FLAGS = ["--beacon", BEACON, "--model", "range", "--outliers", "0.1", "--error-bound", "4"]
+MAP_FLAGS += ["--quiet"]
 #: (label, limit in seconds or as a ratio, unit)
 TARGETS = {
     "version": ("sosbox --version", 0.3, "s"),

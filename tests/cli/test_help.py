@@ -73,6 +73,13 @@ def stated_default(action: argparse.Action) -> str:
     return str(found[-1]).strip()
 
 
+def _default_with_a_band(action: argparse.Action) -> str:
+    """The stated default, or for ``sosbox map``'s data-chosen ones (``default: auto; X with a
+    given --error-bound``) the ``X`` of a run whose band is given: the Settings default."""
+    found = re.findall(r"default: auto; ([^,;)]+) with a given --error-bound", action.help or "")
+    return str(found[0]).strip() if found else stated_default(action)
+
+
 def _shown(value: Any) -> str:
     if value is None:
         return "none"
@@ -127,7 +134,7 @@ def test_stated_defaults_of_settings_flags_are_the_settings_defaults(command: st
         for flag in action.option_strings:
             if flag in flag_field:
                 value = getattr(defaults, flag_field[flag])
-                assert same(stated_default(action), value), flag
+                assert same(_default_with_a_band(action), value), flag
 
 
 @pytest.mark.parametrize("command", sorted(COMMANDS))

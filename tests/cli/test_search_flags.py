@@ -90,8 +90,8 @@ def test_help_shows_every_default(command: str) -> None:
         shown = "none" if value is None else str(value)
         action = next(a for a in parser._actions if spec.flag in a.option_strings)
         assert action.help is not None
-        if command == "map" and spec.flag in MAP_OWN:  # its auto default is said after
-            assert f"(default: {shown};" in action.help
+        if command == "map" and spec.flag in MAP_OWN:  # chosen from the data unless a band is given
+            assert f"(default: auto; {shown} with a given --error-bound)" in action.help
             continue
         assert action.help.endswith(f"(default: {shown})")
         assert f"(default: {shown})" in text
@@ -155,7 +155,8 @@ def test_map_passes_the_new_flags_to_its_search(tmp_path: Path) -> None:
     data = tmp_path / "ranges.csv"
     data.write_text("beacon_id,robot_x,robot_y,range\n" + "\n".join(rows) + "\n")
     out = tmp_path / "out.json"
-    argv = ["map", str(data), "-o", str(out), "--quiet", "--min-size", "0.5"]
+    argv = ["map", str(data), "-o", str(out), "--quiet", "--min-size", "0.5", "--model", "range"]
+    argv += ["--error-bound", "0"]  # exact: a search of a few boxes
     flags = ["--verify", "exact", "--on-backend-error", "undecided", "--max-boxes", "500"]
     assert main([*argv, *flags]) == 0
     settings = json.loads(out.read_text())["settings"]

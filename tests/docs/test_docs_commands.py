@@ -154,8 +154,8 @@ def test_the_block_runs_as_printed(block: Block, run: Run) -> None:
     )
 
 
-#: The demo's settings (Makefile, target ``demo``).
-DEMO = "--model scale --error-bound 1 --outliers auto --min-size 0.01"
+#: The README's demo (as the Makefile's ``demo``): every setting chosen from the data.
+DEMO = "sosbox map $D/ranges.csv --truth $D/beacons.csv --trajectory $D/trajectory.csv"
 
 
 def test_only_the_readme_demo_writes_the_demo_outputs() -> None:

@@ -46,7 +46,10 @@ def _workspace(root: Path) -> Path:
     (root / "traj.csv").write_text(
         "t,x,y\n" + "".join(f"{k},{x},{y}\n" for k, (x, y) in enumerate(ROBOTS))
     )
-    (root / "good.toml").write_text("min_size = 0.5\n[map]\njobs = 1\n")
+    # The exact range model keeps the good run within the 200 boxes.
+    (root / "good.toml").write_text(
+        'min_size = 0.5\n[map]\njobs = 1\nmodel = "range"\nerror_bound = 0\n'
+    )
     return root
 
 
@@ -202,8 +205,8 @@ CASES: Cases = {
         _flags("--model", "scale", "--scale-interval", "0.9"),
         "--scale-interval: expected 2 arguments",
     ),
-    "scale-interval without --model scale": (
-        _flags("--scale-interval", "0.9", "1.1"),
+    "scale-interval with --model range": (
+        _flags("--model", "range", "--scale-interval", "0.9", "1.1"),
         "--scale-interval: needs --model scale",
     ),
     "scale with scale-interval": (

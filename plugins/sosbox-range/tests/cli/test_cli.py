@@ -29,9 +29,8 @@ def test_map_writes_the_json_contract_and_a_png(
 ) -> None:
     ranges, truth = data2d
     out, png = tmp_path / "out" / "r.json", tmp_path / "fig.png"
-    run = sosbox_cli(
-        "map", ranges, "--truth", truth, "-o", out, "--plot", png, "--min-size", "0.01"
-    )
+    exact = ("--model", "range", "--error-bound", "0", "--min-size", "0.01")
+    run = sosbox_cli("map", ranges, "--truth", truth, "-o", out, "--plot", png, *exact)
     assert run.returncode == 0, run.stderr
     doc = json.loads(out.read_text())
     assert [b["id"] for b in doc["beacons"]] == list(BEACONS_2D)
@@ -97,7 +96,7 @@ def test_config_file_and_flag_precedence(
     assert s["min_size"] == 0.04  # from the file
     assert s["outlier_fraction"] == 0.1  # the flag wins over the file
     assert s["error_bound"] == 0.5 and s["jobs"] == 2  # [map] section
-    assert json.loads(out.read_text())["beacons"][0]["family"] == "range2d-bounded"
+    assert json.loads(out.read_text())["beacons"][0]["family"] == "range2d-scale"  # the default
 
 
 def test_jobs_two_gives_the_same_json(
@@ -295,8 +294,8 @@ def test_plaza1_without_the_scale_is_contained_but_biased(sosbox_cli: Cli, tmp_p
     d = plaza1()
     out = tmp_path / "plaza1.json"
     run = sosbox_cli(
-        "map", d.ranges, "--truth", d.beacons, "--outliers", "0.2", "--error-bound", "4",
-        "--min-size", "0.01", "-o", out, "--quiet",
+        "map", d.ranges, "--truth", d.beacons, "--model", "range", "--outliers", "0.2",
+        "--error-bound", "4", "--min-size", "0.01", "-o", out, "--quiet",
     )  # fmt: skip
     assert run.returncode == 0, run.stderr
     for b in json.loads(out.read_text())["beacons"]:
@@ -474,12 +473,13 @@ def test_with_fail_fast_a_worker_error_is_one_line_and_stops_the_other_workers(
 def test_results_without_a_box_do_not_look_like_success(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """Plaza1 with the defaults (exact ranges, no outlier): every beacon empty, exit 1, a hint."""
+    """Plaza1 with exact ranges and no outlier: every beacon empty, exit 1, a hint."""
     from sosbox.cli.main import main
     from sosbox_range.io.measurements import plaza1
 
     out = tmp_path / "r.json"
-    assert main(["map", str(plaza1().ranges), "-o", str(out), "--quiet"]) == 1
+    exact = ["--model", "range", "--error-bound", "0", "--outliers", "0"]
+    assert main(["map", str(plaza1().ranges), *exact, "-o", str(out), "--quiet"]) == 1
     beacons = json.loads(out.read_text())["beacons"]  # the results are still written
     assert [b["status"] for b in beacons] == ["empty"] * 4
     err = capsys.readouterr().err.splitlines()

@@ -129,7 +129,17 @@ def test_the_issue_run_with_leaves_on_8_kb(tmp_path: Path) -> None:
     """Plaza1 with --leaves (lines of tens of kB) to a tmpfs with 8 kB free."""
     data = plaza1()
     out = str(tmp_path / "full" / "r.jsonl")
-    argv = ("map", str(data.ranges), "--error-bound", "4", "--outliers", "0.2", "--leaves")
+    argv = (
+        "map",
+        str(data.ranges),
+        "--model",
+        "range",
+        "--error-bound",
+        "4",
+        "--outliers",
+        "0.2",
+        "--leaves",
+    )
     status, lines, left = _full_disk(tmp_path, 8192, *argv, "--min-size", "0.02", "-o", out)
     assert_refused(status, lines, f"{out}: cannot write ({NO_SPACE})")
     assert left == {}  # the file this run created, without a complete line, is removed

@@ -15,7 +15,8 @@ import pytest
 
 from sosbox.cli.main import build_parser
 from sosbox_range.cli.map_config import ModelFlags, resolve
-from sosbox_range.models.range_models import ExactRange, ScaledRange
+from sosbox_range.mapping.budget import AUTO_K
+from sosbox_range.models.range_models import ScaledRange
 
 _DEFAULT = re.compile(r"default: ([^,;)]+)")
 
@@ -38,22 +39,46 @@ def stated(flag: str) -> str:
 
 def test_stated_defaults_are_those_of_a_run_without_the_flags() -> None:
     run = resolve({})
-    assert isinstance(run.options.model, ExactRange)
-    assert stated("--model") == "range"
-    assert float(stated("--error-bound")) == 0.0
+    assert isinstance(run.options.model, ScaledRange)
+    assert stated("--model") == "scale"
+    assert stated("--error-bound") == "auto" and "error_bound" in run.options.choose
+    assert stated("--min-size") == "auto" and "min_size" in run.options.choose
+    assert stated("--scale-resolution") == "auto" and "scale_resolution" in run.options.choose
+    assert stated("--outliers") == "auto" and run.options.auto_outliers == AUTO_K
+    assert stated("--tighten") == "on" and run.options.tighten and run.options.point_estimate
     assert stated("--method") == run.options.method == "sosbox"
     assert int(stated("--jobs")) == run.jobs == 1
     assert run.beacons is None and stated("--beacon") == "every beacon of the file"
     assert run.options.box is None and stated("--box") == "derived from each beacon's ranges"
-    outliers = float(stated("--outliers"))
-    assert outliers == run.options.settings.outlier_fraction
+
+
+def test_stated_defaults_with_a_given_band_are_those_of_that_run() -> None:
+    """``--error-bound E``: the second default each help states (0.01, 0.0, off, 0.002)."""
+    run = resolve({}, error_bound=0.5)
+    assert not run.options.choose and run.options.auto_outliers is None
+    assert not run.options.tighten and not run.options.point_estimate
+    assert run.options.settings.min_size == 0.01 == _second("--min-size")
+    assert run.options.settings.outlier_fraction == 0.0 == _second("--outliers")
+    assert isinstance(run.options.model, ScaledRange)
+    assert run.options.model.scale_resolution == 0.002 == _second("--scale-resolution")
+    assert "off with a given --error-bound" in (OPTIONS["--tighten"].help or "")
+    known = resolve({}, model=ModelFlags(scale=0.9)).options  # a known scale: the range model
+    assert not isinstance(known.model, ScaledRange) and known.range_scale == 0.9
+
+
+def _second(flag: str) -> float:
+    """The default a help states after ``auto;``: that of a run with a given band."""
+    found = re.findall(
+        r"default: auto; ([0-9.]+) with a given --error-bound", OPTIONS[flag].help or ""
+    )
+    assert found, flag
+    return float(found[0])
 
 
 def test_stated_scale_defaults_are_those_of_the_scale_model() -> None:
     model = resolve({}, model=ModelFlags(model="scale")).options.model
     assert isinstance(model, ScaledRange)
     assert tuple(map(float, stated("--scale-interval").split())) == model.scale_interval
-    assert float(stated("--scale-resolution")) == model.scale_resolution
 
 
 def test_the_help_names_the_csv_columns_and_the_units() -> None:

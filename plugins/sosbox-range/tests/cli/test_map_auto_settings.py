@@ -122,3 +122,37 @@ def test_auto_is_a_value_of_the_number_flags() -> None:
     assert number_or_auto("auto") == "auto" and number_or_auto("0.5") == 0.5
     with pytest.raises(Exception, match="a number or auto"):
         number_or_auto("1_0")
+
+
+def test_the_bare_command_is_the_scale_model_with_every_setting_chosen(
+    data2d: tuple[Path, Path], tmp_path: Path, sosbox_cli: Callable[..., Run]
+) -> None:
+    """No flag at all: the same beacons, bit for bit, as ``--model scale --error-bound auto``."""
+    bare, explicit = tmp_path / "bare.json", tmp_path / "explicit.json"
+    assert sosbox_cli("map", data2d[0], "-o", bare, "--quiet").returncode == 0
+    flags = ("--model", "scale", "--error-bound", "auto", "--outliers", "auto", "--tighten")
+    assert sosbox_cli("map", data2d[0], *flags, "-o", explicit, "--quiet").returncode == 0
+    a, b = (json.loads(p.read_text()) for p in (bare, explicit))
+    strip = ("elapsed",)
+    assert [{k: v for k, v in x.items() if k not in strip} for x in a["beacons"]] == [
+        {k: v for k, v in x.items() if k not in strip} for x in b["beacons"]
+    ]
+    assert a["settings"]["model"] == "scaled" and a["settings"]["tighten"] is True
+
+
+def test_a_coarse_given_leaf_on_noise_free_ranges_still_finds_a_witness(
+    data2d: tuple[Path, Path], tmp_path: Path, sosbox_cli: Callable[..., Run]
+) -> None:
+    """A leaf of 0.1 m^2 against a band of ~1e-5 m: the witness of c_hi is the beacon's own fit.
+
+    The fits near coarse leaves can stall short of a band that narrow; without a
+    witness at the truth the budget would be most of the ranges and the paving
+    explode (it did: 2808 m^2, unfinished).
+    """
+    out = tmp_path / "coarse.json"
+    run = sosbox_cli("map", data2d[0], "--truth", data2d[1], "--min-size", "0.1", "-o", out)
+    assert run.returncode == 0, run.stderr
+    for b in json.loads(out.read_text())["beacons"]:
+        assert b["status"] == "ok" and b["contains_truth"], b["id"]
+        assert b["budget"]["c_hi"] == 0 and b["outliers_tolerated"] == 1
+        assert b["size"] < 0.05

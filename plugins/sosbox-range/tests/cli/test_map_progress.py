@@ -68,7 +68,7 @@ def test_verbose_logs_each_level_and_each_beacon(
     data2d: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "r.json"
-    assert _map(data2d[0], out, "-v") == 0
+    assert _map(data2d[0], out, "--model", "range", "--error-bound", "0", "-v") == 0  # one pass
     doc = json.loads(out.read_text())
     lines = capsys.readouterr().err.splitlines()
     levels = Counter(m[1] for m in map(LEVEL_LINE.match, lines) if m)

@@ -43,7 +43,7 @@ TSV = OutputFormat("tsv", (".tsv", ".tab"), _tsv)
 
 def test_the_defaults_come_first() -> None:
     assert next(iter(formats.FORMATS)) == formats.DEFAULT == "json"
-    assert next(iter(MODELS)) == "range"
+    assert next(iter(MODELS)) == "scale"
     assert next(iter(executors.EXECUTORS)) == "process"
 
 

@@ -18,6 +18,8 @@ from pathlib import Path
 import pytest
 
 SOSBOX = str(Path(sys.executable).with_name("sosbox"))
+#: The exact range model: 120 beacons map in seconds (the data-chosen defaults take longer).
+EXACT = ("--model", "range", "--error-bound", "0")
 ROBOTS = [(0.0, 0.0), (3.0, 1.0), (1.0, 4.0), (-2.0, 2.0), (4.0, 4.0), (2.0, -3.0)]
 
 
@@ -71,7 +73,7 @@ def test_closed_stdout_still_writes_the_output_file_intact(jobs: str, tmp_path: 
 @pytest.mark.parametrize("fmt", ["json", "jsonl"])
 def test_a_reader_that_leaves_early_gets_one_line_and_exit_2(fmt: str, tmp_path: Path) -> None:
     ranges = _ranges(tmp_path / "ranges.csv", 120)
-    argv = [SOSBOX, "map", str(ranges), "-o", "-", "--format", fmt, "--leaves", "--quiet"]
+    argv = [SOSBOX, "map", str(ranges), *EXACT, "-o", "-", "--format", fmt, "--leaves", "--quiet"]
     with subprocess.Popen(
         argv, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     ) as proc:
@@ -90,7 +92,7 @@ def test_the_full_output_is_larger_than_a_pipe_buffer(tmp_path: Path) -> None:
     """The early-reader test is real: its output cannot fit in the pipe at once."""
     ranges = _ranges(tmp_path / "ranges.csv", 120)
     proc = subprocess.run(
-        [SOSBOX, "map", str(ranges), "-o", "-", "--leaves", "--quiet"],
+        [SOSBOX, "map", str(ranges), *EXACT, "-o", "-", "--leaves", "--quiet"],
         capture_output=True,
         timeout=120,
         check=True,

@@ -72,7 +72,8 @@ def test_cli_method(
 ) -> None:
     ranges, truth = data2d
     out, png = tmp_path / "r.json", tmp_path / "r.png"
-    run = sosbox_cli("map", ranges, "--truth", truth, "--method", method, "-o", out, "--plot", png)
+    flags = ("--method", method, "--model", "range", "-o", out, "--plot", png)
+    run = sosbox_cli("map", ranges, "--truth", truth, *flags)
     assert run.returncode == 0, run.stderr
     doc = json.loads(out.read_text())
     assert doc["settings"]["method"] == method

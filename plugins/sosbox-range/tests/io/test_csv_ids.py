@@ -32,7 +32,8 @@ def result_csv(tmp_path_factory: pytest.TempPathFactory) -> str:
     data = synthetic.write_measurements(t / "ranges.csv", pos, beacons, ranges)
     truth = synthetic.write_truth(t / "truth.csv", beacons)
     out = t / "r.csv"
-    run = run_sosbox("map", data, "--truth", truth, "--min-size", "0.05", "-o", out, "--quiet")
+    exact = ("--model", "range", "--error-bound", "0", "--min-size", "0.05")
+    run = run_sosbox("map", data, "--truth", truth, *exact, "-o", out, "--quiet")
     assert run.returncode == 1, run.stderr  # the inconsistent beacon: no resolved box
     return out.read_text()
 

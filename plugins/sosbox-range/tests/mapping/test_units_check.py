@@ -19,8 +19,10 @@ def test_centimetre_ranges_warn_and_name_the_unit() -> None:
     data = band_sets.centimetres()
     check = check_units(data.beacons)
     assert check.warnings
-    assert all("centimetres" in w for w in check.warnings)
-    assert any("divide the ranges by 100" in w for w in check.warnings)
+    named = [w for w in check.warnings if "centimetres" in w]
+    assert named and all("divide the ranges by 100" in w for w in named)
+    # The spread of the ranges only bounds the factor from below: it names no unit.
+    assert all("same unit" in w for w in check.warnings if "vary by" in w)
 
 
 def test_centimetre_ranges_with_a_box_warn() -> None:

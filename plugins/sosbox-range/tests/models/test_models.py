@@ -15,12 +15,12 @@ from sosbox_range.models.range_models import BoundedError, ExactRange, ScaledRan
 
 def test_models_own_the_registered_families() -> None:
     assert FAMILY_NAMES == (
+        "range2d-scale",
+        "range3d-scale",
         "range2d",
         "range3d",
         "range2d-bounded",
         "range3d-bounded",
-        "range2d-scale",
-        "range3d-scale",
     )
     assert ExactRange().family(3) == family_name(3, 0.0) == "range3d"
     assert BoundedError(0.5).family(2) == family_name(2, 0.5) == "range2d-bounded"

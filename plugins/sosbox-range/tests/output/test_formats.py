@@ -24,7 +24,17 @@ from sosbox_range.output.formats import check_crs, choose_format
 Cli = Callable[..., Run]
 ROOT = Path(__file__).resolve().parents[4]
 SCHEMA = json.loads((ROOT / "docs" / "schema" / "sosbox-range-map.schema.json").read_text())
-PLAZA = ("--error-bound", "4", "--outliers", "0.2", "--min-size", "1", "--quiet")
+PLAZA = (
+    "--model",
+    "range",
+    "--error-bound",
+    "4",
+    "--outliers",
+    "0.2",
+    "--min-size",
+    "1",
+    "--quiet",
+)
 
 
 def _validator(ref: str | None = None) -> jsonschema.Draft202012Validator:
@@ -104,7 +114,18 @@ def test_leaves_are_written_and_cluster_kinds_agree_with_them(plaza_json: dict[s
 
 def test_an_unfinished_search_has_unfinished_clusters(sosbox_cli: Cli, tmp_path: Path) -> None:
     out = tmp_path / "r.json"
-    flags = ("--error-bound", "4", "--outliers", "0.2", "--max-boxes", "3", "--min-size", "1e-4")
+    flags = (
+        "--model",
+        "range",
+        "--error-bound",
+        "4",
+        "--outliers",
+        "0.2",
+        "--max-boxes",
+        "3",
+        "--min-size",
+        "1e-4",
+    )
     run = sosbox_cli("map", plaza1().ranges, *flags, "-o", out)
     assert run.returncode == 1
     doc = json.loads(out.read_text())
@@ -183,7 +204,8 @@ def test_csv_has_one_row_per_beacon_with_the_json_values(
     rows = _csv_rows(out.read_text())
     assert list(rows[0]) == [
         "id", "method", "status", "lo_x", "lo_y", "hi_x", "hi_y", "size",
-        "centre_x", "centre_y", "n_measurements", "outliers_tolerated", "outliers",
+        "centre_x", "centre_y", "estimate_x", "estimate_y", "n_measurements",
+        "outliers_tolerated", "outliers",
         "leaves", "clusters", "elapsed", "truth_x", "truth_y", "error", "contains_truth",
         "message",
     ]  # fmt: skip
@@ -191,7 +213,8 @@ def test_csv_has_one_row_per_beacon_with_the_json_values(
     for r, b in zip(rows, plaza_json["beacons"], strict=True):
         assert [_num(r["lo_x"]), _num(r["lo_y"])] == b["box"]["lo"]  # every digit kept
         assert [_num(r["hi_x"]), _num(r["hi_y"])] == b["box"]["hi"]
-        assert [_num(r["centre_x"]), _num(r["centre_y"])] == b["estimate"]
+        assert [_num(r["centre_x"]), _num(r["centre_y"])] == b["centre"]
+        assert [_num(r["estimate_x"]), _num(r["estimate_y"])] == b["estimate"]
         assert _num(r["size"]) == b["size"] and _num(r["error"]) == b["error"]
         assert [_num(r["truth_x"]), _num(r["truth_y"])] == b["truth"]
         assert int(r["n_measurements"]) == b["n_measurements"]

@@ -25,7 +25,17 @@ from sosbox_range.output.plan import OutputPlan
 
 Cli = Callable[..., Run]
 #: Plaza1 settings under which each beacon takes a good fraction of a second.
-PLAZA = ("--error-bound", "4", "--outliers", "0.2", "--min-size", "0.02", "--quiet")
+PLAZA = (
+    "--model",
+    "range",
+    "--error-bound",
+    "4",
+    "--outliers",
+    "0.2",
+    "--min-size",
+    "0.02",
+    "--quiet",
+)
 
 
 def _untimed(beacons: list[dict[str, Any]]) -> list[dict[str, Any]]:

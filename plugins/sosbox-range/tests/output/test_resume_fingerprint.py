@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[4]
 SCHEMA = json.loads((ROOT / "docs" / "schema" / "sosbox-range-map.schema.json").read_text())
 #: The settings of every run here (with the model's flags, and a case's own).
 BASE = ("--error-bound", "0.5", "--outliers", "0.1", "--min-size", "0.05")
-MODELS = {"range": (), "scale": ("--model", "scale")}
+MODELS = {"range": ("--model", "range"), "scale": ("--model", "scale")}
 Flags = tuple[str, ...]
 
 
@@ -333,10 +333,28 @@ def test_the_fingerprint_holds_every_result_setting_and_nothing_else(
     assert [b["fingerprint"] for b in one] == [b["fingerprint"] for b in two]  # paths, jobs: out
     settings = one[0]["fingerprint"]["settings"]
     assert set(settings) == {
-        "backend", "backend_options", "split", "fallback_split", "min_size", "min_width",
-        "verify", "max_boxes", "time_budget", "on_backend_error", "inner_boxes", "error_bound",
-        "model", "box", "method", "method_options", "outliers", "leaves", "software",
-    }  # fmt: skip
+        "backend",
+        "backend_options",
+        "split",
+        "fallback_split",
+        "min_size",
+        "min_width",
+        "verify",
+        "max_boxes",
+        "time_budget",
+        "on_backend_error",
+        "inner_boxes",
+        "error_bound",
+        "model",
+        "scale",
+        "scale_resolution",
+        "box",
+        "method",
+        "method_options",
+        "outliers",
+        "leaves",
+        "software",
+    }  # fmt: skip (the default model, scale, has its interval and resolution)
     assert (settings["error_bound"], settings["outliers"], settings["min_size"]) == (0.5, 0.1, 0.05)
     assert settings["software"] == {
         "sosbox": sosbox.__version__,

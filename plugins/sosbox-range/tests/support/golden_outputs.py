@@ -39,8 +39,8 @@ NOISE = (0.21, -0.17, 0.05, -0.29, 0.12, 3.5, -0.08)
 
 METHODS = ("sosbox", "trilat", "lm", "occgrid", "robust-lm")
 MODELS: dict[str, list[str]] = {
-    "exact": ["--outliers", "0.2"],
-    "bounded": ["--error-bound", "0.3", "--outliers", "0.2"],
+    "exact": ["--model", "range", "--error-bound", "0", "--outliers", "0.2"],
+    "bounded": ["--model", "range", "--error-bound", "0.3", "--outliers", "0.2"],
     "scale": ["--model", "scale", "--error-bound", "0.3", "--outliers", "0.2"],
 }
 

@@ -29,16 +29,17 @@ PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 EXAMPLES = """\
 examples:
   D=plugins/sosbox-range/src/sosbox_range/data/plaza1   # the bundled data, in a checkout
-  # one beacon, ranges within +-4 m, one range in ten may be an outlier
-  sosbox map $D/ranges.csv --beacon 5 --error-bound 4 --outliers 0.1
-  # every beacon, unknown range scale, evaluated against the truth; JSON and figure
-  sosbox map $D/ranges.csv --truth $D/beacons.csv --trajectory $D/trajectory.csv \\
-      --model scale --error-bound 1 --outliers auto -o out/plaza1.json --plot out/plaza1.png
+  # every beacon, every setting chosen from the data, evaluated against the truth
+  sosbox map $D/ranges.csv --trajectory $D/trajectory.csv --truth $D/beacons.csv \\
+      -o out/plaza1.json --plot out/plaza1.png
+  # one beacon, the band of a known sensor: ranges within +-1 m (times the unknown
+  # scale s), one range in ten may be an outlier
+  sosbox map $D/ranges.csv --beacon 5 --error-bound 1 --outliers 0.1
   # settings from a file (search settings at top level, map options under [map])
   sosbox map $D/ranges.csv --config settings.toml --jobs 2
   # every core, each beacon streamed to a JSON Lines file; after a crash the same
   # command keeps the beacons already written (--resume) and maps the rest
-  sosbox map $D/ranges.csv --error-bound 4 --outliers 0.1 --jobs 0 -o out/map.jsonl --resume
+  sosbox map $D/ranges.csv --jobs 0 -o out/map.jsonl --resume
 
 Exit status: 0 every beacon resolved; 1 some beacon empty, dead-ended, unfinished or
 failed (results still written, a hint line says what to try); 2 bad input.
@@ -85,7 +86,8 @@ def _add_model_flags(g: argparse._ArgumentGroup) -> None:
         "--scale",
         type=float_flag,
         metavar="S",
-        help="a known scale: ranges multiplied by S, range model (guaranteed only if s = S; "
+        help="a known scale: ranges multiplied by S, the range model unless --model is "
+        "given (guaranteed only if s = S; "
         "default: none, ranges as measured)",
     )
     g.add_argument(
@@ -93,7 +95,7 @@ def _add_model_flags(g: argparse._ArgumentGroup) -> None:
         type=number_or_auto,
         metavar="W|auto",
         help="--model scale: s is not split below this width; auto: E/10 over the largest "
-        "range (default: 0.002; auto with --error-bound auto)",
+        "range (default: auto; 0.002 with a given --error-bound)",
     )
     g.add_argument(
         "--calibration",
@@ -204,10 +206,10 @@ def _add_search_flags(p: argparse.ArgumentParser) -> None:
         "--error-bound",
         type=number_or_auto,
         metavar="E|auto",
-        help="ranges are within +-E metres of the true distance; auto: E = 2 sigma of each "
-        "beacon's residuals at its own robust fit, with --min-size, --scale-resolution and "
-        "--outliers auto unless given, --tighten and a point estimate (default: 0, the exact "
-        "model)",
+        help="ranges (times s) are within +-E metres of the true distance, 0: exact; auto: "
+        "E = 2 sigma + |centre| of each beacon's residuals at its own robust fit, and then "
+        "--min-size, --scale-resolution and --outliers auto unless given, --tighten and a "
+        "point estimate (default: auto)",
     )
     g.add_argument(
         "--min-size",
@@ -215,13 +217,13 @@ def _add_search_flags(p: argparse.ArgumentParser) -> None:
         type=number_or_auto,
         metavar="S|auto",
         help="stop splitting at this size: m^2 in 2D, m^3 in 3D (--model scale: the position's "
-        "area / volume); auto: a leaf of E/10 (default: 0.01; auto with --error-bound auto)",
+        "area / volume); auto: a leaf of E/10 (default: auto; 0.01 with a given --error-bound)",
     )
     g.add_argument(
         "--tighten",
         action=argparse.BooleanOptionalAction,
         help="search each surviving hull again with a leaf 10 times finer, same budget "
-        "(default: off; on with --error-bound auto)",
+        "(default: on; off with a given --error-bound)",
     )
     g.add_argument(
         "--box",
@@ -244,7 +246,7 @@ def _add_search_flags(p: argparse.ArgumentParser) -> None:
         metavar="FRACTION|auto[:K]",
         help="tolerated outlier share, or auto[:K]: a budget tuned on each beacon's data, "
         "c_hi + ceil(K sqrt(c_hi + 1)), c_hi the fewest outliers a point is seen to have "
-        f"(K default {AUTO_K:g}) (default: 0.0; auto with --error-bound auto)",
+        f"(K default {AUTO_K:g}) (default: auto; 0.0 with a given --error-bound)",
     )
     shared = [f for f in _FIELDS if f not in ("outlier_fraction", "min_size")]
     add_search_flags(g, include=shared, help=_SEARCH_HELP)
@@ -337,7 +339,7 @@ _LABELS = {
 def run(args: argparse.Namespace) -> int:
     """Execute ``sosbox map``; returns the exit status (errors raise SosboxError)."""
     from sosbox_range.cli.map_config import resolve_args
-    from sosbox_range.cli.map_report import report, warn_outside_span
+    from sosbox_range.cli.map_report import report, warn_outside_span, warn_units
     from sosbox_range.io.measurements import load_measurements, load_trajectory, load_truth
     from sosbox_range.mapping.plan import plan_mapping
     from sosbox_range.output.plan import OutputPlan
@@ -350,6 +352,7 @@ def run(args: argparse.Namespace) -> int:
     warn_outside_span(data, args.trajectory)
     cfg = resolve_args(args, data.dim)
     plan = plan_mapping(data, cfg.options, truth, cfg.beacons, _LABELS)
+    warn_units([b for b in data.beacons if cfg.beacons is None or b.id in cfg.beacons], cfg.options)
     todo = outputs.remaining(plan.data, cfg.options, truth)  # all unless --resume found some
     try:
         mapped = plan.only(todo) if outputs.resumed.beacons else plan

@@ -15,7 +15,7 @@ in a ``[map]`` table::
     method = "sosbox"                 # or trilat, lm, occgrid, robust-lm
     jobs = 2
     beacons = ["0", "5"]
-    model = "scale"                   # or "range" (exact / bounded error)
+    model = "scale"                   # (default) or "range" (s = 1: exact / bounded error)
     scale_interval = [0.8, 1.2]       # the scale model's s interval
     scale_resolution = 0.002          # the width below which s is not split
     # scale = 0.934                   # a known scale instead (range model only)
@@ -65,6 +65,7 @@ from sosbox_range.mapping.budget import AUTO_K
 from sosbox_range.mapping.options import METHODS, MapOptions
 from sosbox_range.models.range_models import (
     DEFAULT_SCALE_RESOLUTION,
+    RANGE,
     SCALE,
     BoundedError,
     RangeModel,
@@ -219,7 +220,7 @@ def _resolve(
         for key, (check, what) in _NUMBERS.items()
     }
     auto = data_choices(
-        error_bounds=numbers["error_bound"],
+        error_bounds=numbers["error_bound"] or [AUTO],
         min_size=min_size if min_size is not None else search_keys.get("min_size"),
         scale_resolution=(numbers["scale_resolution"] or [None])[-1],
         scale_model=given.model == SCALE.name,
@@ -334,7 +335,9 @@ def _given(flags: Mapping[str, Any], extra: Mapping[str, Any], src: str) -> Give
 
 def _model(g: Given, given: Mapping[str, tuple[Any, str]]) -> None:
     """The model of ``g`` and its options (``given``: key -> the winning value and source)."""
-    name, name_src = given.get("model", (DEFAULT_MODEL, "--model"))
+    # A known scale is the range model's; otherwise the default model searches s.
+    default = RANGE.name if "scale" in given else DEFAULT_MODEL
+    name, name_src = given.get("model", (default, "--model"))
     if name not in MODELS:
         head = f"{name_src}: unknown model {name!r}"
         raise ConfigError(unknown_name(head, name, MODELS, f"choose from {', '.join(MODELS)}"))

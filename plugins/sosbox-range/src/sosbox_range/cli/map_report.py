@@ -7,11 +7,14 @@ import sys
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from sosbox_range.io.measurements import Measurements
+    from collections.abc import Sequence
+
+    from sosbox_range.io.measurements import BeaconData, Measurements
+    from sosbox_range.mapping.options import MapOptions
     from sosbox_range.mapping.results import MappingResult
     from sosbox_range.output.plan import OutputPlan
 
-__all__ = ["report", "statuses_hint", "unresolved_hint", "warn_outside_span"]
+__all__ = ["report", "statuses_hint", "unresolved_hint", "warn_outside_span", "warn_units"]
 
 
 def warn_outside_span(data: Measurements, trajectory: str | None) -> None:
@@ -26,6 +29,23 @@ def warn_outside_span(data: Measurements, trajectory: str | None) -> None:
             "and are not used",
             file=sys.stderr,
         )
+
+
+def warn_units(beacons: Sequence[BeaconData], options: MapOptions) -> None:
+    """One warning per units rule the data break (:func:`~sosbox_range.mapping.units.check_units`).
+
+    The band is checked when given (a band chosen per beacon comes from the
+    ranges themselves); ``s`` ranges over the scale model's interval, else is
+    the known ``--scale`` (1 without one).
+    """
+    from sosbox_range.mapping.units import check_units
+
+    model = options.model
+    band = None if "error_bound" in options.choose else model.error_bound
+    known = options.range_scale or 1.0
+    interval = getattr(model, "scale_interval", None) or (known, known)
+    for line in check_units(beacons, band, options.box, interval).warnings:
+        print(f"sosbox: warning: {line}", file=sys.stderr)
 
 
 def _warn_failed(result: MappingResult) -> None:

@@ -18,6 +18,7 @@ import numpy as np
 
 from sosbox.plugin_api import LeafKind, SearchResult, Settings, SosboxError, StopReason, search
 from sosbox_range.io.measurements import BeaconData
+from sosbox_range.mapping.band import fit_beacon
 from sosbox_range.mapping.deadline import Deadline, capped, explosion_hint
 from sosbox_range.mapping.options import MapOptions
 from sosbox_range.mapping.passes import as_truth, search_pass
@@ -257,7 +258,12 @@ def _witness(beacon: BeaconData, options: MapOptions, first: SearchResult) -> di
     best = slice(0, GRID_LEAVES)
     grid = lo[best, None, :] + steps[None, :, :] * (hi[best] - lo[best])[:, None, :]
     points = np.concatenate(
-        [(lo + hi) / 2, grid.reshape(-1, dim), _fitted(beacon, options, lo, hi)]
+        [
+            (lo + hi) / 2,
+            grid.reshape(-1, dim),
+            _fitted(beacon, options, lo, hi),
+            _own_fit(beacon, options, first),
+        ]
     )
     counted = counts_at(points, beacon.positions, beacon.ranges, options.model)
     at = int(np.argmin(counted.counts))
@@ -288,6 +294,25 @@ def _fitted(beacon: BeaconData, options: MapOptions, lo: np.ndarray, hi: np.ndar
         fit = estimate_in_box(beacon, centre - half, centre + half, e, interval)
         out.append(fit.point)
     return np.asarray(out, dtype=np.float64).reshape(-1, beacon.dim)
+
+
+def _own_fit(beacon: BeaconData, options: MapOptions, first: SearchResult) -> np.ndarray:
+    """The beacon's own robust fit over the whole box (:func:`fit_beacon`), if it lies in the box.
+
+    With a band at the range resolution (noise-free ranges) the fits near
+    coarse leaves can stall short of the consistent set; the global fit,
+    which the data-chosen band comes from, lands on it.
+    """
+    model = options.model
+    interval = model.scale_interval if isinstance(model, ScaledRange) else None
+    try:
+        point = np.asarray(fit_beacon(beacon, interval).x, dtype=np.float64)
+    except SosboxError:
+        return np.empty((0, beacon.dim))
+    box = first.initial_box
+    lo, hi = (np.asarray(c, dtype=np.float64)[: beacon.dim] for c in (box.lo, box.hi))
+    inside = bool(np.all((lo <= point) & (point <= hi)))
+    return point.reshape(1, -1) if inside else np.empty((0, beacon.dim))
 
 
 def _stopped(result: BeaconResult, message: str) -> BeaconResult:

@@ -3,7 +3,8 @@
 After the final pass every point violating at most ``b`` ranges lies in a
 surviving (not dead-end) leaf, hence in the hull of its cluster (position and
 extra unknowns).  Searching each hull again with the same budget ``b`` and a
-leaf :data:`FINER` times smaller (``min_size`` and every ``min_width``) finds
+leaf :data:`FINER` times smaller (``min_size``; the extra unknowns' ``min_width``
+:data:`FINER_EXTRA` times) finds
 those points again: everything outside the hulls was excluded with the same
 budget already, so the union of the new leaves (with the final pass's dead
 ends) is a paving with the same guarantee, at a finer resolution.  The new
@@ -35,6 +36,7 @@ if TYPE_CHECKING:
 __all__ = [
     "CLUSTER_SECONDS_PER_LEAF",
     "FINER",
+    "FINER_EXTRA",
     "MAX_TIGHTEN_BOXES",
     "finer_settings",
     "search_tightened",
@@ -42,6 +44,11 @@ __all__ = [
 
 #: The tightening's leaf is this many times smaller than the pass's (``min_size``, ``min_width``).
 FINER = 10.0
+
+#: The extra unknowns' (``s``) ``min_width`` is this many times smaller.  The box is a
+#: projection on the position: on Plaza1 a 10x finer ``s`` took twice the boxes of a 3x
+#: finer one for a box 0-6 % smaller.
+FINER_EXTRA = 3.0
 
 #: Boxes the tightening may evaluate in all (its leaves are clustered several times).
 MAX_TIGHTEN_BOXES = 200_000
@@ -52,10 +59,17 @@ MAX_TIGHTEN_BOXES = 200_000
 CLUSTER_SECONDS_PER_LEAF = 2e-4
 
 
-def finer_settings(settings: Settings) -> Settings:
-    """``settings`` with ``min_size`` and every ``min_width`` divided by :data:`FINER`."""
+def finer_settings(settings: Settings, dim: int) -> Settings:
+    """``settings`` with ``min_size`` and the position's ``min_width`` divided by :data:`FINER`.
+
+    The ``min_width`` of the extra unknowns (the axes from ``dim`` on) is
+    divided by :data:`FINER_EXTRA`.
+    """
     widths = settings.min_width
-    finer = None if widths is None else tuple(None if w is None else w / FINER for w in widths)
+    finer = None
+    if widths is not None:
+        factors = [FINER if axis < dim else FINER_EXTRA for axis in range(len(widths))]
+        finer = tuple(None if w is None else w / f for w, f in zip(widths, factors, strict=True))
     return replace(settings, min_size=settings.min_size / FINER, min_width=finer)
 
 
@@ -90,7 +104,7 @@ def search_tightened(
         if not base.complete or not hulls:
             record["skipped"] = "the final pass did not finish" if hulls else "nothing to tighten"
             return base
-        fine = finer_settings(settings)
+        fine = finer_settings(settings, dim)
         parts = _hull_searches(run, (family, parameters), hulls, fine, limit, progress)
         if isinstance(parts, str):
             record["skipped"] = parts
@@ -100,7 +114,7 @@ def search_tightened(
         return _merged(base, parts)
 
     result = search_pass(beacon, options, settings, truth, progress, run=tightened)
-    fine = finer_settings(settings)
+    fine = finer_settings(settings, dim)
     info: dict[str, Any] = {
         "done": "skipped" not in record,
         "before": record.get("before"),

@@ -94,11 +94,11 @@ def check_units(
         d = _extent(b.positions)
         allowed = (d + 2 * e) / s_min
         if spread > SLACK * allowed and spread > 0:
-            ratio = spread / allowed
+            # The ratio only bounds the unit factor from below: no unit is named from it.
             warnings.append(
                 f"beacon {b.id}: its ranges vary by {spread:.3g} while the robot moves "
-                f"within {d:.3g} (at most {allowed:.3g} with {band}s >= {s_min:g})"
-                + _factor(ratio, "ranges", "positions")
+                f"within {d:.3g} (at most {allowed:.3g} with {band}s >= {s_min:g}): are the "
+                "ranges and the positions in the same unit?"
             )
         reach = 2 * (s_max * float(np.max(b.ranges)) + e)
         if d > SLACK * reach:

@@ -15,7 +15,7 @@ from sosbox_range.models.range_models import DIMS, RANGE, SCALE, ModelKind, Rang
 __all__ = ["MODELS", "MODEL_CLASSES", "model_help", "owner_of"]
 
 #: Model name -> its record, the default first (``--model`` choices, in this order).
-MODELS: dict[str, ModelKind] = {m.name: m for m in (RANGE, SCALE)}
+MODELS: dict[str, ModelKind] = {m.name: m for m in (SCALE, RANGE)}
 
 #: Every model class; their families are registered with sosbox in this order.
 MODEL_CLASSES: tuple[type[RangeModel], ...] = tuple(

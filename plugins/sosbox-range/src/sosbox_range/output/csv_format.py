@@ -1,8 +1,9 @@
 """``sosbox map --format csv``: one row per beacon, made from the JSON document.
 
 Columns: ``id``, ``method``, ``status``, the box ``lo_x``, ``lo_y`` [``lo_z``],
-``hi_x`` ... , ``size`` (m^2 or m^3), the centre ``centre_x`` ... (the
-estimate), the counts ``n_measurements``, ``outliers_tolerated``, ``outliers``
+``hi_x`` ... , ``size`` (m^2 or m^3), the box centre ``centre_x`` ..., the
+``estimate_x`` ... (the point estimate inside the box when there is one, else
+the centre; a baseline's point for both), the counts ``n_measurements``, ``outliers_tolerated``, ``outliers``
 (certified in the box), ``leaves`` and ``clusters``; ``scale_lo``,
 ``scale_hi`` when a beacon has a certified scale interval; ``elapsed`` (s);
 with a truth file ``truth_x`` ..., ``error`` (m) and ``contains_truth``;
@@ -34,7 +35,7 @@ def columns(dim: int, with_scale: bool, with_truth: bool) -> list[str]:
     axes = _AXES[:dim]
     head = ["id", "method", "status"]
     head += [f"lo_{a}" for a in axes] + [f"hi_{a}" for a in axes] + ["size"]
-    head += [f"centre_{a}" for a in axes]
+    head += [f"centre_{a}" for a in axes] + [f"estimate_{a}" for a in axes]
     head += ["n_measurements", "outliers_tolerated", "outliers", "leaves", "clusters"]
     if with_scale:
         head += ["scale_lo", "scale_hi"]
@@ -69,7 +70,8 @@ def row(
     cells: list[Any] = [beacon["id"], beacon["method"], beacon["status"]]
     cells += _values(None if box is None else box["lo"], dim)
     cells += _values(None if box is None else box["hi"], dim)
-    cells += [beacon["size"], *_values(beacon["estimate"], dim)]
+    centre = beacon.get("centre") or beacon["estimate"]
+    cells += [beacon["size"], *_values(centre, dim), *_values(beacon["estimate"], dim)]
     cells += [beacon["n_measurements"], beacon["outliers_tolerated"], beacon["outliers"]]
     cells += [beacon["leaves"], len(beacon["clusters"])]
     if with_scale:
