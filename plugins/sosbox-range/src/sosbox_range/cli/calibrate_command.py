@@ -10,7 +10,7 @@ import argparse
 import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 if TYPE_CHECKING:
     from sosbox.plugin_api import CliCommand, Settings
@@ -19,6 +19,7 @@ if TYPE_CHECKING:
 __all__ = [
     "CALIBRATE_KEYS",
     "CalibrateOptions",
+    "chosen_footer",
     "command",
     "configure",
     "format_table",
@@ -37,6 +38,8 @@ examples:
       --outliers 0.08 --beacon 5 --beacon 6 -o cal.json
   # a budget counted from the data; a surveyed beacon contradicting the others is dropped
   sosbox calibrate $D/ranges.csv --beacons $D/beacons.csv --error-bound 1 --outliers auto
+  # the band too chosen from the surveyed beacons' residuals (and the budget auto)
+  sosbox calibrate $D/ranges.csv --beacons $D/beacons.csv --error-bound auto -o cal.json
   # then map the other beacons with s confined to the certified interval
   sosbox map $D/ranges.csv --beacon 0 --model scale --error-bound 1 --outliers auto \\
       --calibration cal.json
@@ -66,6 +69,7 @@ CALIBRATE_KEYS = (
 def configure(p: argparse.ArgumentParser) -> None:
     """Add the arguments of ``sosbox calibrate``."""
     from sosbox.plugin_api import add_search_flags, float_flag, int_flag
+    from sosbox_range.cli.map_defaults import number_or_auto
     from sosbox_range.mapping.calibration import DEFAULT_RESOLUTION
 
     p.epilog = EXAMPLES
@@ -103,10 +107,11 @@ def configure(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("calibration")
     g.add_argument(
         "--error-bound",
-        type=float_flag,
-        metavar="E",
-        help="scaled ranges are within +-E metres of the true distance: |s r - d| <= E "
-        "(default: none, required here or in --config)",
+        type=number_or_auto,
+        metavar="E|auto",
+        help="scaled ranges are within +-E metres of the true distance: |s r - d| <= E; auto: "
+        "E = 2 sigma + |centre| of the residuals at the surveyed positions (each beacon's own "
+        "s), with --outliers auto unless given (default: none, required here or in --config)",
     )
     g.add_argument(
         "--scale-interval",
@@ -132,7 +137,8 @@ def configure(p: argparse.ArgumentParser) -> None:
         dest="outliers_spec",
         metavar="FRACTION|auto[:K]",
         help="tolerated outlier share per beacon, or auto[:K]: c + ceil(K sqrt(c + 1)) with c "
-        "the fewest ranges any s violates, counted exactly (K default 1) (default: 0.0)",
+        "the fewest ranges any s violates, counted exactly (K default 1) (default: 0.0; auto "
+        "with --error-bound auto)",
     )
     g.add_argument(
         "--min-beacons",
@@ -158,7 +164,7 @@ class CalibrateOptions:
 
     surveyed: str
     trajectory: str | None
-    error_bound: float
+    error_bound: float | Literal["auto"]
     scale_interval: tuple[float, float]
     resolution: float
     beacons: tuple[str, ...] | None
@@ -221,20 +227,24 @@ def _path(given: Mapping[str, Any], key: str, required: bool) -> str | None:
     return value
 
 
-def _error_bound(given: Mapping[str, Any]) -> float:
-    """The band ``E``: a number >= 0.
+def _error_bound(given: Mapping[str, Any]) -> float | Literal["auto"]:
+    """The band ``E``: a number >= 0, or ``auto``.
 
-    The hook for ``--error-bound auto`` (a band from the surveyed beacons'
-    residuals): resolve it here, from the data, before :func:`calibrate` runs.
+    ``auto`` is chosen from the data by :func:`calibrate`
+    (:func:`~sosbox_range.mapping.calibration_band.choose_band`), once the
+    measurements and the surveyed positions are read.
     """
     from sosbox.plugin_api import ConfigError
+    from sosbox_range.mapping.calibration import AUTO
     from sosbox_range.models.range_models import ScaledRange
 
     if "error_bound" not in given:
         raise ConfigError("sosbox calibrate needs --error-bound (or error_bound under [calibrate])")
     value, source = given["error_bound"]
+    if value == AUTO:
+        return AUTO
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(f"{source}: the error bound must be a number, got {value!r}")
+        raise ConfigError(f"{source}: the error bound must be a number or auto, got {value!r}")
     try:
         return ScaledRange(float(value)).error_bound
     except ConfigError as exc:
@@ -256,14 +266,17 @@ def _scale_interval(given: Mapping[str, Any], e: float) -> tuple[float, float]:
         raise ConfigError(f"{source}: {exc}") from None
 
 
-def _outliers(given: Mapping[str, Any]) -> tuple[float | None, float | None]:
-    """``(fraction, K)`` of ``--outliers FRACTION|auto[:K]`` (``auto``: K = 1), one of them None."""
+def _outliers(given: Mapping[str, Any], auto_band: bool) -> tuple[float | None, float | None]:
+    """``(fraction, K)`` of ``--outliers FRACTION|auto[:K]`` (``auto``: K = 1), one of them None.
+
+    Not given: ``auto`` with a chosen band (``auto_band``), else both None (the default fraction).
+    """
     from sosbox.plugin_api import ConfigError
     from sosbox_range.cli.map_config import parse_outliers
     from sosbox_range.mapping.calibration import AUTO_K
 
     if "outliers" not in given:
-        return None, None
+        return (None, AUTO_K) if auto_band else (None, None)
     value, source = given["outliers"]
     if isinstance(value, int | float) and not isinstance(value, bool):
         return float(value), None
@@ -319,7 +332,7 @@ def resolve(args: argparse.Namespace) -> CalibrateOptions:
     search, table = _read_config(args.config)
     given = _given(args, table, args.config)
     e = _error_bound(given)
-    interval = _scale_interval(given, e)
+    interval = _scale_interval(given, 0.0 if isinstance(e, str) else e)
     width, source = given.get("resolution", (DEFAULT_RESOLUTION, "--resolution"))
     wanted = "a finite number > 0"
     resolution = positive(width, f"{source}:", wanted=wanted, bound=wanted, is_normal=True)
@@ -328,7 +341,7 @@ def resolve(args: argparse.Namespace) -> CalibrateOptions:
         not isinstance(ids, list) or not all(isinstance(b, str | int) for b in ids)
     ):
         raise ConfigError(f"{source}: must be a list of beacon ids, got {ids!r}")
-    fraction, k = _outliers(given)
+    fraction, k = _outliers(given, auto_band=isinstance(e, str))
     settings = _with_fraction(_settings(search, args, args.config), given, fraction)
     least, source = given.get("min_beacons", (None, "--min-beacons"))
     if least is not None and (isinstance(least, bool) or not isinstance(least, int) or least < 1):
@@ -374,7 +387,23 @@ def format_table(cal: Calibration) -> str:
         f"scale in [{cal.lo:.6f}, {cal.hi:.6f}] (width {cal.width:.6f}; "
         f"lo from beacon {lo_by}, hi from beacon {hi_by})"
     )
-    return "\n".join(lines)
+    return "\n".join(lines + chosen_footer(cal))
+
+
+def chosen_footer(cal: Calibration) -> list[str]:
+    """The band chosen from the data and the guarantee conditional on it (empty: band given)."""
+    if cal.chosen is None:
+        return []
+    e = cal.chosen.value
+    s_lo, s_hi = cal.settings["scale_interval"]
+    budgets = "budget chosen from the data (fewest + margin)" if cal.settings["outliers"] else ""
+    on = f"the chosen band E = {e:g} m" + (f" and each beacon's {budgets}" if budgets else "")
+    return [
+        f"band chosen from the surveyed beacons: E = {e:g} m ({cal.chosen.how})",
+        f"guarantee, conditional on {on}: every s in [{s_lo:g}, {s_hi:g}] at which each kept "
+        f"beacon has at most its outl ranges outside +-{e:g} m of s r - |x - p| lies in "
+        f"[{cal.lo:.6f}, {cal.hi:.6f}]",
+    ]
 
 
 def run(args: argparse.Namespace) -> int:

@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sosbox.plugin_api import ConfigError, DataError, positive
+from sosbox_range.mapping.calibration_band import ChosenBand, choose_band
 from sosbox_range.mapping.calibration_consensus import (
     Dropped,
     auto_budget,
@@ -71,6 +72,8 @@ FloatArray = NDArray[np.float64]
 
 #: ``K`` of ``--outliers auto`` for calibrate (the position is known: a small margin).
 AUTO_K = 1.0
+#: ``error_bound=AUTO``: the band chosen from the surveyed beacons (:func:`choose_band`).
+AUTO: Literal["auto"] = "auto"
 FAMILY = "range-calibration"
 DEFAULT_RESOLUTION = 1e-4
 
@@ -196,7 +199,8 @@ class Calibration:
     """The certified scale ``[lo, hi]``: the intersection of the kept beacons' intervals.
 
     ``bounded_by`` names the beacons whose intervals give ``lo`` and ``hi``;
-    ``dropped`` the beacons left out (the consensus), each with why.
+    ``dropped`` the beacons left out (the consensus), each with why;
+    ``chosen`` the band chosen from the data (``error_bound="auto"``; None: given).
     """
 
     lo: float
@@ -206,6 +210,7 @@ class Calibration:
     bounded_by: tuple[str, str]
     settings: dict[str, Any]
     dropped: tuple[Dropped, ...] = ()
+    chosen: ChosenBand | None = None
 
     @property
     def width(self) -> float:
@@ -365,7 +370,7 @@ def _intersect(scales: Sequence[BeaconScale], model: ScaledRange) -> tuple[float
 def calibrate(
     measurements: Measurements,
     surveyed: Mapping[str, Sequence[float]],
-    error_bound: float,
+    error_bound: float | Literal["auto"],
     outlier_fraction: float = 0.0,
     scale_interval: tuple[float, float] = (0.8, 1.2),
     beacons: Sequence[str] | None = None,
@@ -388,6 +393,12 @@ def calibrate(
         The ranges (:func:`~sosbox_range.io.measurements.load_measurements`).
     surveyed
         Beacon id -> surveyed position (:func:`~sosbox_range.io.measurements.load_truth`).
+    error_bound
+        The band ``E``, or ``"auto"``: chosen from the chosen beacons' residuals
+        (:func:`~sosbox_range.mapping.calibration_band.choose_band`), before the
+        consensus; the result is then guaranteed conditionally on that band
+        (``Calibration.chosen``, ``settings.chosen`` in the file).  The budget
+        stays as given (``sosbox calibrate`` defaults it to auto then).
     beacons
         The surveyed beacons to use (default: all of ``surveyed``).
     resolution
@@ -412,14 +423,21 @@ def calibrate(
         A chosen beacon not surveyed or without ranges, or no common scale
         (no beacon fits, a tie, fewer than ``min_beacons`` agree).
     """
+    ids = _chosen(measurements, surveyed, beacons)
+    chosen = None
+    if isinstance(error_bound, str):
+        if error_bound != AUTO:
+            raise ConfigError(f"error_bound must be a number or {AUTO!r}, got {error_bound!r}")
+        searched = ScaledRange(0.0, scale_interval).scale_interval  # checked first
+        chosen = choose_band(measurements, surveyed, ids, searched)
+        error_bound = chosen.value
     model = ScaledRange(error_bound, scale_interval)
     search_settings = _search_settings(settings, outlier_fraction, resolution)
-    ids = _chosen(measurements, surveyed, beacons)
     need = min(2, len(ids)) if min_beacons is None else _min_beacons(min_beacons)
     scales = []
     for b in ids:
         data = measurements.beacon(b)
-        params = calibration_parameters(data.positions, data.ranges, surveyed[b], error_bound)
+        params = calibration_parameters(data.positions, data.ranges, surveyed[b], model.error_bound)
         if auto_outliers is None:
             scales.append(_search_beacon(b, params, model, search_settings))
         else:
@@ -432,7 +450,7 @@ def calibrate(
         scales = [replace(b, kept=b.id not in out) for b in scales]
     else:
         lo, hi, by_lo, by_hi = _intersect(scales, model)
-    recorded = {
+    recorded: dict[str, Any] = {
         "error_bound": model.error_bound,
         "outlier_fraction": None if auto_outliers is not None else search_settings.outlier_fraction,
         "outliers": {"mode": "auto", "K": auto_outliers} if auto_outliers is not None else None,
@@ -444,7 +462,11 @@ def calibrate(
         "backend": search_settings.backend,
         "verify": search_settings.verify,
     }
-    return Calibration(lo, hi, measurements.dim, tuple(scales), (by_lo, by_hi), recorded, dropped)
+    if chosen is not None:
+        recorded["chosen"] = {"error_bound": chosen.to_dict()}
+    return Calibration(
+        lo, hi, measurements.dim, tuple(scales), (by_lo, by_hi), recorded, dropped, chosen
+    )
 
 
 def _min_beacons(value: int) -> int:
