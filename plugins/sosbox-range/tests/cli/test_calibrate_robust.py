@@ -289,7 +289,7 @@ def test_config_section_and_flags_over_it(
     ("table", "message"),
     [
         ("error_bnd = 1.0", "unknown [calibrate] option 'error_bnd'"),
-        ('error_bound = "auto"', "[calibrate] error_bound: the error bound must be a number"),
+        ('error_bound = "one"', "[calibrate] error_bound: the error bound must be a number"),
         ("outliers = 2.0", "[calibrate] outliers: "),
         ('outliers = "auto:x"', "[calibrate] outliers: auto:K needs a number K >= 0"),
         ("min_beacons = 0", "[calibrate] min_beacons: must be an integer >= 1"),
