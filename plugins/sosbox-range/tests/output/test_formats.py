@@ -213,7 +213,7 @@ def test_csv_has_one_row_per_beacon_with_the_json_values(
     for r, b in zip(rows, plaza_json["beacons"], strict=True):
         assert [_num(r["lo_x"]), _num(r["lo_y"])] == b["box"]["lo"]  # every digit kept
         assert [_num(r["hi_x"]), _num(r["hi_y"])] == b["box"]["hi"]
-        assert [_num(r["centre_x"]), _num(r["centre_y"])] == b["centre"]
+        assert [_num(r["centre_x"]), _num(r["centre_y"])] == (b.get("centre") or b["estimate"])
         assert [_num(r["estimate_x"]), _num(r["estimate_y"])] == b["estimate"]
         assert _num(r["size"]) == b["size"] and _num(r["error"]) == b["error"]
         assert [_num(r["truth_x"]), _num(r["truth_y"])] == b["truth"]

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from sosbox_range.mapping.band import Band, band_from_surveyed
-from sosbox_range.mapping.choices import DIGITS, _rounded
+from sosbox_range.mapping.choices import DIGITS, rounded_to_digits
 
 if TYPE_CHECKING:
     from sosbox_range.io.measurements import Measurements
@@ -79,6 +79,6 @@ def choose_band(
         {b: surveyed[b] for b in beacons},
         scale_interval,
     )
-    e = max(_rounded(band.error_bound, up=True), band.error_bound)
+    e = max(rounded_to_digits(band.error_bound, up=True), band.error_bound)
     how = f"{band.how}; E = {e:g} as used (rounded up to {DIGITS} digits)"
     return ChosenBand(e, band, how)

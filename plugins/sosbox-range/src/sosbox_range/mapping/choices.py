@@ -23,7 +23,14 @@ from sosbox_range.mapping.band import band_from_fit
 from sosbox_range.mapping.leaf_resolution import choose_resolution
 from sosbox_range.models.range_models import RangeModel, ScaledRange
 
-__all__ = ["CHOOSABLE", "BeaconChoice", "check_choosable", "choose_for_beacon"]
+__all__ = [
+    "CHOOSABLE",
+    "DIGITS",
+    "BeaconChoice",
+    "check_choosable",
+    "choose_for_beacon",
+    "rounded_to_digits",
+]
 
 #: The settings the data can choose, in the order they are chosen.
 CHOOSABLE = ("error_bound", "min_size", "scale_resolution")
@@ -58,7 +65,7 @@ def check_choosable(model: RangeModel, choose: Iterable[str]) -> frozenset[str]:
 DIGITS = 3
 
 
-def _rounded(value: float, up: bool) -> float:
+def rounded_to_digits(value: float, up: bool) -> float:
     """``value`` to :data:`DIGITS` significant digits, rounded up (a band) or down (a size)."""
     if value <= 0 or not math.isfinite(value):
         return value
@@ -89,7 +96,7 @@ def choose_for_beacon(
     interval = _scale_interval(model)
     if "error_bound" in choose:
         band = band_from_fit(beacon, interval)
-        e = max(_rounded(band.error_bound, up=True), band.error_bound)
+        e = max(rounded_to_digits(band.error_bound, up=True), band.error_bound)
         model = replace(model, bound=e)  # type: ignore[call-arg]
         how = f"{band.how}; E = {e:g} as used (rounded up to {DIGITS} digits)"
         chosen["error_bound"] = {**band.to_dict(), "value": e, "how": how}
@@ -105,11 +112,11 @@ def choose_for_beacon(
         resolution = choose_resolution(model.error_bound, beacon.ranges, box, interval)
         record: dict[str, Any] = {"how": resolution.how}
         if "min_size" in choose:
-            record["min_size"] = _rounded(resolution.min_size, up=False)
+            record["min_size"] = rounded_to_digits(resolution.min_size, up=False)
             settings = replace(settings, min_size=record["min_size"])
         step = resolution.scale_resolution
         if "scale_resolution" in choose and isinstance(model, ScaledRange) and step is not None:
-            record["scale_resolution"] = _rounded(step, up=False)
+            record["scale_resolution"] = rounded_to_digits(step, up=False)
             model = replace(model, scale_resolution=record["scale_resolution"])
         chosen["resolution"] = record
     return BeaconChoice(model, settings, chosen)

@@ -3,9 +3,10 @@
 Columns: ``id``, ``method``, ``status``, the box ``lo_x``, ``lo_y`` [``lo_z``],
 ``hi_x`` ... , ``size`` (m^2 or m^3), the box centre ``centre_x`` ..., the
 ``estimate_x`` ... (the point estimate inside the box when there is one, else
-the centre; a baseline's point for both), the counts ``n_measurements``, ``outliers_tolerated``, ``outliers``
-(certified in the box), ``leaves`` and ``clusters``; ``scale_lo``,
-``scale_hi`` when a beacon has a certified scale interval; ``elapsed`` (s);
+the centre; a baseline's point for both), the counts ``n_measurements``,
+``outliers_tolerated``, ``outliers`` (certified in the box), ``leaves`` and
+``clusters``; ``scale_lo``, ``scale_hi`` when a beacon has a certified scale
+interval; ``elapsed`` (s);
 with a truth file ``truth_x`` ..., ``error`` (m) and ``contains_truth``;
 ``message`` last.  Text cells (``id``, ``method``, ``status``,
 ``contains_truth``, ``message``) are quoted and numbers are not, so a reader
