@@ -175,7 +175,9 @@ def read_librsf(path: str | Path, types: Collection[str]) -> dict[str, LibrsfRec
     return {k: _records(k, lines[k], values[k]) for k in fields}
 
 
-def _records(kind: str, lines: list[int], values: Mapping[str, Sequence[float | str]]) -> LibrsfRecords:
+def _records(
+    kind: str, lines: list[int], values: Mapping[str, Sequence[float | str]]
+) -> LibrsfRecords:
     numbers = {n: np.asarray(v, dtype=np.float64) for n, v in values.items() if n not in _TEXT}
     texts = {n: [str(w) for w in v] for n, v in values.items() if n in _TEXT}
     return LibrsfRecords(kind, lines, numbers, texts)

@@ -83,7 +83,8 @@ class Odometry:
     def covers(self, times: Sequence[float] | FloatArray) -> NDArray[np.bool_]:
         """Whether each time lies within :attr:`span`."""
         tau = np.asarray(times, dtype=np.float64)
-        return (tau >= self.t[0]) & (tau <= self.t[-1])
+        inside: NDArray[np.bool_] = (tau >= self.t[0]) & (tau <= self.t[-1])
+        return inside
 
     def _along(self, tau: FloatArray, snap: int) -> FloatArray:
         """Distance travelled from ``t[0]`` to ``tau``: linear inside a step, or whole steps.
@@ -93,9 +94,11 @@ class Odometry:
         c = self._cumulative
         if snap == 0:
             return np.asarray(np.interp(tau, self.t, c), dtype=np.float64)
-        side = "right" if snap < 0 else "left"
-        k = np.searchsorted(self.t, tau, side=side)
-        k = np.clip(k - 1 if snap < 0 else k, 0, len(self) - 1)
+        if snap < 0:
+            k = np.searchsorted(self.t, tau, side="right") - 1
+        else:
+            k = np.searchsorted(self.t, tau, side="left")
+        k = np.clip(k, 0, len(self) - 1)
         return np.asarray(c[k], dtype=np.float64)
 
     def travelled_between(
@@ -143,13 +146,13 @@ def _checked(
     if bad.size:
         k = int(bad[0]) + 1
         raise DataError(
-            f"{path}, line {lines[k]}: t = {t[k]!r} does not increase "
-            f"(the previous row has t = {t[k - 1]!r})"
+            f"{path}, line {lines[k]}: t = {float(t[k])!r} does not increase "
+            f"(the previous row has t = {float(t[k - 1])!r})"
         )
     negative = np.flatnonzero(distance < 0)
     if negative.size:
         k = int(negative[0])
-        raise DataError(f"{path}, line {lines[k]}: distance {distance[k]!r} is negative")
+        raise DataError(f"{path}, line {lines[k]}: distance {float(distance[k])!r} is negative")
     return Odometry(t, distance, turn, str(path))
 
 

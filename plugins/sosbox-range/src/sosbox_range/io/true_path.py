@@ -56,7 +56,8 @@ class TruePath:
     def covers(self, times: Sequence[float] | FloatArray) -> NDArray[np.bool_]:
         """Whether each time lies within :attr:`span`."""
         tau = np.asarray(times, dtype=np.float64)
-        return (tau >= self.t[0]) & (tau <= self.t[-1])
+        inside: NDArray[np.bool_] = (tau >= self.t[0]) & (tau <= self.t[-1])
+        return inside
 
     def at(self, times: Sequence[float] | FloatArray) -> FloatArray:
         """``(k, 2)`` positions at ``times``, linear between points, NaN outside :attr:`span`."""
@@ -75,8 +76,8 @@ def _checked(
     if bad.size:
         k = int(bad[0]) + 1
         raise DataError(
-            f"{path}, line {lines[k]}: t = {t[k]!r} does not increase "
-            f"(the previous point has t = {t[k - 1]!r})"
+            f"{path}, line {lines[k]}: t = {float(t[k])!r} does not increase "
+            f"(the previous point has t = {float(t[k - 1])!r})"
         )
     return TruePath(t, xy, heading, str(path))
 
@@ -100,7 +101,9 @@ def _read_librsf(path: Path) -> TruePath:
     xy = np.column_stack([points.numbers["x"], points.numbers["y"]])
     heading = None
     if len(angles):
-        by_time = dict(zip(angles.numbers["t"].tolist(), angles.numbers["angle"].tolist()))
+        by_time = dict(
+            zip(angles.numbers["t"].tolist(), angles.numbers["angle"].tolist(), strict=True)
+        )
         missing = [k for k, tk in enumerate(t.tolist()) if tk not in by_time]
         if missing or len(by_time) != len(angles) or len(angles) != len(points):
             where = points.lines[missing[0]] if missing else angles.lines[0]
