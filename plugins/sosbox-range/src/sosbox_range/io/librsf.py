@@ -182,9 +182,3 @@ def _records(
     texts = {n: [str(w) for w in v] for n, v in values.items() if n in _TEXT}
     return LibrsfRecords(kind, lines, numbers, texts)
 
-
-def first_decrease(t: FloatArray, strict: bool) -> int | None:
-    """The index of the first time not after (``strict``) or before the previous one, or None."""
-    steps = np.diff(t)
-    bad = np.flatnonzero(steps <= 0 if strict else steps < 0)
-    return int(bad[0]) + 1 if bad.size else None

@@ -15,14 +15,17 @@ unknown start, before the log's span) and never enters :meth:`Odometry.travelled
   robot's frame.  The line at ``t[k]`` describes the motion from the
   previous odom2 line's time ``t[k-1]`` to ``t[k]``: its distance is
   ``|(vx, vy)| * (t[k] - t[k-1])``, its heading change ``turn_rate * dt``.
-  Evidence (M3500's ground truth, poses at t = 0, 1, ..., 3499): the turn
-  rate at ``k`` matches the true heading change from ``k-1`` to ``k``, and
-  ``(vx, vy)`` matches the true step ``p[k] - p[k-1]`` rotated into the
-  frame of pose ``k-1`` (not of pose ``k``), for every line (see
-  benchmarks/odometry_bound_facts.py).  The first odom2 line's step starts at
-  the file's earliest time stamp (of its range2, odom2, point2 and angle
-  lines; M3500: the ranges at t = 0), added as a row of distance 0; without
-  an earlier time the first line only opens the log (distance 0).
+  Evidence (M3500's ground truth, poses at t = 0, 1, ..., 3499; measured by
+  benchmarks/odometry_bound_facts.py): the turn rate at ``k`` is within
+  0.3 rad of the true heading change from ``k-1`` to ``k`` on all 3498 lines
+  compared (median error 0.015 rad), but of the change from ``k`` to ``k+1``
+  on only 53 %; and ``(vx, vy)`` is within 0.3 m/s of the true step
+  ``p[k] - p[k-1]`` in the frame of pose ``k-1`` on all lines, in the frame
+  of pose ``k`` on only 76 % (the libRSF/g2o step: move in the old frame,
+  then turn).  The first odom2 line's step starts at the file's earliest
+  time stamp (of its range2, odom2, point2 and angle lines; M3500: the
+  ranges at t = 0), added as a row of distance 0; without an earlier time
+  the first line only opens the log (distance 0).
 """
 
 from __future__ import annotations
