@@ -181,4 +181,3 @@ def _records(
     numbers = {n: np.asarray(v, dtype=np.float64) for n, v in values.items() if n not in _TEXT}
     texts = {n: [str(w) for w in v] for n, v in values.items() if n in _TEXT}
     return LibrsfRecords(kind, lines, numbers, texts)
-
