@@ -73,6 +73,10 @@ def stated_default(action: argparse.Action) -> str:
     return str(found[-1]).strip()
 
 
+#: Flags named like a search flag that mean something of their own command.
+_OWN_FLAGS = {("sosbox locate", "--outliers"), ("sosbox locate", "--min-size")}  # per epoch
+
+
 def _default_with_a_band(action: argparse.Action) -> str:
     """The stated default, or for ``sosbox map``'s data-chosen ones (``default: auto; X with a
     given --error-bound``) the ``X`` of a run whose band is given: the Settings default."""
@@ -132,7 +136,7 @@ def test_stated_defaults_of_settings_flags_are_the_settings_defaults(command: st
     flag_field = {flag: field for field, flag in FLAG_FOR.items()}
     for action in COMMANDS[command]._actions:
         for flag in action.option_strings:
-            if flag in flag_field:
+            if flag in flag_field and (command, flag) not in _OWN_FLAGS:
                 value = getattr(defaults, flag_field[flag])
                 assert same(_default_with_a_band(action), value), flag
 

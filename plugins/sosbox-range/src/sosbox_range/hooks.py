@@ -28,7 +28,7 @@ def sosbox_constraint_families() -> list[ConstraintFamilySpec]:
 @hookimpl
 def sosbox_cli_commands() -> list[CliCommand]:
     """The ``sosbox map`` and ``sosbox calibrate`` subcommands."""
-    from sosbox_range.cli import calibrate_command
+    from sosbox_range.cli import calibrate_command, locate_command
     from sosbox_range.cli.map_command import command
 
-    return [command(), calibrate_command.command()]
+    return [command(), calibrate_command.command(), locate_command.command()]

@@ -474,6 +474,7 @@ class Dataset:
     ranges: Path
     beacons: Path
     trajectory: Path
+    odometry: Path | None = None
 
 
 def bundled_dataset(name: str = "plaza1") -> Dataset:
@@ -481,7 +482,8 @@ def bundled_dataset(name: str = "plaza1") -> Dataset:
     root = Path(str(resources.files("sosbox_range") / "data" / name))
     if not (root / "ranges.csv").is_file():
         raise DataError(f"no bundled data set {name!r}; available: plaza1")
-    return Dataset(name, root / "ranges.csv", root / "beacons.csv", root / "trajectory.csv")
+    files = ("ranges.csv", "beacons.csv", "trajectory.csv", "odometry.csv")
+    return Dataset(name, *(root / f for f in files))
 
 
 def plaza1() -> Dataset:

@@ -45,9 +45,15 @@ def has_witness(model: RangeModel) -> bool:
 
 
 def counts_at(
-    points: FloatArray, positions: FloatArray, ranges: FloatArray, model: RangeModel
+    points: FloatArray,
+    positions: FloatArray,
+    ranges: FloatArray,
+    model: RangeModel,
+    bands: FloatArray | None = None,
 ) -> PointCounts:
     """The fewest ranges violated at each of the ``(M, dim)`` ``points`` under ``model``.
+
+    ``bands``: a band per range instead of the model's ``e``.
 
     Raises
     ------
@@ -59,20 +65,21 @@ def counts_at(
     pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
     pos = np.asarray(positions, dtype=np.float64)
     r = np.asarray(ranges, dtype=np.float64)
+    e: FloatArray | float = model.error_bound if bands is None else np.asarray(bands, np.float64)
     counts = np.empty(pts.shape[0], dtype=np.int64)
     scales = np.full(pts.shape[0], np.nan)
     for start in range(0, pts.shape[0], CHUNK):
         chunk = slice(start, start + CHUNK)
         d = np.linalg.norm(pts[chunk, None, :] - pos[None, :, :], axis=2)
         if isinstance(model, ScaledRange):
-            counts[chunk], scales[chunk] = _sweep(d, r, model.error_bound, model.scale_interval)
+            counts[chunk], scales[chunk] = _sweep(d, r, e, model.scale_interval)
         else:
-            counts[chunk] = np.sum(np.abs(r[None, :] - d) > model.error_bound, axis=1)
+            counts[chunk] = np.sum(np.abs(r[None, :] - d) > e, axis=1)
     return PointCounts(counts, scales)
 
 
 def _sweep(
-    d: FloatArray, r: FloatArray, e: float, scale: tuple[float, float]
+    d: FloatArray, r: FloatArray, e: FloatArray | float, scale: tuple[float, float]
 ) -> tuple[NDArray[np.int64], FloatArray]:
     """Per row of ``d``: ``N`` minus the deepest overlap of the scale intervals, and where.
 

@@ -215,11 +215,15 @@ class _ErrorBand(RangeModel):
         return self.bound
 
     def _columns(
-        self, positions: FloatArray, ranges: FloatArray
+        self, positions: FloatArray, ranges: FloatArray, bands: FloatArray | None = None
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """The robot positions, the ranges and the bound per range, as float arrays."""
+        """The robot positions, the ranges and the bound per range (``bands``, else the
+        model's), as float arrays."""
         r = np.asarray(ranges, dtype=np.float64)
-        return np.asarray(positions, dtype=np.float64), r, np.full_like(r, self.bound)
+        e = np.full_like(r, self.bound) if bands is None else np.asarray(bands, dtype=np.float64)
+        if e.shape != r.shape or not np.all(e >= 0):
+            raise ValueError("bands must hold one number >= 0 per range")
+        return np.asarray(positions, dtype=np.float64), r, e
 
 
 @dataclass(frozen=True)
@@ -248,10 +252,12 @@ class BoundedError(_ErrorBand):
             lambda d2, r, e, r_lo: [((r + e) ** 2 - d2, "ge"), (d2 - r_lo**2, "ge")],
         )
 
-    def parameters(self, positions: FloatArray, ranges: FloatArray) -> FloatArray:
+    def parameters(
+        self, positions: FloatArray, ranges: FloatArray, bands: FloatArray | None = None
+    ) -> FloatArray:
         """``(p_1, ..., p_n, r, e, r_lo)``, ``r - e`` rounded down so that the band
-        never excludes a distance the model allows."""
-        pos, r, e = self._columns(positions, ranges)
+        never excludes a distance the model allows; ``bands``: a band per range."""
+        pos, r, e = self._columns(positions, ranges, bands)
         return np.column_stack([pos, r, e, np.maximum(subtract_rounded_down(r, e), 0.0)])
 
 
@@ -318,16 +324,23 @@ class ScaledRange(_ErrorBand):
             extra_unknowns=(s,),
         )
 
-    def parameters(self, positions: FloatArray, ranges: FloatArray) -> FloatArray:
-        """``(p_1, ..., p_n, r, e, a, b)``: ``(a, b) = (r, e)`` where ``r s_min >= e``, else 0."""
-        pos, r, e = self._columns(positions, ranges)
-        valid = self.lower_valid(r)
+    def parameters(
+        self, positions: FloatArray, ranges: FloatArray, bands: FloatArray | None = None
+    ) -> FloatArray:
+        """``(p_1, ..., p_n, r, e, a, b)``: ``(a, b) = (r, e)`` where ``r s_min >= e``, else 0;
+        ``bands``: a band per range."""
+        pos, r, e = self._columns(positions, ranges, bands)
+        valid = self.lower_valid(r) if bands is None else self.lower_valid_for(r, e)
         return np.column_stack([pos, r, e, np.where(valid, r, 0.0), np.where(valid, e, 0.0)])
 
     def lower_valid(self, ranges: FloatArray) -> NDArray[np.bool_]:
         """Where ``r s_min - e >= 0`` holds exactly (``fl(r s_min)`` one ulp down is ``<=`` it)."""
+        return self.lower_valid_for(ranges, self.bound)
+
+    def lower_valid_for(self, ranges: FloatArray, bands: FloatArray | float) -> NDArray[np.bool_]:
+        """:meth:`lower_valid` with a band per range."""
         product = np.asarray(ranges, dtype=np.float64) * self.scale_interval[0]
-        return np.asarray(np.nextafter(product, -np.inf) >= self.bound)
+        return np.asarray(np.nextafter(product, -np.inf) >= bands)
 
     def reach(self, ranges: FloatArray) -> FloatArray:
         """``s_max r + e``, rounded up: ``|x - p| <= s r + e <= s_max r + e``."""

@@ -1,0 +1,265 @@
+"""``sosbox locate``: a certified box per epoch for a robot ranging to known beacons."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from sosbox.plugin_api import CliCommand
+    from sosbox_range.localization.motion import MotionBound
+
+__all__ = ["command"]
+
+HELP = "locate a robot against known beacons from its ranges and a motion bound"
+
+EXAMPLES = """\
+examples:
+  D=plugins/sosbox-range/src/sosbox_range/data/plaza1   # the bundled data, in a checkout
+  # surveyed beacons, odometry distances as the motion bound, the known range scale
+  sosbox locate $D/ranges.csv --beacons $D/beacons.csv --odometry $D/odometry.csv \\
+      --scale 0.934 --error-bound 1 -o out/locate.json --truth $D/trajectory.csv
+  # the beacons as boxes of a sosbox map result, a speed bound
+  sosbox locate $D/ranges.csv --beacons out/plaza1.json --speed 2 --scale 0.934 \\
+      --error-bound 1 -o out/locate-mapped.json
+
+Exit status: 0 every epoch has a box; 1 some epoch has none (results still written);
+2 bad input.
+"""
+
+#: Defaults of the options (stated in the help).
+WINDOW = 3.0
+MIN_SIZE = 0.1
+ODOMETRY_PER_METRE = 0.1
+ODOMETRY_FLOOR = 0.2
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    from sosbox.plugin_api import float_flag
+
+    p.epilog = EXAMPLES
+    p.formatter_class = argparse.RawDescriptionHelpFormatter
+    p.add_argument(
+        "ranges",
+        metavar="RANGES",
+        help="range log: CSV t,beacon_id,range, libRSF "
+        "text (range2 lines) or GTSAM's Plaza *_TD.txt",
+    )
+    p.add_argument(
+        "--input-format",
+        choices=("csv", "librsf", "gtsam"),
+        help="the format of RANGES and --odometry (default: detected from the content)",
+    )
+    p.add_argument(
+        "--beacons",
+        metavar="B",
+        help="surveyed beacons (CSV beacon_id,x,y) or a "
+        "`sosbox map` JSON result, whose boxes are used (default: the module "
+        "positions of a libRSF log)",
+    )
+    motion = p.add_mutually_exclusive_group(required=True)
+    motion.add_argument(
+        "--odometry",
+        metavar="O",
+        help="odometry (CSV t,distance,delta_heading; "
+        "libRSF odom2; GTSAM *_DR.txt): its distances bound the motion, no heading used "
+        "(default: none; --odometry or --speed is needed)",
+    )
+    motion.add_argument(
+        "--speed",
+        type=float_flag,
+        metavar="V",
+        help="the robot is never faster than V m/s (default: none)",
+    )
+    p.add_argument(
+        "--odometry-error",
+        type=float_flag,
+        nargs=2,
+        metavar=("A", "B"),
+        help="the odometry distance L may be short by A x L + B metres "
+        f"(default: {ODOMETRY_PER_METRE:g} {ODOMETRY_FLOOR:g})",
+    )
+    p.add_argument(
+        "--error-bound",
+        type=float_flag,
+        required=True,
+        metavar="E",
+        help="every range (times s) is within +-E metres of the true distance, "
+        "outliers aside (required)",
+    )
+    scale = p.add_mutually_exclusive_group()
+    scale.add_argument(
+        "--scale", type=float_flag, metavar="S", help="a known range scale (default: none, s = 1)"
+    )
+    scale.add_argument(
+        "--scale-interval",
+        type=float_flag,
+        nargs=2,
+        metavar=("LO", "HI"),
+        help="s is unknown in [LO, HI] (folded into the band; default: none)",
+    )
+    scale.add_argument(
+        "--calibration",
+        metavar="CAL.json",
+        help="s in the interval of a `sosbox calibrate` file (default: none)",
+    )
+    p.add_argument(
+        "--outliers",
+        default="auto",
+        metavar="FRACTION|auto[:K]",
+        help="outliers tolerated per epoch (default: auto, K = 1)",
+    )
+    p.add_argument(
+        "--window",
+        type=float_flag,
+        default=WINDOW,
+        metavar="W",
+        help=f"an epoch uses the ranges within +-W s (default: {WINDOW:g})",
+    )
+    p.add_argument(
+        "--every",
+        type=float_flag,
+        metavar="DT",
+        help="an epoch every DT s (default: at every range time)",
+    )
+    p.add_argument(
+        "--min-size",
+        type=float_flag,
+        default=MIN_SIZE,
+        metavar="S",
+        help=f"leaf area in m^2 (default: {MIN_SIZE:g})",
+    )
+    p.add_argument(
+        "--no-smooth", action="store_true", help="no tube contraction (default: contract)"
+    )
+    p.add_argument("-o", "--output", required=True, metavar="OUT.json", help="the result")
+    p.add_argument(
+        "--truth",
+        metavar="TRAJ",
+        help="true path (CSV t,x,y[,heading] or libRSF "
+        "point2 lines), to evaluate only (default: none)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no summary (default: off)")
+
+
+def _motion(args: argparse.Namespace) -> MotionBound:
+    from sosbox_range.io.odometry import read_odometry
+    from sosbox_range.localization.motion import OdometryBound, SpeedBound
+
+    if args.speed is not None:
+        return SpeedBound(args.speed)
+    per_metre, floor = args.odometry_error or (ODOMETRY_PER_METRE, ODOMETRY_FLOOR)
+    return OdometryBound(read_odometry(args.odometry, args.input_format), per_metre, floor)
+
+
+def _scale(args: argparse.Namespace) -> tuple[float, float] | None:
+    from sosbox.plugin_api import ConfigError
+    from sosbox_range.mapping.calibration_file import load_calibration
+
+    if args.scale is not None:
+        if not args.scale > 0:
+            raise ConfigError(f"--scale must be > 0, got {args.scale:g}")
+        return (args.scale, args.scale)
+    if args.scale_interval is not None:
+        lo, hi = args.scale_interval
+        if not 0 < lo <= hi:
+            raise ConfigError(f"--scale-interval needs 0 < LO <= HI, got {lo:g} {hi:g}")
+        return (lo, hi)
+    if args.calibration is not None:
+        return load_calibration(args.calibration, 2)
+    return None
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``sosbox locate``; returns the exit status (errors raise SosboxError)."""
+    import numpy as np
+
+    from sosbox.plugin_api import ConfigError, Settings, json_bytes, write_atomically
+    from sosbox_range.cli.map_config import parse_outliers
+    from sosbox_range.io.range_log import read_range_log
+    from sosbox_range.io.true_path import read_true_path
+    from sosbox_range.localization.anchors import anchors_from_file, anchors_from_points
+    from sosbox_range.localization.epochs import epochs_of
+    from sosbox_range.localization.evaluation import evaluate
+    from sosbox_range.localization.locate import LocateOptions, locate
+    from sosbox_range.models.range_models import BoundedError
+    from sosbox_range.output.locate_document import locate_document
+
+    log = read_range_log(args.ranges, args.input_format)
+    left_out: list[str] = []
+    if args.beacons is not None:
+        anchors, left_out = anchors_from_file(args.beacons)
+    elif log.beacon_positions:
+        anchors = anchors_from_points(log.beacon_positions)
+    else:
+        raise ConfigError("sosbox locate needs --beacons (the log gives no beacon positions)")
+    if any(len(a.centre) != 2 for a in anchors.values()):
+        raise ConfigError("--beacons: sosbox locate is 2D (beacon_id,x,y)")
+    motion = _motion(args)
+    truth = read_true_path(args.truth) if args.truth else None
+    if args.error_bound <= 0:
+        raise ConfigError(f"--error-bound must be > 0, got {args.error_bound:g}")
+    fraction, k = parse_outliers(args.outliers)
+    settings = Settings(min_size=args.min_size, outlier_fraction=fraction or 0.0)
+    scale = _scale(args)
+    options = LocateOptions(
+        BoundedError(args.error_bound),
+        settings,
+        args.window,
+        args.every,
+        k,
+        not args.no_smooth,
+        scale,
+    )
+    result = locate(log.t, log.beacon_ids, log.ranges, anchors, motion, options)
+    inputs: dict[str, Any] = {
+        "ranges": args.ranges,
+        "beacons": args.beacons,
+        "beacons_left_out": left_out,
+        "truth": args.truth,
+    }
+    scores = summary = None
+    if truth is not None:
+        at = np.array([e.t for e in result.epochs])
+        epochs = epochs_of(
+            log.t, log.beacon_ids, log.ranges, anchors, motion, args.window, at, scale
+        )
+        scores, summary = evaluate(epochs, result.epochs, truth.at(at), options.model)
+    doc = locate_document(result, 2, inputs, scores, summary)
+    write_atomically(args.output, json_bytes(doc, "-o"))
+    if not args.quiet:
+        _summary(result, summary)
+    return 0 if all(e.lo is not None for e in result.epochs) else 1
+
+
+def _summary(result: Any, evaluation: dict[str, Any] | None) -> None:
+    from collections import Counter
+
+    import numpy as np
+
+    areas = [e.area for e in result.epochs if e.area is not None]
+    statuses = ", ".join(
+        f"{n} {s}" for s, n in sorted(Counter(e.status for e in result.epochs).items())
+    )
+    print(f"{len(result.epochs)} epochs: {statuses}")
+    if areas:
+        print(f"box area: median {np.median(areas):.3g} m^2, max {max(areas):.3g} m^2")
+    t = result.timing
+    print(f"CPU {t['total']:.1f} s ({1000 * t['per_epoch']:.1f} ms per epoch)")
+    if evaluation is not None:
+        share = evaluation["contained_fraction"]
+        print(
+            f"against the truth: {evaluation['contained']} of {evaluation['epochs']} epochs inside "
+            f"({100 * share:.2f} %), estimate ATE {evaluation['ate']:.3f} m"
+            if share is not None
+            else "against the truth: no epoch inside the true path's span"
+        )
+    print("guarantee: " + result.assumptions["motion"], file=sys.stdout)
+
+
+def command() -> CliCommand:
+    """The record registered through the ``sosbox_cli_commands`` hook."""
+    from sosbox.plugin_api import CliCommand
+
+    return CliCommand("locate", HELP, configure, run)

@@ -1,0 +1,1 @@
+"""Robot localization against known beacons: epochs, motion bounds, epoch searches, the tube."""

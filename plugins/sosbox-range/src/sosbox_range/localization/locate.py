@@ -1,0 +1,167 @@
+"""``locate``: a certified box per epoch for a robot ranging to known beacons, then the tube.
+
+Each epoch's box (:func:`~sosbox_range.localization.epoch_search.search_epoch`)
+holds every position that violates at most the epoch's budget of its window's
+ranges, with the band ``E`` plus each range's motion and anchor slack; the
+tube contraction (:func:`~sosbox_range.localization.tube.contract_tube`)
+then intersects neighbouring boxes.  The guarantee: if at an epoch the true
+position violates at most the budget (with the stated band, scale interval
+and motion bound), the true position is in that epoch's box; the contraction
+keeps it there as long as the neighbours' assumptions hold too.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sosbox.plugin_api import Settings
+from sosbox_range.localization.epoch_search import EpochBox, search_epoch
+from sosbox_range.localization.epochs import Anchor, Epoch, epoch_times, epochs_of
+from sosbox_range.localization.estimate import estimate_in_box
+from sosbox_range.localization.motion import MotionBound
+from sosbox_range.localization.tube import contract_tube
+from sosbox_range.models.range_models import BoundedError
+
+__all__ = ["EpochResult", "LocateOptions", "LocateResult", "locate"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class LocateOptions:
+    """The settings of a localization run.
+
+    ``model`` holds the band ``E``; ``window`` the half-width (s) of an
+    epoch's window; ``every`` the epoch step (None: every range time);
+    ``auto_k`` the K of the data-chosen budget (None:
+    ``settings.outlier_fraction``); ``smooth`` the tube contraction;
+    ``scale`` the interval of the range scale ``s`` (None: ``s = 1``; a
+    known scale ``S`` is ``(S, S)``), folded into each range's slack.
+    """
+
+    model: BoundedError = field(default_factory=lambda: BoundedError(0.5))
+    settings: Settings = field(default_factory=lambda: Settings(min_size=0.1))
+    window: float = 3.0
+    every: float | None = None
+    auto_k: float | None = 1.0
+    smooth: bool = True
+    scale: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True)
+class EpochResult:
+    """One epoch: its contracted box, the box of its own search, an estimate, its status."""
+
+    t: float
+    lo: tuple[float, ...] | None
+    hi: tuple[float, ...] | None
+    estimate: tuple[float, ...] | None
+    status: str
+    own: EpochBox
+
+    @property
+    def area(self) -> float | None:
+        if self.lo is None or self.hi is None:
+            return None
+        return float(np.prod(np.subtract(self.hi, self.lo)))
+
+    def contains(self, point: Sequence[float] | FloatArray) -> bool:
+        if self.lo is None or self.hi is None:
+            return False
+        p = np.asarray(point, dtype=np.float64)
+        return bool(np.all((np.asarray(self.lo) <= p) & (p <= np.asarray(self.hi))))
+
+
+@dataclass(frozen=True)
+class LocateResult:
+    """Every epoch's result, the assumptions they rest on and the CPU time."""
+
+    epochs: list[EpochResult]
+    assumptions: dict[str, Any]
+    timing: dict[str, float]
+    sweeps: int
+
+
+def locate(
+    times: FloatArray,
+    beacon_ids: Sequence[str],
+    ranges: FloatArray,
+    anchors: Mapping[str, Anchor],
+    motion: MotionBound,
+    options: LocateOptions | None = None,
+) -> LocateResult:
+    """Locate the robot at every epoch of the ranges ``(times, beacon_ids, ranges)``."""
+    opts = options or LocateOptions()
+    started = time.process_time()
+    at = epoch_times(np.asarray(times, dtype=np.float64), opts.every)
+    epochs = epochs_of(times, beacon_ids, ranges, anchors, motion, opts.window, at, opts.scale)
+    own = [search_epoch(e, opts.model, opts.settings, opts.auto_k) for e in epochs]
+    searched = time.process_time() - started
+    dim = len(next(iter(anchors.values())).centre)
+    lo = np.array([b.lo if b.lo is not None else (np.nan,) * dim for b in own], dtype=np.float64)
+    hi = np.array([b.hi if b.hi is not None else (np.nan,) * dim for b in own], dtype=np.float64)
+    contradicted = np.zeros(len(own), dtype=bool)
+    sweeps = 0
+    if opts.smooth and len(own) > 1:
+        lo, hi, contradicted, sweeps = contract_tube(at, lo, hi, motion)
+    results = [
+        _result(epoch, box, lo[k], hi[k], bool(contradicted[k]), opts.model)
+        for k, (epoch, box) in enumerate(zip(epochs, own, strict=True))
+    ]
+    results = _interpolated_estimates(results)
+    total = time.process_time() - started
+    assumptions = {
+        "error_bound": opts.model.error_bound,
+        "scale_interval": None if opts.scale is None else list(opts.scale),
+        "motion": motion.describe(),
+        "window": opts.window,
+        "outliers": {"auto": opts.auto_k}
+        if opts.auto_k is not None
+        else opts.settings.outlier_fraction,
+    }
+    n = max(len(own), 1)
+    timing = {"search": searched, "total": total, "per_epoch": total / n}
+    return LocateResult(results, assumptions, timing, sweeps)
+
+
+def _interpolated_estimates(results: list[EpochResult]) -> list[EpochResult]:
+    """The estimate of an epoch whose box came from its neighbours only: the estimates of the
+    epochs with ranges, interpolated linearly in time, clipped into its box."""
+    fitted = [r for r in results if r.status != "from_neighbours" and r.estimate is not None]
+    if not fitted:
+        return results
+    t = np.array([r.t for r in fitted])
+    points = np.array([r.estimate for r in fitted], dtype=np.float64)
+    out = []
+    for r in results:
+        if r.status == "from_neighbours" and r.lo is not None and r.hi is not None:
+            guess = np.array([np.interp(r.t, t, points[:, a]) for a in range(points.shape[1])])
+            point = tuple(float(v) for v in np.clip(guess, r.lo, r.hi))
+            r = EpochResult(r.t, r.lo, r.hi, point, r.status, r.own)
+        out.append(r)
+    return out
+
+
+def _result(
+    epoch: Epoch,
+    box: EpochBox,
+    lo: FloatArray,
+    hi: FloatArray,
+    contradicted: bool,
+    model: BoundedError,
+) -> EpochResult:
+    if np.isnan(lo).any():
+        return EpochResult(epoch.t, None, None, None, box.status, box)
+    clo, chi = tuple(float(v) for v in lo), tuple(float(v) for v in hi)
+    if box.lo is None:  # a box from the neighbours only: its centre
+        centre = tuple(float(v) for v in (np.asarray(lo) + np.asarray(hi)) / 2)
+        return EpochResult(epoch.t, clo, chi, centre, "from_neighbours", box)
+    point = estimate_in_box(epoch, model, np.asarray(clo), np.asarray(chi), box.witness)
+    status = "contradicted" if contradicted else box.status
+    return EpochResult(epoch.t, clo, chi, point, status, box)
