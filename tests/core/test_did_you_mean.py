@@ -89,7 +89,7 @@ def test_command_line_typos_get_a_suggestion_in_one_line(
 @pytest.mark.parametrize(
     ("argv", "expected"),
     [
-        (["frobnicate"], "argument COMMAND: invalid choice: 'frobnicate' (choose from 'plugins', "),
+        (["xyzzy"], "argument COMMAND: invalid choice: 'xyzzy' (choose from 'plugins', "),
         (["plugins", "--frobnicate"], "unrecognized arguments: --frobnicate"),
         (["search", "x", "p.csv", "--box", "0", "1", "--qqq"], "unrecognized arguments: --qqq"),
     ],

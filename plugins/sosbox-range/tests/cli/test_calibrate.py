@@ -241,7 +241,7 @@ def test_load_calibration_missing_file(tmp_path: Path) -> None:
 
 
 def test_command_is_registered() -> None:
-    assert [c.name for c in sosbox_cli_commands()] == ["map", "calibrate"]
+    assert [c.name for c in sosbox_cli_commands()] == ["map", "calibrate", "locate"]
     assert command().name == "calibrate"
 
 
