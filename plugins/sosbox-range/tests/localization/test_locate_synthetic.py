@@ -49,7 +49,10 @@ def test_noise_free_every_epoch_holds_the_truth(seed: int) -> None:
         assert e.estimate is not None
         assert np.linalg.norm(np.subtract(e.estimate, x)) <= 1.0  # exact ranges: a close fit
     areas = [e.area or np.inf for e in result.epochs]
-    errors = [np.linalg.norm(np.subtract(e.estimate, x)) for e, x in zip(result.epochs, truth)]
+    errors = [
+        np.linalg.norm(np.subtract(e.estimate, x))
+        for e, x in zip(result.epochs, truth, strict=True)
+    ]
     assert np.median(areas) <= 6.0 and max(areas) <= 40.0
     assert np.sqrt(np.mean(np.square(errors))) <= 0.4
     assert result.assumptions["error_bound"] == E and result.assumptions["window"] == WINDOW
