@@ -111,3 +111,18 @@ def test_the_motion_bound_is_one_of_odometry_or_speed(
     err = capsys.readouterr().err
     assert "--odometry" in err and "--speed" in err and "error:" in err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("window", ["-1", "nan", "inf"])
+def test_a_negative_or_non_finite_window_is_a_bad_input(
+    window: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Fails today: ``--window -1`` runs with every epoch ``too_few`` (status 1, JSON written);
+    ``nan``/``inf`` run the whole localization, then refuse to write with a message about an
+    overflow of the coordinates (status 2).  Expected: refused up front, naming --window."""
+    out = tmp_path / "loc.json"
+    argv = ["locate", str(INPUT), "--speed", "1.5", "--error-bound", "1", "--every", "50"]
+    assert main([*argv, "--window", window, "-o", str(out)]) == 2
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("sosbox: error: --window"), lines
+    assert not out.exists()
