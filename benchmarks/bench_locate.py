@@ -18,7 +18,9 @@ is ``timing.per_epoch``, the process time of the localization itself).
   beacons of the range lines, the odometry of the same file, ``--error-bound 1``.
 
 ``--quick`` puts an epoch every 10th range time (``--every``: ten times the
-median step between range times), else every range time.  ``--sweep`` also
+median step between range times), else every range time.  On Plaza1 that
+grid also lands in the gaps between ranges (epochs boxed by their neighbours
+only), which inflates the ATE: take the ATE from a full run.  ``--sweep`` also
 runs M3500 heavy-tailed with ``--window`` 2, 3, 5 and ``--error-bound`` 0.5,
 1, 2 (figures only).
 """
@@ -253,8 +255,9 @@ def sweep_row(case: Case, doc: dict[str, Any] | str) -> str:
     if isinstance(doc, str):
         return f"{case.name:<28} FAILED TO RUN: {doc}"
     ev = doc["evaluation"]
+    met = ev["missed_with_assumptions_met"]
     return (
-        f"{case.name:<28}{100 * ev['contained_fraction']:>8.2f}{ev['missed_with_assumptions_met']:>6}"
+        f"{case.name:<28}{100 * ev['contained_fraction']:>8.2f}{met:>6}"
         f"{violated(doc):>6.0f}{ev['ate']:>8.3f}{ev['median_area']:>9.2f}{ms_per_epoch(doc):>8.1f}"
     )
 
@@ -293,6 +296,11 @@ def main() -> None:
     mode = "quick: an epoch every 10th range time" if args.quick else "full: every range time"
     print(f"sosbox locate benchmark ({mode})")
     print(note)
+    if args.quick:
+        print(
+            "quick: the --every grid puts Plaza1 epochs inside the ranges' gaps (boxes from the "
+            "neighbours only, estimates interpolated), so its ATE is far above a full run's"
+        )
     print()
     for case, doc in zip(cases, docs, strict=True):
         print("\n".join(rows(case, doc)))
