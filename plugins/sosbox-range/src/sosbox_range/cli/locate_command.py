@@ -186,6 +186,11 @@ def run(args: argparse.Namespace) -> int:
     from sosbox_range.models.range_models import BoundedError
     from sosbox_range.output.locate_document import locate_document
 
+    for flag, value in (("--window", args.window), ("--every", args.every)):
+        if value is not None and not (np.isfinite(value) and value >= 0):
+            raise ConfigError(f"{flag} must be a finite number >= 0, got {value:g}")
+    if args.every is not None and args.every == 0:
+        raise ConfigError("--every must be > 0, got 0")
     log = read_range_log(args.ranges, args.input_format)
     left_out: list[str] = []
     if args.beacons is not None:

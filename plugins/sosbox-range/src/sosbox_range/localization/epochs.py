@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from sosbox.plugin_api import DataError
 from sosbox_range.localization.motion import MotionBound
 
-__all__ = ["Anchor", "Epoch", "epoch_times", "epochs_of"]
+__all__ = ["Anchor", "Epoch", "anchored_ranges", "epoch_times", "epochs_of"]
 
 FloatArray = NDArray[np.float64]
 
@@ -79,6 +79,29 @@ def _folded(
     return scaled, np.nextafter(radii + ranges * half + margin, np.inf)
 
 
+def anchored_ranges(
+    times: FloatArray,
+    beacon_ids: Sequence[str],
+    ranges: FloatArray,
+    anchors: Mapping[str, Anchor],
+    scale: tuple[float, float] | None = None,
+) -> tuple[FloatArray, list[str], FloatArray, FloatArray, FloatArray]:
+    """The ranges to known anchors in time order: ``(t, ids, c r, centres, slack h + w r)``."""
+    t = np.asarray(times, dtype=np.float64)
+    r = np.asarray(ranges, dtype=np.float64)
+    known = np.array([b in anchors for b in beacon_ids], dtype=bool)
+    t, r = t[known], r[known]
+    ids = [b for b, k in zip(beacon_ids, known, strict=True) if k]
+    if not ids:
+        raise DataError("no range is to a beacon of --beacons: nothing to locate against")
+    centres = np.array([anchors[b].centre for b in ids], dtype=np.float64)
+    radii = np.array([anchors[b].radius for b in ids], dtype=np.float64)
+    order = np.argsort(t, kind="stable")
+    t, r, centres, radii = t[order], r[order], centres[order], radii[order]
+    r, radii = _folded(r, radii, scale)
+    return t, [ids[k] for k in order], r, centres, radii
+
+
 def epochs_of(
     times: FloatArray,
     beacon_ids: Sequence[str],
@@ -97,19 +120,7 @@ def epochs_of(
     them); a range whose slack is infinite (outside the motion bound's span)
     is left out too, since it constrains nothing.
     """
-    t = np.asarray(times, dtype=np.float64)
-    r = np.asarray(ranges, dtype=np.float64)
-    known = np.array([b in anchors for b in beacon_ids], dtype=bool)
-    t, r = t[known], r[known]
-    ids = [b for b, k in zip(beacon_ids, known, strict=True) if k]
-    if not ids:
-        raise DataError("no range is to a beacon of --beacons: nothing to locate against")
-    centres = np.array([anchors[b].centre for b in ids], dtype=np.float64)
-    radii = np.array([anchors[b].radius for b in ids], dtype=np.float64)
-    order = np.argsort(t, kind="stable")
-    t, r, centres, radii = t[order], r[order], centres[order], radii[order]
-    r, radii = _folded(r, radii, scale)
-    ids = [ids[k] for k in order]
+    t, ids, r, centres, radii = anchored_ranges(times, beacon_ids, ranges, anchors, scale)
     out = []
     for t0 in np.asarray(at, dtype=np.float64):
         lo, hi = np.searchsorted(t, [t0 - window, t0 + window], side="left")

@@ -22,9 +22,16 @@ from numpy.typing import NDArray
 
 from sosbox.plugin_api import Settings
 from sosbox_range.localization.epoch_search import EpochBox, search_epoch
-from sosbox_range.localization.epochs import Anchor, Epoch, epoch_times, epochs_of
+from sosbox_range.localization.epochs import (
+    Anchor,
+    Epoch,
+    anchored_ranges,
+    epoch_times,
+    epochs_of,
+)
 from sosbox_range.localization.estimate import estimate_in_box
-from sosbox_range.localization.motion import MotionBound
+from sosbox_range.localization.motion import MotionBound, OdometryBound
+from sosbox_range.localization.smoother import smooth_path
 from sosbox_range.localization.tube import contract_tube
 from sosbox_range.models.range_models import BoundedError
 
@@ -115,6 +122,9 @@ def locate(
         for k, (epoch, box) in enumerate(zip(epochs, own, strict=True))
     ]
     results = _interpolated_estimates(results)
+    if isinstance(motion, OdometryBound) and len(results) > 1:
+        data = anchored_ranges(times, beacon_ids, ranges, anchors, opts.scale)
+        results = _smoothed(results, data, motion, opts.model.error_bound)
     total = time.process_time() - started
     assumptions = {
         "error_bound": opts.model.error_bound,
@@ -128,6 +138,53 @@ def locate(
     n = max(len(own), 1)
     timing = {"search": searched, "total": total, "per_epoch": total / n}
     return LocateResult(results, assumptions, timing, sweeps)
+
+
+def _smoothed(
+    results: list[EpochResult],
+    data: tuple[FloatArray, list[str], FloatArray, FloatArray, FloatArray],
+    motion: OdometryBound,
+    error_bound: float,
+) -> list[EpochResult]:
+    """The estimates replaced by the smoothed path (:func:`smooth_path`), each inside its box."""
+    t_range, _, r, centres, slack = data
+    at = np.array([e.t for e in results])
+    dim = centres.shape[1]
+    lo = np.array([e.lo if e.lo is not None else (-np.inf,) * dim for e in results], dtype=float)
+    hi = np.array([e.hi if e.hi is not None else (np.inf,) * dim for e in results], dtype=float)
+    start = np.array(
+        [e.estimate if e.estimate is not None else (0.0,) * dim for e in results], dtype=float
+    )
+    nearest = np.clip(np.searchsorted(at, t_range), 1, at.size - 1)
+    nearest = np.where(
+        np.abs(at[nearest - 1] - t_range) <= np.abs(at[nearest] - t_range), nearest - 1, nearest
+    )
+    offset = np.array(
+        [
+            motion.radius(float(at[k]), np.array([tj]))[0]
+            for k, tj in zip(nearest, t_range, strict=True)
+        ]
+    )
+    usable = np.isfinite(offset)
+    sigma = error_bound / 2 + slack + offset
+    steps = motion.odometry.travelled_between(at[:-1], at[1:])
+    step_sigma = (motion.per_metre * steps + motion.floor) / 2
+    if not np.all(np.isfinite(steps)):
+        return results
+    path = smooth_path(
+        start,
+        lo,
+        hi,
+        (r[usable], centres[usable], nearest[usable].astype(np.int64), sigma[usable]),
+        steps,
+        step_sigma,
+    )
+    return [
+        EpochResult(e.t, e.lo, e.hi, tuple(float(v) for v in x), e.status, e.own)
+        if e.lo is not None
+        else e
+        for e, x in zip(results, path, strict=True)
+    ]
 
 
 def _interpolated_estimates(results: list[EpochResult]) -> list[EpochResult]:
