@@ -31,12 +31,11 @@ Exit status: 0 every epoch has a box; 1 some epoch has none (results still writt
 #: Defaults of the options (stated in the help).
 WINDOW = 3.0
 MIN_SIZE = 0.1
-ODOMETRY_PER_METRE = 0.1
-ODOMETRY_FLOOR = 0.2
 
 
 def configure(p: argparse.ArgumentParser) -> None:
     from sosbox.plugin_api import float_flag
+    from sosbox_range.localization.motion import ODOMETRY_FLOOR, ODOMETRY_PER_METRE
 
     p.epilog = EXAMPLES
     p.formatter_class = argparse.RawDescriptionHelpFormatter
@@ -144,13 +143,18 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def _motion(args: argparse.Namespace) -> MotionBound:
+    from sosbox.plugin_api import ConfigError
     from sosbox_range.io.odometry import read_odometry
     from sosbox_range.localization.motion import OdometryBound, SpeedBound
 
     if args.speed is not None:
+        if args.odometry_error is not None:
+            raise ConfigError("--odometry-error needs --odometry (not --speed)")
         return SpeedBound(args.speed)
-    per_metre, floor = args.odometry_error or (ODOMETRY_PER_METRE, ODOMETRY_FLOOR)
-    return OdometryBound(read_odometry(args.odometry, args.input_format), per_metre, floor)
+    odometry = read_odometry(args.odometry, args.input_format)
+    if args.odometry_error is None:
+        return OdometryBound(odometry)
+    return OdometryBound(odometry, *args.odometry_error)
 
 
 def _scale(args: argparse.Namespace) -> tuple[float, float] | None:

@@ -43,7 +43,6 @@ class EpochBox:
     t: float
     lo: tuple[float, ...] | None
     hi: tuple[float, ...] | None
-    scale: tuple[float, float] | None
     n_ranges: int
     tolerated: int
     c_hi: int | None
@@ -96,7 +95,7 @@ def search_epoch(
     dim = epoch.centres.shape[1] if len(epoch) else 2
     n = len(epoch)
     if n < dim + 1:
-        return EpochBox(epoch.t, None, None, None, n, 0, None, 0, "too_few", None, 0.0)
+        return EpochBox(epoch.t, None, None, n, 0, None, 0, "too_few", None, 0.0)
     bands = model.error_bound + epoch.slack
     reach = _reach(epoch.ranges, bands)
     most = n - (dim + 1)
@@ -115,17 +114,15 @@ def search_epoch(
     alive = result.leaf_kinds != LeafKind.DEAD_END
     cpu = time.process_time() - started
     if not np.any(alive):
-        return EpochBox(epoch.t, None, None, None, n, tolerated, c_hi, 0, "empty", witness, cpu)
+        return EpochBox(epoch.t, None, None, n, tolerated, c_hi, 0, "empty", witness, cpu)
     lo = result.leaves_lo[alive].min(axis=0)
     hi = result.leaves_hi[alive].max(axis=0)
-    scale = None
     unfinished = bool(np.any(result.leaf_kinds == LeafKind.UNFINISHED))
     status = "unfinished" if unfinished else ("ok" if len(result.clusters) <= 1 else "ambiguous")
     return EpochBox(
         epoch.t,
         tuple(float(v) for v in lo[:dim]),
         tuple(float(v) for v in hi[:dim]),
-        scale,
         n,
         tolerated,
         c_hi,

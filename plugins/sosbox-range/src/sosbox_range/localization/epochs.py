@@ -62,7 +62,8 @@ def epoch_times(times: FloatArray, every: float | None) -> FloatArray:
         return np.unique(t)
     if not np.isfinite(every) or every <= 0:
         raise DataError(f"--every must be a number > 0, got {every!r}")
-    return np.arange(t[0], t[-1] + every / 2, every)
+    grid = np.arange(t[0], t[-1] + every / 2, every)
+    return np.asarray(grid[grid <= t[-1]], dtype=np.float64)
 
 
 def _folded(
@@ -123,9 +124,9 @@ def epochs_of(
     t, ids, r, centres, radii = anchored_ranges(times, beacon_ids, ranges, anchors, scale)
     out = []
     for t0 in np.asarray(at, dtype=np.float64):
-        lo, hi = np.searchsorted(t, [t0 - window, t0 + window], side="left")
+        lo = int(np.searchsorted(t, t0 - window, side="left"))
         hi = int(np.searchsorted(t, t0 + window, side="right"))
-        span = slice(int(lo), hi)
+        span = slice(lo, hi)
         slack = motion.radius(float(t0), t[span]) + radii[span]
         keep = np.isfinite(slack)
         out.append(

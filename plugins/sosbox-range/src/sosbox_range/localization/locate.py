@@ -190,14 +190,14 @@ def _smoothed(
 def _interpolated_estimates(results: list[EpochResult]) -> list[EpochResult]:
     """The estimate of an epoch whose box came from its neighbours only: the estimates of the
     epochs with ranges, interpolated linearly in time, clipped into its box."""
-    fitted = [r for r in results if r.status != "from_neighbours" and r.estimate is not None]
+    fitted = [r for r in results if r.own.lo is not None and r.estimate is not None]
     if not fitted:
         return results
     t = np.array([r.t for r in fitted])
     points = np.array([r.estimate for r in fitted], dtype=np.float64)
     out = []
     for r in results:
-        if r.status == "from_neighbours" and r.lo is not None and r.hi is not None:
+        if r.own.lo is None and r.lo is not None and r.hi is not None:
             guess = np.array([np.interp(r.t, t, points[:, a]) for a in range(points.shape[1])])
             point = tuple(float(v) for v in np.clip(guess, r.lo, r.hi))
             r = EpochResult(r.t, r.lo, r.hi, point, r.status, r.own)
@@ -218,7 +218,9 @@ def _result(
     clo, chi = tuple(float(v) for v in lo), tuple(float(v) for v in hi)
     if box.lo is None:  # a box from the neighbours only: its centre
         centre = tuple(float(v) for v in (np.asarray(lo) + np.asarray(hi)) / 2)
-        return EpochResult(epoch.t, clo, chi, centre, "from_neighbours", box)
+        # An epoch whose own search proved its assumptions fail stays "empty".
+        status = "empty" if box.status == "empty" else "from_neighbours"
+        return EpochResult(epoch.t, clo, chi, centre, status, box)
     point = estimate_in_box(epoch, model, np.asarray(clo), np.asarray(chi), box.witness)
     status = "contradicted" if contradicted else box.status
     return EpochResult(epoch.t, clo, chi, point, status, box)

@@ -34,7 +34,14 @@ from sosbox.plugin_api import ConfigError
 if TYPE_CHECKING:
     from sosbox_range.io.odometry import Odometry
 
-__all__ = ["MotionBound", "OdometryBound", "SpeedBound"]
+__all__ = ["ODOMETRY_FLOOR", "ODOMETRY_PER_METRE", "MotionBound", "OdometryBound", "SpeedBound"]
+
+#: The odometry's default error model: the distance may be short by ``A L + B``.  On M3500
+#: the heading-free bound ``|x(t1) - x(t0)| <= L`` fails by up to 8.8 % per metre over 1 s
+#: and ``(1 + 0.09) L + 0.2`` m covers every window measured
+#: (``benchmarks/odometry_bound_facts.py``).
+ODOMETRY_PER_METRE = 0.1
+ODOMETRY_FLOOR = 0.2
 
 FloatArray = NDArray[np.float64]
 
@@ -79,8 +86,8 @@ class OdometryBound:
     """
 
     odometry: Odometry
-    per_metre: float = 0.05
-    floor: float = 0.05
+    per_metre: float = ODOMETRY_PER_METRE
+    floor: float = ODOMETRY_FLOOR
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "per_metre", _positive(self.per_metre, "odometry per-metre error"))

@@ -31,7 +31,6 @@ def _epoch(result: EpochResult, score: EpochScore | None) -> dict[str, Any]:
         "n_ranges": own.n_ranges,
         "tolerated": own.tolerated,
         "c_hi": own.c_hi,
-        "scale": None if own.scale is None else {"lo": own.scale[0], "hi": own.scale[1]},
         "cpu": own.cpu,
     }
     if score is not None:
