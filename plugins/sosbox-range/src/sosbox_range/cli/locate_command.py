@@ -35,6 +35,7 @@ MIN_SIZE = 0.1
 
 def configure(p: argparse.ArgumentParser) -> None:
     from sosbox.plugin_api import float_flag
+    from sosbox_range.cli.map_defaults import AUTO, number_or_auto
     from sosbox_range.localization.motion import ODOMETRY_FLOOR, ODOMETRY_PER_METRE
 
     p.epilog = EXAMPLES
@@ -81,11 +82,12 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--error-bound",
-        type=float_flag,
-        required=True,
-        metavar="E",
-        help="every range (times s) is within +-E metres of the true distance, "
-        "outliers aside (required)",
+        type=number_or_auto,
+        default=AUTO,
+        metavar="E|auto",
+        help="every range (times s) is within +-E metres of the true distance, outliers "
+        "aside; auto: 2 sigma + |centre| of the residuals along a first path located with "
+        "every 10th epoch (default: auto)",
     )
     scale = p.add_mutually_exclusive_group()
     scale.add_argument(
@@ -177,13 +179,17 @@ def _scale(args: argparse.Namespace) -> tuple[float, float] | None:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``sosbox locate``; returns the exit status (errors raise SosboxError)."""
+    from dataclasses import replace
+
     import numpy as np
 
     from sosbox.plugin_api import ConfigError, Settings, json_bytes, write_atomically
     from sosbox_range.cli.map_config import parse_outliers
+    from sosbox_range.cli.map_defaults import is_auto
     from sosbox_range.io.range_log import read_range_log
     from sosbox_range.io.true_path import read_true_path
     from sosbox_range.localization.anchors import anchors_from_file, anchors_from_points
+    from sosbox_range.localization.band import choose_band
     from sosbox_range.localization.epochs import epochs_of
     from sosbox_range.localization.evaluation import evaluate
     from sosbox_range.localization.locate import LocateOptions, locate
@@ -207,13 +213,14 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--beacons: sosbox locate is 2D (beacon_id,x,y)")
     motion = _motion(args)
     truth = read_true_path(args.truth) if args.truth else None
-    if args.error_bound <= 0:
-        raise ConfigError(f"--error-bound must be > 0, got {args.error_bound:g}")
+    chosen = is_auto(args.error_bound)
+    if not chosen and not args.error_bound > 0:
+        raise ConfigError(f"--error-bound must be > 0 or auto, got {args.error_bound:g}")
     fraction, k = parse_outliers(args.outliers)
     settings = Settings(min_size=args.min_size, outlier_fraction=fraction or 0.0)
     scale = _scale(args)
     options = LocateOptions(
-        BoundedError(args.error_bound),
+        BoundedError(1.0 if chosen else args.error_bound),
         settings,
         args.window,
         args.every,
@@ -221,7 +228,15 @@ def run(args: argparse.Namespace) -> int:
         not args.no_smooth,
         scale,
     )
+    band = None
+    if chosen:
+        band = choose_band(log.t, log.beacon_ids, log.ranges, anchors, motion, options)
+        options = replace(options, model=BoundedError(band.value))
     result = locate(log.t, log.beacon_ids, log.ranges, anchors, motion, options)
+    if band is not None:
+        result = replace(
+            result, assumptions={**result.assumptions, "chosen": {"error_bound": band.to_dict()}}
+        )
     inputs: dict[str, Any] = {
         "ranges": args.ranges,
         "beacons": args.beacons,
@@ -264,7 +279,14 @@ def _summary(result: Any, evaluation: dict[str, Any] | None) -> None:
             if share is not None
             else "against the truth: no epoch inside the true path's span"
         )
-    print("guarantee: " + result.assumptions["motion"], file=sys.stdout)
+    chosen = result.assumptions.get("chosen", {}).get("error_bound")
+    if chosen is not None:
+        print(f"error bound chosen from the data: {chosen['how']}")
+    print(
+        f"guarantee, conditional on E = {result.assumptions['error_bound']:g} and each epoch's "
+        f"budget: {result.assumptions['motion']}",
+        file=sys.stdout,
+    )
 
 
 def command() -> CliCommand:

@@ -59,6 +59,8 @@ class LocateOptions:
     auto_k: float | None = 1.0
     smooth: bool = True
     scale: tuple[float, float] | None = None
+    #: Epoch times given directly (None: from ``every``).
+    at: FloatArray | None = None
 
 
 @dataclass(frozen=True)
@@ -106,7 +108,11 @@ def locate(
     """Locate the robot at every epoch of the ranges ``(times, beacon_ids, ranges)``."""
     opts = options or LocateOptions()
     started = time.process_time()
-    at = epoch_times(np.asarray(times, dtype=np.float64), opts.every)
+    at = (
+        opts.at
+        if opts.at is not None
+        else epoch_times(np.asarray(times, dtype=np.float64), opts.every)
+    )
     epochs = epochs_of(times, beacon_ids, ranges, anchors, motion, opts.window, at, opts.scale)
     own = [search_epoch(e, opts.model, opts.settings, opts.auto_k) for e in epochs]
     searched = time.process_time() - started
