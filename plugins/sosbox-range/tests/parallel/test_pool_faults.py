@@ -222,9 +222,16 @@ def test_sosbox_map_with_its_fork_server_and_a_worker_killed_ends_and_stays_soun
     ranges = BENCH.write_data(tmp_path, beacons=24)
     reference = BENCH.run_once(ranges, tmp_path / "reference.json", [])
     assert reference.status == 0 and reference.beacons is not None, reference.stderr
-    plan = BENCH.plan_for(random.Random(seed), window=1.0)
-    run = BENCH.run_once(ranges, tmp_path / "killed.json", plan, seed, fail_fast=seed % 2 == 0)
-    assert BENCH.problems(run, reference.beacons) == []
+    # A run can end before its planned worker kill finds a live worker (after the fork
+    # server's kill the pool may finish the beacons in workers it starts later): such a run
+    # says nothing about a killed worker, so the kills are drawn again, at most twice.
+    for attempt in range(3):
+        rng = random.Random(seed + 100 * attempt)
+        plan = BENCH.plan_for(rng, window=1.0)
+        run = BENCH.run_once(ranges, tmp_path / "killed.json", plan, seed, fail_fast=seed % 2 == 0)
+        assert BENCH.problems(run, reference.beacons) == []
+        if all(at is not None for _, at in run.kills):
+            break
     assert all(at is not None for _, at in run.kills), run.kills  # both were killed
     assert run.status == 1  # the killed worker's beacon failed: exit status 1, hint line
     assert sum(b["status"] == "failed" for b in run.beacons) >= 1
