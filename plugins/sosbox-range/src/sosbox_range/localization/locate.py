@@ -173,8 +173,9 @@ def _smoothed(
     )
     usable = np.isfinite(offset)
     sigma = error_bound / 2 + slack + offset
-    steps = motion.odometry.travelled_between(at[:-1], at[1:])
-    step_sigma = (motion.per_metre * steps + motion.floor) / 2
+    travelled = motion.odometry.travelled_between(at[:-1], at[1:])
+    steps = travelled * _chord_factor(motion.odometry, at)
+    step_sigma = (motion.per_metre * travelled + motion.floor) / 2
     if not np.all(np.isfinite(steps)):
         return results
     path = smooth_path(
@@ -191,6 +192,23 @@ def _smoothed(
         else e
         for e, x in zip(results, path, strict=True)
     ]
+
+
+def _chord_factor(odometry: Any, at: FloatArray) -> FloatArray:
+    """Chord over arc between consecutive epochs: ``sin(a / 2) / (a / 2)``, ``a`` the heading
+    change the odometry saw between them (a constant turn rate); 1 without headings.
+
+    Only the estimate uses it: a path of length ``L`` turning by ``a`` ends about
+    ``L sin(a/2) / (a/2)`` from its start, so epochs far apart on a curve are not pulled
+    a whole ``L`` apart.  The boxes never use a heading.
+    """
+    turns = getattr(odometry, "heading_change", None)
+    if turns is None:
+        return np.ones(at.size - 1)
+    heading = np.concatenate([[0.0], np.cumsum(np.asarray(turns, dtype=np.float64)[1:])])
+    change = np.abs(np.diff(np.interp(at, odometry.t, heading)))
+    half = np.maximum(change / 2, 1e-12)
+    return np.asarray(np.where(change > 1e-9, np.sin(half) / half, 1.0), dtype=np.float64)
 
 
 def _interpolated_estimates(results: list[EpochResult]) -> list[EpochResult]:

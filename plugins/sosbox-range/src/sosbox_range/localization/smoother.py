@@ -9,9 +9,11 @@ bounded by its (contracted) box,
 
 ``k(j)`` the epoch nearest range ``j`` in time, ``sigma_j = E / 2 + m`` (the
 band is about two standard deviations; ``m`` the motion bound from the
-range's time to its epoch), ``L_k`` the odometry distance between epochs
-``k`` and ``k + 1`` and ``tau_k = (a L_k + b) / 2`` from the odometry's error
-model: the step's *length* only, so no heading enters, as in the boxes.
+range's time to its epoch), ``L_k`` the odometry's expected distance between
+epochs ``k`` and ``k + 1`` (its path length times the chord factor of the
+turn it saw, when it has headings) and ``tau_k = (a L + b) / 2`` from the
+odometry's error model.  Only the estimate sees a heading, as a turn between
+nearby epochs; the boxes never do.
 ``rho`` is the soft-L1 loss (scale 2 sigma, on every term, the odometry's too):
 gross outliers pull little.
 Without odometry (a speed bound) only the range terms remain, each epoch
