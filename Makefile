@@ -9,8 +9,9 @@ BIN    := $(VENV)/bin
 OUT    ?= out
 
 OLDEST ?= .venv-oldest
-# The suite runs on every core (pytest-xdist); PYTEST_JOBS= runs it in one process.
-PYTEST_JOBS ?= -n auto
+# The suite runs on every core (pytest-xdist; tests marked with one xdist_group share a
+# worker and its session fixtures); PYTEST_JOBS= runs it in one process.
+PYTEST_JOBS ?= -n auto --dist loadgroup
 
 .PHONY: install demo test test-oldest lint bench bench-codac clean
 
@@ -53,8 +54,10 @@ test: $(VENV)/.installed
 	    $(BIN)/pip uninstall -q -y sosbox-testplugin && rm -f $(VENV)/.test-installed; fi
 	$(BIN)/python -m pytest $(PYTEST_JOBS)
 
+# The oldest versions run every test but the documents' shell blocks: those check the
+# documents (`make test` runs them), and the code they call is tested here anyway.
 test-oldest: $(OLDEST)/.installed
-	$(OLDEST)/bin/python -m pytest $(PYTEST_JOBS)
+	$(OLDEST)/bin/python -m pytest $(PYTEST_JOBS) --ignore=tests/docs/test_docs_commands.py
 
 lint: install
 	$(BIN)/ruff check src plugins tests examples benchmarks

@@ -26,6 +26,9 @@ from sosbox.core.decisions import Status
 from sosbox.plugins.manager import Registry
 
 BACKENDS = list(SUBSET)
+#: One worker computes the known-answer runs (a session fixture, ~35 s) for every test
+#: that needs them, instead of each xdist worker computing its own copy.
+pytestmark = pytest.mark.xdist_group("known_answers")
 SDP_BACKENDS = [name for name in BACKENDS if name != "separable"]
 DIMS = [2, 3]
 

@@ -26,6 +26,9 @@ from sosbox.core.certificate import Certificate, verify_batch, verify_certificat
 from sosbox.core.decisions import Status
 
 FloatArray = NDArray[np.float64]
+#: One worker computes the known-answer runs (a session fixture, ~35 s) for every test
+#: that needs them, instead of each xdist worker computing its own copy.
+pytestmark = pytest.mark.xdist_group("known_answers")
 DIMS = [2, 3]
 
 
