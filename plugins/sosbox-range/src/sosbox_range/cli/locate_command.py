@@ -23,6 +23,10 @@ examples:
   # the beacons as boxes of a sosbox map result, a speed bound
   sosbox locate $D/ranges.csv --beacons out/plaza1.json --speed 2 --scale 0.934 \\
       --error-bound 1 -o out/locate-mapped.json
+  # each epoch's search streamed to a JSON Lines file, a figure; after a crash the same
+  # command keeps the epochs already searched (--resume) and searches the rest
+  sosbox locate $D/ranges.csv --beacons $D/beacons.csv --odometry $D/odometry.csv \\
+      --scale 0.934 -o out/locate.jsonl --resume --plot out/locate.png
 
 Exit status: 0 every epoch has a box; 1 some epoch has none (results still written);
 2 bad input.
@@ -134,7 +138,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--no-smooth", action="store_true", help="no tube contraction (default: contract)"
     )
-    p.add_argument("-o", "--output", required=True, metavar="OUT.json", help="the result")
+    _add_output_flags(p)
     p.add_argument(
         "--truth",
         metavar="TRAJ",
@@ -142,6 +146,48 @@ def configure(p: argparse.ArgumentParser) -> None:
         "point2 lines), to evaluate only (default: none)",
     )
     p.add_argument("--quiet", action="store_true", help="no summary (default: off)")
+
+
+def _add_output_flags(p: argparse.ArgumentParser) -> None:
+    from sosbox_range.output.formats import listed, names_with
+    from sosbox_range.output.locate_formats import LOCATE_FORMATS
+    from sosbox_range.output.locate_plot import PLOT_SUFFIXES
+
+    suffixes = "/".join(f.suffixes[0] for f in LOCATE_FORMATS.values())
+    streams = names_with("streams", LOCATE_FORMATS)
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        metavar="OUT",
+        help=f"the result, in the format its suffix {suffixes} names (else "
+        f"{next(iter(LOCATE_FORMATS))}); '-': standard output, the summary then goes to stderr",
+    )
+    p.add_argument(
+        "--format",
+        choices=tuple(LOCATE_FORMATS),
+        help=f"format of -o (default: by its suffix); {listed(streams, 'or')} streams each "
+        "epoch's own search as it ends",
+    )
+    p.add_argument(
+        "--crs",
+        metavar="EPSG:CODE",
+        help=f"--format {listed(names_with('crs', LOCATE_FORMATS), 'or')}: declare the "
+        "coordinates' reference system (default: none declared)",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help=f"{'/'.join(streams)}: keep the epochs already searched in -o "
+        f"FILE{LOCATE_FORMATS[streams[0]].suffixes[0]} (of a killed run or a finished one), "
+        "search the rest (default: off)",
+    )
+    p.add_argument(
+        "--plot",
+        metavar="FIG",
+        help="draw the boxes, the estimate path, the truth and the beacons, with a zoom "
+        f"strip: {', '.join(PLOT_SUFFIXES)} by the suffix (default: none)",
+    )
 
 
 def _motion(args: argparse.Namespace) -> MotionBound:
@@ -183,24 +229,34 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from sosbox.plugin_api import ConfigError, Settings, json_bytes, write_atomically
+    from sosbox.plugin_api import ConfigError, Settings
     from sosbox_range.cli.map_config import parse_outliers
     from sosbox_range.cli.map_defaults import is_auto
     from sosbox_range.io.range_log import read_range_log
     from sosbox_range.io.true_path import read_true_path
-    from sosbox_range.localization.anchors import anchors_from_file, anchors_from_points
+    from sosbox_range.localization.anchors import (
+        anchors_from_file,
+        anchors_from_points,
+        mapped_boxes,
+    )
     from sosbox_range.localization.band import choose_band
     from sosbox_range.localization.epochs import epochs_of
     from sosbox_range.localization.evaluation import evaluate
     from sosbox_range.localization.locate import LocateOptions, locate
     from sosbox_range.models.range_models import BoundedError
-    from sosbox_range.output.locate_document import locate_document
+    from sosbox_range.output.locate_document import beacon_entries, locate_document
+    from sosbox_range.output.locate_fingerprint import LocateFingerprint, run_settings
+    from sosbox_range.output.locate_plan import LocatePlan
 
     for flag, value in (("--window", args.window), ("--every", args.every)):
         if value is not None and not (np.isfinite(value) and value >= 0):
             raise ConfigError(f"{flag} must be a finite number >= 0, got {value:g}")
     if args.every is not None and args.every == 0:
         raise ConfigError("--every must be > 0, got 0")
+    read = {"RANGES": args.ranges, "--beacons": args.beacons, "--odometry": args.odometry}
+    plan = LocatePlan.from_args(
+        args, {**read, "--truth": args.truth, "--calibration": args.calibration}
+    )
     log = read_range_log(args.ranges, args.input_format)
     left_out: list[str] = []
     if args.beacons is not None:
@@ -228,15 +284,34 @@ def run(args: argparse.Namespace) -> int:
         not args.no_smooth,
         scale,
     )
-    band = None
-    if chosen:
-        band = choose_band(log.t, log.beacon_ids, log.ranges, anchors, motion, options)
-        options = replace(options, model=BoundedError(band.value))
-    result = locate(log.t, log.beacon_ids, log.ranges, anchors, motion, options)
-    if band is not None:
-        result = replace(
-            result, assumptions={**result.assumptions, "chosen": {"error_bound": band.to_dict()}}
+    plan.start(
+        LocateFingerprint.of(
+            run_settings(options, chosen), (log.t, log.beacon_ids, log.ranges), anchors, motion
         )
+    )
+    band: dict[str, Any] | None = None
+    if chosen:
+        value, band = plan.resumed_band() or (None, None)
+        if value is None or band is None:  # not chosen yet (no file resumed)
+            picked = choose_band(log.t, log.beacon_ids, log.ranges, anchors, motion, options)
+            value, band = picked.value, {"error_bound": picked.to_dict()}
+        options = replace(options, model=BoundedError(value))
+    plan.begin({"error_bound": options.model.error_bound, **({"chosen": band} if band else {})})
+    try:
+        result = locate(
+            log.t,
+            log.beacon_ids,
+            log.ranges,
+            anchors,
+            motion,
+            options,
+            known=plan.known,
+            on_search=plan.on_search,
+        )
+    finally:
+        plan.close()
+    if band is not None:
+        result = replace(result, assumptions={**result.assumptions, "chosen": band})
     inputs: dict[str, Any] = {
         "ranges": args.ranges,
         "beacons": args.beacons,
@@ -250,10 +325,11 @@ def run(args: argparse.Namespace) -> int:
             log.t, log.beacon_ids, log.ranges, anchors, motion, args.window, at, scale
         )
         scores, summary = evaluate(epochs, result.epochs, truth.at(at), options.model)
-    doc = locate_document(result, 2, inputs, scores, summary)
-    write_atomically(args.output, json_bytes(doc, "-o"))
+    beacons = beacon_entries(anchors, mapped_boxes(args.beacons) if args.beacons else None)
+    plan.write(locate_document(result, 2, inputs, scores, summary, beacons))
     if not args.quiet:
-        _summary(result, summary)
+        with plan.summary_stream():
+            _summary(result, summary)
     return 0 if all(e.lo is not None for e in result.epochs) else 1
 
 

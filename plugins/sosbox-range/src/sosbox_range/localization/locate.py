@@ -13,7 +13,7 @@ keeps it there as long as the neighbours' assumptions hold too.
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -104,8 +104,17 @@ def locate(
     anchors: Mapping[str, Anchor],
     motion: MotionBound,
     options: LocateOptions | None = None,
+    *,
+    known: Mapping[float, EpochBox] | None = None,
+    on_search: Callable[[EpochBox], None] | None = None,
 ) -> LocateResult:
-    """Locate the robot at every epoch of the ranges ``(times, beacon_ids, ranges)``."""
+    """Locate the robot at every epoch of the ranges ``(times, beacon_ids, ranges)``.
+
+    ``known``: own search results by epoch time, used instead of searching
+    (those a resumed run read back); ``on_search`` is called with each
+    epoch's own result as soon as it is searched (``sosbox locate`` streams
+    it), in time order.
+    """
     opts = options or LocateOptions()
     started = time.process_time()
     at = (
@@ -114,7 +123,7 @@ def locate(
         else epoch_times(np.asarray(times, dtype=np.float64), opts.every)
     )
     epochs = epochs_of(times, beacon_ids, ranges, anchors, motion, opts.window, at, opts.scale)
-    own = [search_epoch(e, opts.model, opts.settings, opts.auto_k) for e in epochs]
+    own = _own_boxes(epochs, opts, known or {}, on_search)
     searched = time.process_time() - started
     dim = len(next(iter(anchors.values())).centre)
     lo = np.array([b.lo if b.lo is not None else (np.nan,) * dim for b in own], dtype=np.float64)
@@ -248,3 +257,21 @@ def _result(
     point = estimate_in_box(epoch, model, np.asarray(clo), np.asarray(chi), box.witness)
     status = "contradicted" if contradicted else box.status
     return EpochResult(epoch.t, clo, chi, point, status, box)
+
+
+def _own_boxes(
+    epochs: Sequence[Epoch],
+    opts: LocateOptions,
+    known: Mapping[float, EpochBox],
+    on_search: Callable[[EpochBox], None] | None,
+) -> list[EpochBox]:
+    """Each epoch's own search result: ``known[t]`` if given, else searched (and reported)."""
+    out = []
+    for e in epochs:
+        box = known.get(e.t)
+        if box is None:
+            box = search_epoch(e, opts.model, opts.settings, opts.auto_k)
+            if on_search is not None:
+                on_search(box)
+        out.append(box)
+    return out

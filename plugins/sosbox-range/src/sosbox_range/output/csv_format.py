@@ -26,7 +26,7 @@ import numpy as np
 
 from sosbox_range.output.format_record import OutputFormat
 
-__all__ = ["CSV", "columns", "csv_text", "row"]
+__all__ = ["CSV", "cell", "columns", "csv_text", "row"]
 
 _AXES = ("x", "y", "z")
 
@@ -46,7 +46,7 @@ def columns(dim: int, with_scale: bool, with_truth: bool) -> list[str]:
     return [*head, "message"]
 
 
-def _cell(value: Any) -> str | int | float:
+def cell(value: Any) -> str | int | float:
     """A cell: numbers as they are (unquoted), everything else as text (quoted)."""
     if isinstance(value, np.generic):
         value = value.item()
@@ -83,7 +83,7 @@ def row(
         cells += _values(beacon.get("truth"), dim)
         cells += [beacon.get("error"), beacon.get("contains_truth")]
     cells.append(beacon["message"])
-    return [_cell(v) for v in cells]
+    return [cell(v) for v in cells]
 
 
 def csv_text(doc: dict[str, Any]) -> str:

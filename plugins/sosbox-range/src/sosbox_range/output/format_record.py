@@ -1,4 +1,5 @@
-"""The record of one ``sosbox map`` output format (:data:`~sosbox_range.output.formats.FORMATS`).
+"""The record of one output format (:data:`~sosbox_range.output.formats.FORMATS` of ``sosbox
+map``, :data:`~sosbox_range.output.locate_formats.LOCATE_FORMATS` of ``sosbox locate``).
 
 A format module defines one :class:`OutputFormat`; the table of
 :mod:`sosbox_range.output.formats` lists them.  The record says everything the
@@ -20,7 +21,7 @@ Render = Callable[[dict[str, Any], "str | None"], bytes]
 
 @dataclass(frozen=True)
 class OutputFormat:
-    """An output format of ``sosbox map``.
+    """An output format of ``sosbox map`` (or of ``sosbox locate``).
 
     Attributes
     ----------
@@ -30,7 +31,9 @@ class OutputFormat:
         The file suffixes (lower case) that name it; the first is shown in help.
     render
         The whole result from the JSON document of
-        :func:`~sosbox_range.output.document.to_dict`.
+        :func:`~sosbox_range.output.document.to_dict` (of
+        :func:`~sosbox_range.output.locate_document.locate_document` in the
+        locate table).
     streams
         Written line by line as beacons finish (JSON Lines; ``--resume`` continues it).
     leaves

@@ -10,11 +10,16 @@ its own: ``json`` (the whole result, :func:`sosbox_range.output.document.to_dict
 :mod:`~sosbox_range.output.geojson_format`).  The ``--format`` choices, the suffixes,
 the help and the checks of ``--crs``, ``--leaves`` and ``--resume`` read the
 records.  Every format is made from the JSON document, so they agree by construction.
+
+The functions take another table as ``formats`` (``sosbox locate``'s,
+:data:`~sosbox_range.output.locate_formats.LOCATE_FORMATS`); the default is
+``sosbox map``'s.
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -52,8 +57,11 @@ STDOUT = "-"
 _CRS = re.compile(r"EPSG:([1-9][0-9]{0,6})", re.IGNORECASE)
 
 
-def choose_format(fmt: str | None, output: str | None) -> str:
-    """The format of ``output``: ``fmt`` if given, else the one its suffix names, else json.
+def choose_format(
+    fmt: str | None, output: str | None, formats: Mapping[str, OutputFormat] = FORMATS
+) -> str:
+    """The format of ``output``: ``fmt`` if given, else the one its suffix names, else the
+    first of ``formats`` (json).
 
     Raises
     ------
@@ -62,22 +70,24 @@ def choose_format(fmt: str | None, output: str | None) -> str:
         another format than ``fmt`` (``--format csv -o out.json``).
     """
     suffix = None if output in (None, STDOUT) else Path(str(output)).suffix.lower()
-    by_suffix = next((n for n, f in FORMATS.items() if suffix in f.suffixes), None)
+    by_suffix = next((n for n, f in formats.items() if suffix in f.suffixes), None)
     if fmt is None:
-        return by_suffix or DEFAULT
-    if fmt not in FORMATS:
-        raise ConfigError(f"--format: unknown format {fmt!r}; choose from {', '.join(FORMATS)}")
+        return by_suffix or next(iter(formats))
+    if fmt not in formats:
+        raise ConfigError(f"--format: unknown format {fmt!r}; choose from {', '.join(formats)}")
     if output is None:
         raise ConfigError(f"--format {fmt}: no output; add -o FILE (or -o - for standard output)")
     if by_suffix is not None and by_suffix != fmt:
         raise ConfigError(
             f"--format {fmt}: -o {output} names a {by_suffix} file; "
-            f"use a {FORMATS[fmt].suffixes[0]} name or --format {by_suffix}"
+            f"use a {formats[fmt].suffixes[0]} name or --format {by_suffix}"
         )
     return fmt
 
 
-def check_crs(crs: str | None, fmt: str) -> str | None:
+def check_crs(
+    crs: str | None, fmt: str, formats: Mapping[str, OutputFormat] = FORMATS
+) -> str | None:
     """``crs`` normalised (``EPSG:32633``), or None; only GeoJSON declares one.
 
     Raises
@@ -92,25 +102,25 @@ def check_crs(crs: str | None, fmt: str) -> str | None:
         raise ConfigError(
             f"--crs: {crs!r} is not of the form EPSG:CODE (e.g. EPSG:32633, UTM zone 33N)"
         )
-    if not get_format(fmt).crs:
-        crs_formats = listed(names_with("crs"), "or")
+    if not get_format(fmt, formats).crs:
+        crs_formats = listed(names_with("crs", formats), "or")
         raise ConfigError(f"--crs applies to --format {crs_formats} only (the format is {fmt})")
     return f"EPSG:{match.group(1)}"
 
 
-def get_format(fmt: str) -> OutputFormat:
+def get_format(fmt: str, formats: Mapping[str, OutputFormat] = FORMATS) -> OutputFormat:
     """The record of format ``fmt`` (ConfigError listing the formats)."""
     try:
-        return FORMATS[fmt]
+        return formats[fmt]
     except KeyError:
         raise ConfigError(
-            f"unknown output format {fmt!r}; choose from {', '.join(FORMATS)}"
+            f"unknown output format {fmt!r}; choose from {', '.join(formats)}"
         ) from None
 
 
-def names_with(feature: str) -> tuple[str, ...]:
+def names_with(feature: str, formats: Mapping[str, OutputFormat] = FORMATS) -> tuple[str, ...]:
     """The formats whose record has ``feature`` set (``streams``, ``leaves``, ``crs``)."""
-    return tuple(name for name, f in FORMATS.items() if getattr(f, feature))
+    return tuple(name for name, f in formats.items() if getattr(f, feature))
 
 
 def listed(names: tuple[str, ...], word: str) -> str:

@@ -18,10 +18,11 @@ from typing import Any
 from sosbox.plugin_api import json_bytes
 from sosbox_range.output.format_record import OutputFormat
 
-__all__ = ["GEOJSON", "feature_collection", "features", "properties"]
+__all__ = ["GEOJSON", "crs_member", "feature_collection", "features", "polygon", "properties"]
 
 
-def _crs(crs: str) -> dict[str, Any]:
+def crs_member(crs: str) -> dict[str, Any]:
+    """The ``crs`` member of the 2008 GeoJSON specification declaring ``crs`` (``EPSG:CODE``)."""
     code = crs.split(":", 1)[1]
     return {"type": "name", "properties": {"name": f"urn:ogc:def:crs:EPSG::{code}"}}
 
@@ -50,7 +51,7 @@ def properties(beacon: dict[str, Any], dim: int) -> dict[str, Any]:
     return props
 
 
-def _polygon(box: dict[str, list[float]] | None) -> dict[str, Any] | None:
+def polygon(box: dict[str, list[float]] | None) -> dict[str, Any] | None:
     """The box's x-y rectangle, counter-clockwise from its lower corner, closed."""
     if box is None:
         return None
@@ -71,7 +72,7 @@ def features(beacon: dict[str, Any], dim: int) -> list[dict[str, Any]]:
             "geometry": geometry,
             "properties": {**props, "part": part},
         }
-        for part, geometry in (("box", _polygon(beacon["box"])), ("centre", point))
+        for part, geometry in (("box", polygon(beacon["box"])), ("centre", point))
     ]
 
 
@@ -84,7 +85,7 @@ def feature_collection(doc: dict[str, Any], crs: str | None = None) -> dict[str,
     dim = int(doc["settings"]["dim"])
     out: dict[str, Any] = {"type": "FeatureCollection"}
     if crs is not None:
-        out["crs"] = _crs(crs)
+        out["crs"] = crs_member(crs)
     out["features"] = [f for b in doc["beacons"] for f in features(b, dim)]
     out["sosbox"] = {
         "format": doc["format"],

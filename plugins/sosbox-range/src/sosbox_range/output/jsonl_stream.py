@@ -212,11 +212,17 @@ class JsonlStream:
     is written unbuffered and synced before :meth:`write` returns; a line
     that cannot be written whole is truncated away, so the file keeps only
     complete lines (and a file this stream created with none is removed).
+    The lines written are kept in :attr:`lines` by their member ``key`` (the
+    beacon ``id``; None keeps none: ``sosbox locate`` rewrites its file from
+    the result).
     """
 
-    def __init__(self, target: str | Path | IO[bytes], keep: int = 0) -> None:
+    def __init__(
+        self, target: str | Path | IO[bytes], keep: int = 0, key: str | None = "id"
+    ) -> None:
         self._target = target
         self._keep = keep
+        self._key = key
         self._fd: int | None = None
         self._end = 0
         self._created = False
@@ -245,7 +251,8 @@ class JsonlStream:
         except OSError as exc:
             self._failed = True
             raise ConfigError(self._cannot_write(exc)) from None
-        self.lines[beacon["id"]] = line
+        if self._key is not None:
+            self.lines[str(beacon[self._key])] = line
 
     def _cannot_write(self, exc: OSError) -> str:
         reason = exc.strerror or str(exc)

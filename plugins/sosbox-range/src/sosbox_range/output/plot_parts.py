@@ -22,6 +22,7 @@ from sosbox_range.mapping.results import BeaconOutcome, BeaconResult
 __all__ = [
     "COLOURS",
     "best_leaves",
+    "box_quads",
     "colour",
     "draw_overview",
     "draw_zoom",
@@ -44,7 +45,7 @@ def colour(k: int) -> str:
     return COLOURS[k % len(COLOURS)]
 
 
-def _quads(lo: NDArray[np.float64], hi: NDArray[np.float64], axes: Axes2) -> Any:
+def box_quads(lo: NDArray[np.float64], hi: NDArray[np.float64], axes: Axes2) -> Any:
     """The corners of boxes ``lo``/``hi`` (n x d) projected on ``axes``, as n x 4 x 2."""
     i, j = axes
     return np.stack(
@@ -91,7 +92,7 @@ def _add_boxes(
     from matplotlib.collections import PolyCollection
 
     if lo.shape[0]:
-        ax.add_collection(PolyCollection(_quads(lo, hi, axes), **style), autolim=False)
+        ax.add_collection(PolyCollection(box_quads(lo, hi, axes), **style), autolim=False)
 
 
 def _add_explored(
