@@ -160,8 +160,8 @@ def _add_output_flags(p: argparse.ArgumentParser) -> None:
         "--output",
         required=True,
         metavar="OUT",
-        help=f"the result, in the format its suffix {suffixes} names (else "
-        f"{next(iter(LOCATE_FORMATS))}); '-': standard output, the summary then goes to stderr",
+        help=f"the result, in the format its suffix ({suffixes}) or --format names; '-': "
+        "standard output, the summary then goes to stderr",
     )
     p.add_argument(
         "--format",

@@ -6,9 +6,10 @@ draws every epoch's box after the tube (one light PolyCollection, so thousands
 of boxes cost little), the estimate path, the true positions at the epochs
 (``--truth``), and the beacons: a point each, and the box of a beacon given
 as a ``sosbox map`` result.  Below it, a strip of up to :data:`ZOOMS` panels,
-each on :data:`ZOOM_EPOCHS` consecutive epochs spread over the run (marked
-``Z1`` ... on the overview): their boxes outlined one colour each, their
-estimates and true positions, at a readable scale with a scale bar.
+each on :data:`ZOOM_EPOCHS` consecutive epochs with a box, spread along the
+estimate path (:func:`zoom_groups`; marked ``Z1`` ... on the overview): their
+boxes outlined one colour each, their estimates and true positions, at a
+readable scale with a scale bar.
 
 matplotlib (the ``plot`` extra) is imported only here, when drawing; the
 Agg canvas needs no display.  PNG, SVG and PDF come out byte-identical for
@@ -90,18 +91,34 @@ def _points(epochs: Sequence[dict[str, Any]], key: str) -> FloatArray:
     ).reshape(-1, 2)
 
 
-def zoom_groups(n_with_box: int, zooms: int = ZOOMS, size: int = ZOOM_EPOCHS) -> list[range]:
-    """Up to ``zooms`` runs of ``size`` consecutive positions among ``n_with_box``, spread
-    evenly (centred on the quantiles ``(k + 1/2) / zooms``) and not overlapping."""
-    if n_with_box == 0:
+def zoom_groups(path: FloatArray, zooms: int = ZOOMS, size: int = ZOOM_EPOCHS) -> list[range]:
+    """Up to ``zooms`` runs of ``size`` consecutive points of ``path`` (n x 2, NaN where an
+    epoch has no estimate), spread evenly along it, none overlapping.
+
+    The ``k``-th run is centred where the path's length (its finite steps summed)
+    reaches ``(k + 1/2) / zooms`` of the whole, so a robot that stands still for
+    a while does not get two zooms on one spot; a path of no length is spread by
+    index.  Runs that would overlap are pushed apart, as little as they must.
+    """
+    n = path.shape[0]
+    size = min(size, n)
+    count = min(zooms, n // size) if size else 0
+    if count == 0:
         return []
-    size = min(size, n_with_box)
-    count = min(zooms, n_with_box // size)
-    starts = [
-        int(np.clip(round((k + 0.5) * n_with_box / count - size / 2), 0, n_with_box - size))
-        for k in range(count)
-    ]
-    return [range(s, s + size) for s in sorted(set(starts))]
+    steps = np.linalg.norm(np.diff(path, axis=0), axis=1) if n > 1 else np.zeros(0)
+    along = np.concatenate([[0.0], np.cumsum(np.where(np.isfinite(steps), steps, 0.0))])
+    targets = (np.arange(count) + 0.5) / count
+    if along[-1] > 0:
+        centres = np.searchsorted(along, targets * along[-1])
+    else:
+        centres = np.floor(targets * n).astype(int)
+    starts = [int(np.clip(c - size // 2, 0, n - size)) for c in centres]
+    for k in range(1, count):  # push overlapping runs along ...
+        starts[k] = max(starts[k], starts[k - 1] + size)
+    starts[-1] = min(starts[-1], n - size)
+    for k in range(count - 2, -1, -1):  # ... and back from the end (count * size <= n)
+        starts[k] = min(starts[k], starts[k + 1] - size)
+    return [range(s, s + size) for s in starts]
 
 
 def _bounds(parts: Sequence[FloatArray]) -> tuple[FloatArray, FloatArray] | None:
@@ -258,7 +275,8 @@ def render_locate_figure(doc: dict[str, Any]) -> Any:
 
     epochs = doc["epochs"]
     with_box = _boxes(epochs)[2]
-    groups = [[with_box[m] for m in g] for g in zoom_groups(len(with_box))]
+    path = _points([epochs[k] for k in with_box], "estimate")
+    groups = [[with_box[m] for m in g] for g in zoom_groups(path)]
     cols = max(len(groups), 1)
     fig = Figure(figsize=(10.0, 9.6 if groups else 7.4), layout="constrained")
     FigureCanvasAgg(fig)
