@@ -220,3 +220,18 @@ def test_a_band_chosen_from_the_data_is_not_chosen_again(
     assert {k: lines[0]["settings"][k] for k in expected} == expected
     run(files.argv(given, "--error-bound", repr(band.value), "--min-size", "4"))
     assert without_cpu(lines[1:]) == without_cpu(_lines(given)[1:])
+
+
+def test_a_run_refused_before_any_search_leaves_an_existing_file_alone(
+    files: Files, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Without --resume a JSON Lines file is replaced, but only from the first search on."""
+    out = tmp_path / "loc.jsonl"
+    out.write_text("an older result\n")
+    strangers = tmp_path / "beacons.csv"
+    strangers.write_text("beacon_id,x,y\nX,0,0\nY,5,0\nZ,0,5\n")  # no range to them
+    argv = files.argv(out)
+    argv[argv.index("--beacons") + 1] = str(strangers)
+    run(argv, status=2)
+    assert "no range is to a beacon of --beacons" in capsys.readouterr().err
+    assert out.read_text() == "an older result\n"

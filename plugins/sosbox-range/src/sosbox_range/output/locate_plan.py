@@ -86,6 +86,7 @@ class LocatePlan:
     resumed: LocateResumed = field(default_factory=LocateResumed)
     stream: JsonlStream | None = None
     fingerprint: LocateFingerprint | None = None
+    _header: dict[str, Any] | None = field(default=None, repr=False)
 
     @classmethod
     def from_args(
@@ -183,7 +184,9 @@ class LocatePlan:
         return self.resumed.own
 
     def begin(self, settings: dict[str, Any]) -> None:
-        """Stream the header of a new JSON Lines file (``settings``: those known so far)."""
+        """The header of a new JSON Lines file (``settings``: those known so far), streamed
+        with the first own line: a run refused before any search leaves an existing file
+        alone."""
         if self.stream is None or self.resumed.header is not None:
             return
         assert self.fingerprint is not None
@@ -194,11 +197,14 @@ class LocatePlan:
             "units": units(2),
             "settings": settings,
         }
-        self.stream.write(header_line(head, self.fingerprint.member()))
+        self._header = header_line(head, self.fingerprint.member())
 
     def on_search(self, own: EpochBox) -> None:
         """Stream one epoch's own search result (JSON Lines to a file only)."""
         if self.stream is not None:
+            if self._header is not None:
+                header, self._header = self._header, None
+                self.stream.write(header)
             self.stream.write(own_line(own))
 
     def close(self) -> None:
