@@ -1,13 +1,14 @@
 """The fingerprint of a ``sosbox locate`` JSON Lines file: what its epochs' searches came from.
 
 The header line of ``sosbox locate --format jsonl`` holds a ``fingerprint``
-member: the settings that can change an epoch's own search (the band as
-asked for, ``"auto"`` or ``E``, the scale interval, the window, the epoch step,
-the leaf size, the outlier budget, the motion bound's constants and the
-software versions), stored as themselves so that a refusal can name the one
-that differs, their SHA-256, and the SHA-256 of each input: the ranges as read
-(times, beacon ids, ranges), the beacons used (positions and radii) and the
-motion's data (the odometry's times and distances).  Hashes are of canonical
+member: the settings that can change an epoch's own search (:func:`run_settings`:
+the band as asked for, ``"auto"`` or ``E``, the scale interval, the window, the
+epoch step, the leaf size, the outlier budget, the other search settings; the
+motion bound's constants and the software versions), stored as themselves so
+that a refusal can name the one that differs, their SHA-256, and the SHA-256
+of each input: the ranges as read (times, beacon ids, ranges), the beacons
+used (positions and radii) and the motion's data (the odometry's times and
+distances).  Hashes are of canonical
 JSON (:func:`~sosbox_range.output.fingerprint.canonical`), the same on every
 machine.  ``--truth``, ``--no-smooth``, ``--crs``, ``--plot`` and the format
 change no epoch's own search and are not in it: a finished file resumed
@@ -16,6 +17,7 @@ with a new ``--truth`` is only re-scored.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -41,12 +43,17 @@ INPUTS = {
     "motion": "another motion bound's data (--odometry)",
 }
 
+#: Fields of ``LocateOptions`` that change no epoch's own search.
+_NO_EFFECT = ("smooth",)
+
 #: How a setting is named in a refusal, in the order they are compared.
 _LABELS = {
     "error_bound": "--error-bound",
+    "model": "the range model",
     "scale": "the scale interval",
     "window": "--window",
     "every": "--every",
+    "at": "the epoch times",
     "min_size": "--min-size",
     "outliers": "--outliers",
     "search": "the search settings",
@@ -56,23 +63,33 @@ _LABELS = {
 
 
 def run_settings(options: LocateOptions, band_chosen: bool) -> dict[str, Any]:
-    """The settings of ``options`` that can change an epoch's own search (``error_bound``
-    ``"auto"`` when the band is chosen from the data: the band then follows from the rest).
+    """The settings of ``options`` that can change an epoch's own search, as JSON types.
 
-    ``search`` holds the search settings other than the leaf size and the outlier
-    share (the command line leaves them at their defaults).
+    Every field of :class:`~sosbox_range.localization.locate.LocateOptions` but
+    ``smooth`` (the tube, which a resumed run runs again): ``error_bound``
+    (``"auto"`` when the band is chosen from the data, which then follows from the
+    rest) and ``model`` (its name), ``min_size``, ``outliers`` (the fraction, or
+    ``{"auto": K}``), ``search`` (the other search settings), ``scale``,
+    ``window``, ``every``, ``at`` and any field added later, under its name.
     """
-    search = options.settings.to_dict()
-    fraction = search.pop("outlier_fraction")
-    return {
-        "error_bound": "auto" if band_chosen else options.model.error_bound,
-        "scale": None if options.scale is None else list(options.scale),
-        "window": options.window,
-        "every": options.every,
-        "min_size": search.pop("min_size"),
-        "outliers": fraction if options.auto_k is None else {"auto": options.auto_k},
-        "search": search,
-    }
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(options):
+        value = getattr(options, f.name)
+        if f.name in _NO_EFFECT:
+            continue
+        if f.name == "model":
+            out["error_bound"] = "auto" if band_chosen else value.error_bound
+            out["model"] = getattr(value, "name", type(value).__name__)
+        elif f.name == "settings":
+            search = value.to_dict()
+            out["min_size"] = search.pop("min_size")
+            fraction = search.pop("outlier_fraction")
+            out["search"] = search
+        elif f.name != "auto_k":
+            out[f.name] = value
+    out["outliers"] = fraction if options.auto_k is None else {"auto": options.auto_k}
+    stored: dict[str, Any] = json.loads(canonical(out))
+    return stored
 
 
 def motion_settings(motion: MotionBound) -> dict[str, Any]:
