@@ -102,12 +102,13 @@ def test_the_png_decodes_to_the_figure_size_and_is_not_blank(
     assert len(np.unique(rgb, axis=0)) > 200  # lines, fills and text, not a blank canvas
 
 
-def test_svg_and_pdf_are_written_and_identical_for_identical_documents(
-    doc: dict[str, Any],
-) -> None:
+def test_the_svg_is_identical_for_identical_documents(doc: dict[str, Any]) -> None:
     svg = _bytes(doc, "svg")
     assert svg == _bytes(_doc(), "svg")
     assert b"<svg" in svg and b">Z1<" in svg  # text kept as text
+
+
+def test_a_pdf_is_written_and_another_format_refused(doc: dict[str, Any]) -> None:
     assert _bytes(doc, "pdf").startswith(b"%PDF")
     with pytest.raises(ValueError, match="unknown figure format 'gif'"):
         save_locate_figure(io.BytesIO(), doc, fmt="gif")
