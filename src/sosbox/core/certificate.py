@@ -58,6 +58,8 @@ __all__ = [
     "cholesky_succeeds",
     "exact_positive_definite",
     "gamma",
+    "term_amplification",
+    "underflow_bound",
     "verify_arrowhead",
     "verify_batch",
     "verify_certificate",
@@ -129,10 +131,24 @@ def _underflow_bound(
     The count of ``eta`` units is rounded up to an integer before it is
     scaled by ``eta = 2^-1074``, so the scaling itself is exact.
     """
+    amplification = _term_amplification(constraint, parameters)
+    return underflow_bound(constraint.rounding_ops, amplification, lo, hi)
+
+
+def underflow_bound(
+    rounding_ops: int, amplification: float, lo: FloatArray, hi: FloatArray
+) -> float:
+    """:func:`_underflow_bound` from the template's term amplification ``A``.
+
+    ``A`` bounds ``max gram_abs(max(1, |theta|))`` over the certificates'
+    parameters (:func:`_term_amplification`); a bound over more parameters
+    or more boxes (larger ``A``, ``|lo|``, ``|hi|``) is larger, and so still
+    a bound: the count grows with each of them.
+    """
     n = lo.shape[1]
     m = n + 1
     s = 1.0 + n * max(float(np.abs(lo).max()), float(np.abs(hi).max()))
-    template = constraint.rounding_ops * _term_amplification(constraint, parameters) + 2 * m + 4
+    template = rounding_ops * amplification + 2 * m + 4
     units = m * (s * s * template + m + 1) + 4 * m * (m + 2)
     if not math.isfinite(units):
         return _scaled_count(m, s, template)
@@ -156,6 +172,11 @@ def _scaled_count(m: int, s: float, template: float) -> float:
     except OverflowError:
         return math.inf
     return math.nextafter(bound, math.inf)
+
+
+def term_amplification(constraint: GramTemplate, parameters: FloatArray) -> float:
+    """Public name of :func:`_term_amplification`."""
+    return _term_amplification(constraint, parameters)
 
 
 def _term_amplification(constraint: GramTemplate, parameters: FloatArray) -> float:

@@ -144,7 +144,7 @@ class SearchContext:
                 e = entries[begin : begin + MAX_PAIRS]
                 b = box_of[e]
                 j = self.order.measurement[known.ranks[e]]
-                out, into = self.test_pairs(lo[b], hi[b], j)
+                out, into = self.test_pairs.indexed(lo, hi, b, j)
                 settled[e[out | into]] = True
                 counts += np.bincount(b[out], minlength=M)
                 self.call.check_time()

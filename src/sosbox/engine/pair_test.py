@@ -197,6 +197,12 @@ class PairTest:
             inconsistent[pairs[verified]] = True
         return inconsistent, inside & ~inconsistent
 
+    def indexed(
+        self, lo: FloatArray, hi: FloatArray, box: IntArray, meas: IntArray
+    ) -> tuple[BoolArray, BoolArray]:
+        """:meth:`__call__` for measurement ``meas[k]`` and box ``box[k]`` of ``lo``, ``hi``."""
+        return self(lo[box], hi[box], meas)
+
     def _verified(
         self,
         constraint: GramTemplate,

@@ -21,6 +21,13 @@ is ``OUT`` only on a verified certificate; ``IN`` (every inequality's closed
 form ``min f > 0``) is unverified, as in ``PairTest``, because it can only
 save work.  Counters: ``solves`` counts the closed forms evaluated (one per
 pair and constraint, both signs at once), ``decided_by_samples`` stays zero.
+
+Three implementations give the same verdicts and counters: the compiled loop
+of :mod:`~sosbox.engine.separable_kernel` (the ``sosbox[fast]`` extra, loaded
+once a process has run enough tests: :class:`~sosbox.engine.separable_kernel.KernelLoader`),
+the chunked numpy path of :mod:`~sosbox.engine.separable_numpy` (the default),
+and the reference below (whole-batch arrays), which the other two hand a
+call to when it holds a pair of extreme scale.
 """
 
 from __future__ import annotations
@@ -31,10 +38,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sosbox.core.box import FloatArray
-from sosbox.core.certificate import Arrowhead, verify_arrowhead
+from sosbox.core.certificate import (
+    Arrowhead,
+    gamma,
+    term_amplification,
+    verify_arrowhead,
+)
 from sosbox.core.closed_form import separable_certificates, separable_signs
 from sosbox.core.template import FamilyTemplate, GramTemplate
 from sosbox.engine.result import SearchStats
+from sosbox.engine.separable_kernel import DONE, LOADER, KernelLoader
+from sosbox.engine.separable_numpy import pair_chunks
 
 __all__ = ["SeparablePairTest"]
 
@@ -76,6 +90,13 @@ def _congruence(F: Arrowhead, meas: IntArray, c: FloatArray, h: FloatArray) -> A
     return Arrowhead(a * h * h, h * ac_b, corner)
 
 
+def _stacked(parts: list[Arrowhead]) -> FloatArray:
+    """``(C, 2n + 1, N)``: per constraint, rows diagonal, last column, corner."""
+    return np.ascontiguousarray(
+        np.stack([np.concatenate([p.diag.T, p.col.T, p.corner[None, :]]) for p in parts])
+    )
+
+
 class SeparablePairTest:
     """Tests (box, measurement) pairs of a separable family; see the module docstring.
 
@@ -87,15 +108,44 @@ class SeparablePairTest:
         ``(N, p)`` checked measurement parameters.
     stats
         Counters updated by every test.
+    kernel
+        ``"auto"`` (the process's :data:`~sosbox.engine.separable_kernel.LOADER`
+        decides, see :data:`~sosbox.engine.separable_kernel.KERNEL_ENV`),
+        ``"numpy"``, ``"numba"`` or ``"reference"``.
     """
 
-    def __init__(self, family: FamilyTemplate, parameters: FloatArray, stats: SearchStats) -> None:
+    def __init__(
+        self,
+        family: FamilyTemplate,
+        parameters: FloatArray,
+        stats: SearchStats,
+        kernel: str = "auto",
+        loader: KernelLoader = LOADER,
+    ) -> None:
         if not family.separable:
             raise ValueError(f"family {family.name!r} is not separable")
+        if kernel not in ("auto", "numpy", "numba", "reference"):
+            raise ValueError(f"unknown pair-test kernel {kernel!r}")
         self.theta = parameters
         self.stats = stats
+        self.kernel = kernel
+        self.loader = loader
         self.constraints = [_Constraint.of(c, parameters, family.dim) for c in family.constraints]
         self.track_inside = all(c.kind == "ge" for c in family.constraints)
+        n = family.dim
+        self.is_ge = np.array([c.kind == "ge" for c in family.constraints], dtype=bool)
+        self.gram = _stacked([c.gram for c in self.constraints])
+        self.magnitude = _stacked([c.magnitude for c in self.constraints])
+        self.g_data = np.array([gamma(c.rounding_ops + 2 * n + 6) for c in family.constraints])
+        # The underflow bound's template term, with the amplification over all
+        # parameters (at least any pair's own): see separable_kernel.
+        m = n + 1
+        self.template = np.array(
+            [
+                c.rounding_ops * term_amplification(c, parameters) + 2 * m + 4
+                for c in family.constraints
+            ]
+        )
 
     def __call__(
         self, lo: FloatArray, hi: FloatArray, meas: IntArray
@@ -107,6 +157,45 @@ class SeparablePairTest:
         inconsistent, inside
             As :meth:`sosbox.engine.pair_test.PairTest.__call__`.
         """
+        return self.indexed(lo, hi, np.arange(meas.size), meas)
+
+    def indexed(
+        self, lo: FloatArray, hi: FloatArray, box: IntArray, meas: IntArray
+    ) -> tuple[BoolArray, BoolArray]:
+        """Test measurement ``meas[k]`` against box ``[lo[box[k]], hi[box[k]]]``.
+
+        The boxes are gathered inside the test (the numpy path and the
+        compiled loop gather centres and half-widths, not corners).
+        """
+        K = meas.size
+        if self.kernel == "reference" or K == 0:
+            return self._reference(lo[box], hi[box], meas)
+        mode = None if self.kernel == "auto" else self.kernel
+        run = self.loader.kernel(K, mode) or pair_chunks
+        lo, hi = np.ascontiguousarray(lo, np.float64), np.ascontiguousarray(hi, np.float64)
+        box = np.ascontiguousarray(box, np.int64)
+        meas = np.ascontiguousarray(meas, np.int64)
+        out, inside = np.empty(K, dtype=bool), np.empty(K, dtype=bool)
+        tallies = np.zeros(4, dtype=np.int64)
+        status = run(
+            lo, hi, box, meas, self.gram, self.magnitude, self.is_ge, self.g_data,
+            self.template, self.track_inside, out, inside, tallies,
+        )  # fmt: skip
+        if status != DONE:
+            return self._reference(lo[box], hi[box], meas)
+        stats = self.stats
+        stats.tests += K
+        stats.solves += int(tallies[0])
+        stats.proven_inside += int(tallies[1])
+        stats.certificates += int(tallies[2])
+        stats.certificates_rejected += int(tallies[3])
+        stats.undecided += int(tallies[3])
+        return out, inside
+
+    def _reference(
+        self, lo: FloatArray, hi: FloatArray, meas: IntArray
+    ) -> tuple[BoolArray, BoolArray]:
+        """The whole-batch numpy implementation (rescales problems of extreme scale)."""
         K = meas.size
         self.stats.tests += K
         centre, half = (lo + hi) * 0.5, (hi - lo) * 0.5
