@@ -30,13 +30,15 @@ $(VENV)/.runtime-installed: $(BIN)/python pyproject.toml plugins/sosbox-range/py
 	$(BIN)/pip install -e ".[plot]" -e plugins/sosbox-range
 	touch $@
 
-# The same suite against the oldest dependency versions pyproject.toml admits.
+# The same suite against the oldest dependency versions pyproject.toml admits, with
+# the fast extra (numba): this run tests the compiled pair test, `make test` the
+# default without it.
 $(OLDEST)/.installed: pyproject.toml plugins/sosbox-range/pyproject.toml \
     plugins/sosbox-paper/pyproject.toml constraints/oldest.txt
 	rm -rf $(OLDEST)
 	$(PYTHON) -m venv $(OLDEST)
 	$(OLDEST)/bin/python -m pip install --upgrade pip
-	$(OLDEST)/bin/pip install -c constraints/oldest.txt -e ".[dev]" -e plugins/sosbox-range \
+	$(OLDEST)/bin/pip install -c constraints/oldest.txt -e ".[dev,fast]" -e plugins/sosbox-range \
 	    -e plugins/sosbox-paper
 	touch $@
 

@@ -58,8 +58,8 @@ def load() -> str:
     return f"{os.getloadavg()[0]:.2f}"
 
 
-def searches(quick: bool) -> list[tuple[str, Any, Any]]:
-    """``(label, beacon, options)`` of the searches measured."""
+def searches(quick: bool, large: bool = False) -> list[tuple[str, Any, Any]]:
+    """``(label, beacon, options)`` of the searches measured (the large ones: whole searches)."""
     from sosbox_range import BeaconData, MapOptions, load_measurements
     from sosbox_range.io.measurements import plaza1
     from sosbox_range.models.range_models import BoundedError, ScaledRange
@@ -80,6 +80,15 @@ def searches(quick: bool) -> list[tuple[str, Any, Any]]:
     ranges[rng.random(t.size) < 0.05] += 10.0
     opts3 = MapOptions.create(model=BoundedError(1.0), outlier_fraction=0.1, min_size=1e-3)
     out.append(("synthetic 3D beacon, 1000 ranges", BeaconData("s3", pos, ranges), opts3))
+    if large:
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+        from bench_scaling import E, synthetic
+
+        for n in (10**5, 10**6):
+            pos2, ranges2, _ = synthetic(n, 2, 0.05)
+            opts2 = MapOptions.create(model=BoundedError(E), outlier_fraction=0.1, min_size=0.01)
+            label = f"synthetic 2D beacon, {n:.0e} ranges (bench_scaling's)"
+            out.append((label, BeaconData("s2", pos2, ranges2), opts2))
     return out
 
 
@@ -177,23 +186,24 @@ def per_pair(quick: bool) -> bool:
     return ok
 
 
-def whole(quick: bool) -> bool:
+def whole(quick: bool, large: bool) -> bool:
     from sosbox.engine.separable_kernel import LOADER
     from sosbox_range import search_beacon
 
     LOADER.load()  # its cost is section 3's
 
-    print("\n## 2. Whole searches (search seconds; ns per test)\n")
+    print("\n## 2. Whole searches (CPU seconds of search_beacon; ns per test)\n")
     print("| search | tests | reference s | numpy s | numba s | ns/test ref | numpy | numba "
           "| numpy speed-up | numba speed-up | same | load |")  # fmt: skip
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---|")
     ok = True
-    for label, beacon, opts in searches(quick):
-        out = {
-            k: with_kind(k, lambda b=beacon, o=opts: search_beacon(b, o))  # type: ignore[misc]
-            for k in KINDS
-        }
-        res = {k: v.search for k, v in out.items()}
+    for label, beacon, opts in searches(quick, large):
+        res, sec = {}, {}
+        for k in KINDS:
+            started = time.process_time()
+            found = with_kind(k, lambda b=beacon, o=opts: search_beacon(b, o))  # type: ignore[misc]
+            sec[k] = time.process_time() - started
+            res[k] = found.search
         ref = res["reference"]
         same = all(
             np.array_equal(ref.leaves_lo, r.leaves_lo)
@@ -204,7 +214,6 @@ def whole(quick: bool) -> bool:
             for r in res.values()
         )
         ok &= same
-        sec = {k: r.elapsed for k, r in res.items()}
         tests = ref.stats.tests
         ns = {k: 1e9 * s / tests for k, s in sec.items()}
         print(
@@ -314,6 +323,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer searches and repeats")
     parser.add_argument("--baseline", type=Path, help="a worktree with .venv to compare with")
+    parser.add_argument(
+        "--large", action="store_true", help="also 1e5 and 1e6 ranges in section 2 (minutes)"
+    )
     parser.add_argument("--only", choices=["pairs", "searches", "loop", "commands"])
     args = parser.parse_args()
     print(f"# sosbox separable pair test; python {sys.version.split()[0]}, numpy {np.__version__}, "
@@ -322,7 +334,7 @@ def main() -> int:
     if args.only in (None, "pairs"):
         ok &= per_pair(args.quick)
     if args.only in (None, "searches"):
-        ok &= whole(args.quick)
+        ok &= whole(args.quick, args.large)
     if args.only in (None, "loop"):
         loop_cost(args.quick)
     if args.only in (None, "commands"):

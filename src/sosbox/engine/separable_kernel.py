@@ -68,6 +68,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sosbox.core.box import FloatArray
+from sosbox.errors import ConfigError
 
 __all__ = [
     "DONE",
@@ -93,12 +94,14 @@ KERNEL_ENV = "SOSBOX_PAIR_KERNEL"
 #: loop (``auto``): loading costs about as much CPU as this many numpy tests
 #: save once compiled (measured by ``benchmarks/bench_pair_test.py``), so a
 #: process never pays more than about twice the better choice.
-LOAD_AFTER_TESTS = 1_500_000
+LOAD_AFTER_TESTS = 15_000_000
 
 _SCALE_LO, _SCALE_HI = 2.0**-256, 2.0**256
 _NORM_LO, _NORM_HI = 2.0**-450, 2.0**450
 _U = 2.0**-53
 _ETA = 2.0**-1074
+#: Pairs whose Gram entries the loop gathers before testing them.
+_BLOCK = 512
 
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
@@ -130,9 +133,10 @@ def pair_loop(
     meas
         ``(K,)`` measurement rows.
     gram, magnitude
-        ``(C, 2n + 1, N)`` per constraint, the arrowhead entries of
-        ``F(theta)`` and of its term magnitudes for every measurement, as
-        rows ``F_00 .. F_(n-1)(n-1), F_0n .. F_(n-1)n, F_nn``.
+        ``(N, C, 2n + 1)`` per measurement and constraint, the arrowhead
+        entries of ``F(theta)`` and of its term magnitudes, as
+        ``F_00 .. F_(n-1)(n-1), F_0n .. F_(n-1)n, F_nn`` (a measurement's
+        entries are contiguous: one or two cache lines per pair).
     is_ge
         ``(C,)`` the constraint is an inequality ``f >= 0`` (else ``f = 0``).
     g_data
@@ -164,167 +168,182 @@ def pair_loop(
     pd = np.empty(n)
     pc = np.empty(n)
     sigma = np.empty(n)
-    for k in range(K):
-        j = meas[k]
-        r = box[k]
-        reach = 0.0
-        for i in range(n):
-            c[i] = (lo[r, i] + hi[r, i]) * 0.5
-            h[i] = (hi[r, i] - lo[r, i]) * 0.5
-            reach = max(reach, abs(lo[r, i]), abs(hi[r, i]))
-        side = 1.0 + n * reach
-        is_out = False
-        is_in = track_inside
-        for q in range(C):
-            # P_u = T^T F T (arrowhead), and whether its scale needs the reference path.
-            even = 0.0
-            odd = 0.0
+    width = 2 * n + 1
+    rows = np.empty((min(K, _BLOCK), C, width))
+    mags = np.empty((min(K, _BLOCK), C, width))
+    for start in range(0, K, _BLOCK):
+        stop = min(start + _BLOCK, K)
+        # The measurements' Gram entries first: independent loads the processor
+        # overlaps (the entries of a large N live in main memory), then the pairs.
+        for k in range(start, stop):
+            j = meas[k]
+            for q in range(C):
+                for t in range(width):
+                    rows[k - start, q, t] = gram[j, q, t]
+                    mags[k - start, q, t] = magnitude[j, q, t]
+        for k in range(start, stop):
+            F = rows[k - start]
+            A = mags[k - start]
+            j = meas[k]
+            r = box[k]
+            reach = 0.0
             for i in range(n):
-                a = gram[q, i, j]
-                b = gram[q, n + i, j]
-                acb = a * c[i] + b
-                pd[i] = a * h[i] * h[i]
-                pc[i] = h[i] * acb
-                term = (acb + b) * c[i]
-                if i % 2 == 0:
-                    even = term if i == 0 else even + term
+                c[i] = (lo[r, i] + hi[r, i]) * 0.5
+                h[i] = (hi[r, i] - lo[r, i]) * 0.5
+                reach = max(reach, abs(lo[r, i]), abs(hi[r, i]))
+            side = 1.0 + n * reach
+            is_out = False
+            is_in = track_inside
+            for q in range(C):
+                # P_u = T^T F T (arrowhead), and whether its scale needs the reference path.
+                even = 0.0
+                odd = 0.0
+                for i in range(n):
+                    a = F[q, i]
+                    b = F[q, n + i]
+                    acb = a * c[i] + b
+                    pd[i] = a * h[i] * h[i]
+                    pc[i] = h[i] * acb
+                    term = (acb + b) * c[i]
+                    if i % 2 == 0:
+                        even = term if i == 0 else even + term
+                    else:
+                        odd = term if i == 1 else odd + term
+                corner = (even + odd if n > 1 else even) + F[q, 2 * n]
+                peak = abs(corner)
+                if not peak < _SCALE_HI:
+                    return NEEDS_REFERENCE
+                for i in range(n):
+                    for v in (abs(pd[i]), abs(pc[i])):
+                        if not v < _SCALE_HI:
+                            return NEEDS_REFERENCE
+                        peak = max(peak, v)
+                if peak != 0.0 and not peak > _SCALE_LO:
+                    return NEEDS_REFERENCE
+                # Both signs by the closed form (separable_signs).
+                low = 0.0
+                high = 0.0
+                for i in range(n):
+                    a = pd[i]
+                    b = 2.0 * pc[i]
+                    abs_b = abs(b)
+                    two_a = 2.0 * abs(a)
+                    curved = abs_b < two_a
+                    stationary = -(b * b) / (4.0 * (a if curved else 1.0))
+                    lo_i = stationary if curved and a > 0.0 else a - abs_b
+                    hi_i = stationary if curved and a < 0.0 else a + abs_b
+                    low = lo_i if i == 0 else low + lo_i
+                    high = hi_i if i == 0 else high + hi_i
+                positive = corner + low > 0.0
+                negative = corner + high < 0.0
+                tallies[0] += 1
+                if is_ge[q]:
+                    if positive and is_in:
+                        tallies[1] += 1
+                    if not positive:
+                        is_in = False
+                    candidate = negative
+                    s = -1.0
                 else:
-                    odd = term if i == 1 else odd + term
-            corner = (even + odd if n > 1 else even) + gram[q, 2 * n, j]
-            peak = abs(corner)
-            if not peak < _SCALE_HI:
-                return NEEDS_REFERENCE
-            for i in range(n):
-                for v in (abs(pd[i]), abs(pc[i])):
-                    if not v < _SCALE_HI:
-                        return NEEDS_REFERENCE
-                    peak = max(peak, v)
-            if peak != 0.0 and not peak > _SCALE_LO:
-                return NEEDS_REFERENCE
-            # Both signs by the closed form (separable_signs).
-            low = 0.0
-            high = 0.0
-            for i in range(n):
-                a = pd[i]
-                b = 2.0 * pc[i]
-                abs_b = abs(b)
-                two_a = 2.0 * abs(a)
-                curved = abs_b < two_a
-                stationary = -(b * b) / (4.0 * (a if curved else 1.0))
-                lo_i = stationary if curved and a > 0.0 else a - abs_b
-                hi_i = stationary if curved and a < 0.0 else a + abs_b
-                low = lo_i if i == 0 else low + lo_i
-                high = hi_i if i == 0 else high + hi_i
-            positive = corner + low > 0.0
-            negative = corner + high < 0.0
-            tallies[0] += 1
-            if is_ge[q]:
-                if positive and is_in:
-                    tallies[1] += 1
-                if not positive:
-                    is_in = False
-                candidate = negative
-                s = -1.0
-            else:
-                candidate = positive or negative
-                s = 1.0 if positive else -1.0
-            if not candidate:
-                continue
-            # The certificate (separable_certificates) of s P_u.
-            minimum = 0.0
-            for i in range(n):
-                a = s * pd[i]
-                b = 2.0 * (s * pc[i])
-                abs_b = abs(b)
-                interior = a > 0.0 and abs_b < 2.0 * a
-                cm = -(b * b) / (4.0 * a) if interior else a - abs_b
-                sigma[i] = 0.0 if interior else 0.5 * (abs_b - 2.0 * a)
-                minimum = cm if i == 0 else minimum + cm
-            minimum = s * corner + minimum
-            certified = minimum > 0.0
-            slack = minimum if certified else 0.0
-            eps = 0.25 * slack
-            for i in range(n):
-                sigma[i] = sigma[i] + slack / quarter_n if certified else 0.0
-            # M = |T|^T A |T| and its Frobenius norm.
-            d_even = 0.0
-            d_odd = 0.0
-            c_even = 0.0
-            c_odd = 0.0
-            t_even = 0.0
-            t_odd = 0.0
-            for i in range(n):
-                a = magnitude[q, i, j]
-                b = magnitude[q, n + i, j]
-                ac = abs(c[i])
-                ah = abs(h[i])
-                acb = a * ac + b
-                md = a * ah * ah
-                mc = ah * acb
-                term = (acb + b) * ac
-                if i % 2 == 0:
-                    d_even = md * md if i == 0 else d_even + md * md
-                    c_even = mc * mc if i == 0 else c_even + mc * mc
-                    t_even = term if i == 0 else t_even + term
-                else:
-                    d_odd = md * md if i == 1 else d_odd + md * md
-                    c_odd = mc * mc if i == 1 else c_odd + mc * mc
-                    t_odd = term if i == 1 else t_odd + term
-            d_sq = d_even + d_odd if n > 1 else d_even
-            c_sq = c_even + c_odd if n > 1 else c_even
-            m_corner = (t_even + t_odd if n > 1 else t_even) + magnitude[q, 2 * n, j]
-            m_norm = np.sqrt(d_sq + 2.0 * c_sq + m_corner * m_corner)
-            if not (m_norm > _NORM_LO and m_norm < _NORM_HI):
-                return NEEDS_REFERENCE
-            # G, the margin alpha and the shifted arrowhead Cholesky (verify_arrowhead).
-            well_formed = np.isfinite(eps) and eps > 0.0
-            sum_sigma = 0.0
-            sum_abs_sigma = 0.0
-            peak_diag = 0.0
-            sum_diag = 0.0
-            for i in range(n):
-                well_formed = well_formed and np.isfinite(sigma[i]) and sigma[i] >= 0.0
-                sum_sigma = sigma[i] if i == 0 else sum_sigma + sigma[i]
-                sum_abs_sigma = abs(sigma[i]) if i == 0 else sum_abs_sigma + abs(sigma[i])
-                gd = s * pd[i] + sigma[i]
-                pd[i] = gd
-                ad = abs(gd)
-                peak_diag = ad if i == 0 else max(peak_diag, ad)
-                sum_diag = ad if i == 0 else sum_diag + ad
-            g_corner = s * corner - (eps + sum_sigma)
-            ad = abs(g_corner)
-            peak_diag = max(peak_diag, ad)
-            sum_diag = sum_diag + ad
-            data = g_data[q] * m_norm
-            assembly = g_asm * (abs(eps) + sum_abs_sigma) + _U * peak_diag
-            factorisation = g_fact * sum_diag
-            alpha = 2.0 * (data + assembly + factorisation)
-            units = m * (side * side * template[q] + m + 1) + 4 * m * (m + 2)
-            if not np.isfinite(units):
-                return NEEDS_REFERENCE
-            alpha = alpha + 2.0 * (np.ceil(units * (1.0 + 1e-6)) * _ETA)
-            pivots = True
-            even = 0.0
-            odd = 0.0
-            for i in range(n):
-                d = pd[i] - alpha
-                if not d > 0.0:
-                    pivots = False
-                    d = 1.0
-                row = (s * pc[i]) / np.sqrt(d)
-                if i % 2 == 0:
-                    even = row * row if i == 0 else even + row * row
-                else:
-                    odd = row * row if i == 1 else odd + row * row
-            squares = even + odd if n > 1 else even
-            pivots = pivots and (g_corner - alpha) - squares > 0.0
-            if well_formed and pivots:
-                tallies[2] += 1
-                is_out = True
-                break
-            tallies[3] += 1
-        out[k] = is_out
-        inside[k] = is_in and not is_out
+                    candidate = positive or negative
+                    s = 1.0 if positive else -1.0
+                if not candidate:
+                    continue
+                # The certificate (separable_certificates) of s P_u.
+                minimum = 0.0
+                for i in range(n):
+                    a = s * pd[i]
+                    b = 2.0 * (s * pc[i])
+                    abs_b = abs(b)
+                    interior = a > 0.0 and abs_b < 2.0 * a
+                    cm = -(b * b) / (4.0 * a) if interior else a - abs_b
+                    sigma[i] = 0.0 if interior else 0.5 * (abs_b - 2.0 * a)
+                    minimum = cm if i == 0 else minimum + cm
+                minimum = s * corner + minimum
+                certified = minimum > 0.0
+                slack = minimum if certified else 0.0
+                eps = 0.25 * slack
+                for i in range(n):
+                    sigma[i] = sigma[i] + slack / quarter_n if certified else 0.0
+                # M = |T|^T A |T| and its Frobenius norm.
+                d_even = 0.0
+                d_odd = 0.0
+                c_even = 0.0
+                c_odd = 0.0
+                t_even = 0.0
+                t_odd = 0.0
+                for i in range(n):
+                    a = A[q, i]
+                    b = A[q, n + i]
+                    ac = abs(c[i])
+                    ah = abs(h[i])
+                    acb = a * ac + b
+                    md = a * ah * ah
+                    mc = ah * acb
+                    term = (acb + b) * ac
+                    if i % 2 == 0:
+                        d_even = md * md if i == 0 else d_even + md * md
+                        c_even = mc * mc if i == 0 else c_even + mc * mc
+                        t_even = term if i == 0 else t_even + term
+                    else:
+                        d_odd = md * md if i == 1 else d_odd + md * md
+                        c_odd = mc * mc if i == 1 else c_odd + mc * mc
+                        t_odd = term if i == 1 else t_odd + term
+                d_sq = d_even + d_odd if n > 1 else d_even
+                c_sq = c_even + c_odd if n > 1 else c_even
+                m_corner = (t_even + t_odd if n > 1 else t_even) + A[q, 2 * n]
+                m_norm = np.sqrt(d_sq + 2.0 * c_sq + m_corner * m_corner)
+                if not (m_norm > _NORM_LO and m_norm < _NORM_HI):
+                    return NEEDS_REFERENCE
+                # G, the margin alpha and the shifted arrowhead Cholesky (verify_arrowhead).
+                well_formed = np.isfinite(eps) and eps > 0.0
+                sum_sigma = 0.0
+                sum_abs_sigma = 0.0
+                peak_diag = 0.0
+                sum_diag = 0.0
+                for i in range(n):
+                    well_formed = well_formed and np.isfinite(sigma[i]) and sigma[i] >= 0.0
+                    sum_sigma = sigma[i] if i == 0 else sum_sigma + sigma[i]
+                    sum_abs_sigma = abs(sigma[i]) if i == 0 else sum_abs_sigma + abs(sigma[i])
+                    gd = s * pd[i] + sigma[i]
+                    pd[i] = gd
+                    ad = abs(gd)
+                    peak_diag = ad if i == 0 else max(peak_diag, ad)
+                    sum_diag = ad if i == 0 else sum_diag + ad
+                g_corner = s * corner - (eps + sum_sigma)
+                ad = abs(g_corner)
+                peak_diag = max(peak_diag, ad)
+                sum_diag = sum_diag + ad
+                data = g_data[q] * m_norm
+                assembly = g_asm * (abs(eps) + sum_abs_sigma) + _U * peak_diag
+                factorisation = g_fact * sum_diag
+                alpha = 2.0 * (data + assembly + factorisation)
+                units = m * (side * side * template[q] + m + 1) + 4 * m * (m + 2)
+                if not np.isfinite(units):
+                    return NEEDS_REFERENCE
+                alpha = alpha + 2.0 * (np.ceil(units * (1.0 + 1e-6)) * _ETA)
+                pivots = True
+                even = 0.0
+                odd = 0.0
+                for i in range(n):
+                    d = pd[i] - alpha
+                    if not d > 0.0:
+                        pivots = False
+                        d = 1.0
+                    row = (s * pc[i]) / np.sqrt(d)
+                    if i % 2 == 0:
+                        even = row * row if i == 0 else even + row * row
+                    else:
+                        odd = row * row if i == 1 else odd + row * row
+                squares = even + odd if n > 1 else even
+                pivots = pivots and (g_corner - alpha) - squares > 0.0
+                if well_formed and pivots:
+                    tallies[2] += 1
+                    is_out = True
+                    break
+                tallies[3] += 1
+            out[k] = is_out
+            inside[k] = is_in and not is_out
     return DONE
 
 
@@ -386,7 +405,7 @@ def _warm_up(kernel: Callable[..., int]) -> None:
     """Call ``kernel`` on no pairs: numba types, compiles or loads it at the first call."""
     empty, none = np.zeros((0, 1)), np.zeros(0, dtype=np.int64)
     kernel(
-        empty, empty, none, none, np.zeros((1, 3, 0)), np.zeros((1, 3, 0)),
+        empty, empty, none, none, np.zeros((0, 1, 3)), np.zeros((0, 1, 3)),
         np.zeros(1, dtype=bool), np.zeros(1), np.zeros(1), True,
         np.zeros(0, dtype=bool), np.zeros(0, dtype=bool), np.zeros(4, dtype=np.int64),
     )  # fmt: skip
@@ -412,8 +431,6 @@ class KernelLoader:
         """The mode :data:`KERNEL_ENV` asks for (``auto`` unless set)."""
         value = os.environ.get(KERNEL_ENV, "auto").strip().lower() or "auto"
         if value not in ("auto", "numpy", "numba"):
-            from sosbox.errors import ConfigError
-
             raise ConfigError(f"{KERNEL_ENV} must be auto, numpy or numba, got {value!r}")
         return value
 
@@ -430,17 +447,30 @@ class KernelLoader:
             self.tests += tests
             if self.tests < self.after or not numba_available():
                 return None
+            try:
+                return self.load()
+            except ConfigError:  # numba there but unusable: the numpy path, same verdicts
+                self._failed = True
+                return None
         return self.load()
 
     def load(self) -> Callable[..., int]:
-        """Compile (or load from the cache) the loop now."""
+        """Compile (or load from the cache) the loop now.
+
+        Raises :class:`~sosbox.errors.ConfigError` when numba is missing or
+        cannot compile it.
+        """
         with self._lock:
             if self._kernel is None:
                 try:
                     self._kernel = _compile()
-                except ImportError:
-                    self._failed = True
-                    raise
+                except ImportError as err:
+                    raise ConfigError(
+                        f"{KERNEL_ENV}=numba needs the fast extra "
+                        f"(pip install 'sosbox[fast]'): {err}"
+                    ) from err
+                except Exception as err:  # numba's own errors have no common base
+                    raise ConfigError(f"numba could not compile the pair test: {err}") from err
         return self._kernel
 
 

@@ -143,7 +143,7 @@ def pair_chunks(
             c = np.take(centre_of, boxes, axis=1, out=work.float(5, n, rows.size), mode="clip")
             h = np.take(half_of, boxes, axis=1, out=work.float(6, n, rows.size), mode="clip")
             found = _closed_form(
-                work, c, h, meas[rows], gram[q], bool(is_ge[q]), inside, rows, tallies
+                work, c, h, meas[rows], gram[:, q], bool(is_ge[q]), inside, rows, tallies
             )
             if found is None:
                 return NEEDS_REFERENCE
@@ -164,7 +164,7 @@ def pair_chunks(
             boxes = box[rows]
             verified = _verified(
                 s[sl], pd[:, sl], pc[:, sl], corner[sl], centre_of[:, boxes], half_of[:, boxes],
-                magnitude[q][:, meas[rows]], float(g_data[q]), float(template[q]),
+                magnitude[meas[rows], q].T, float(g_data[q]), float(template[q]),
                 side_of[boxes],
             )  # fmt: skip
             if verified is None:
@@ -199,7 +199,9 @@ def _closed_form(
     ``P_u`` entries, or None when a problem's scale needs the reference path.
     """
     n, L = c.shape
-    F = np.take(gram, j, axis=1, out=work.float(0, 2 * n + 1, L), mode="clip")
+    rows_of = np.take(gram, j, axis=0, out=work.float(0, L, 2 * n + 1), mode="clip")
+    F = work.float(4, 2 * n + 1, L)
+    np.copyto(F, rows_of.T)
     a, b = F[:n], F[n : 2 * n]
     acb = np.multiply(a, c, out=work.float(1, n, L))
     acb += b

@@ -91,9 +91,9 @@ def _congruence(F: Arrowhead, meas: IntArray, c: FloatArray, h: FloatArray) -> A
 
 
 def _stacked(parts: list[Arrowhead]) -> FloatArray:
-    """``(C, 2n + 1, N)``: per constraint, rows diagonal, last column, corner."""
+    """``(N, C, 2n + 1)``: per measurement and constraint, diagonal, last column, corner."""
     return np.ascontiguousarray(
-        np.stack([np.concatenate([p.diag.T, p.col.T, p.corner[None, :]]) for p in parts])
+        np.stack([np.concatenate([p.diag, p.col, p.corner[:, None]], axis=1) for p in parts], 1)
     )
 
 
