@@ -123,7 +123,8 @@ def record(beacon: Any, opts: Any) -> list[Call]:
     original = cls.indexed
 
     def spy(self: Any, lo: Any, hi: Any, box: Any, meas: Any) -> Any:
-        calls.append((self, lo.copy(), hi.copy(), box.copy(), meas.copy()))
+        first, last = (int(box.min()), int(box.max()) + 1) if box.size else (0, 0)
+        calls.append((self, lo[first:last].copy(), hi[first:last].copy(), box - first, meas.copy()))
         return original(self, lo, hi, box, meas)
 
     cls.indexed = spy  # type: ignore[method-assign]

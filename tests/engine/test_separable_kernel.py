@@ -267,3 +267,19 @@ def test_sosbox_and_a_small_search_do_not_import_numba() -> None:
     env["PYTHONPATH"] = support
     done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
+
+
+@pytest.mark.parametrize("spread", [1, 50])
+def test_indexed_calls_see_only_their_boxes(spread: int) -> None:
+    """A batch's boxes: a run of the rows (a view), or rows far apart (gathered)."""
+    lo, hi, theta = _clear_pairs("bounded2d", seed=13, count=400)
+    rows = np.arange(400) * spread  # where the batch's boxes sit among the level's
+    all_lo = np.full((400 * spread, 2), -1.0)
+    all_hi = np.full((400 * spread, 2), 1.0)
+    all_lo[rows], all_hi[rows] = lo, hi
+    test = SeparablePairTest(_family("bounded2d"), theta, SearchStats())
+    reference = _reference(test, lo, hi)
+    test.stats = SearchStats()
+    out, inside = test.indexed(all_lo, all_hi, rows, np.arange(400))
+    assert np.array_equal(out, reference[1]) and np.array_equal(inside, reference[2])
+    assert reference[1].sum() > 20

@@ -133,10 +133,10 @@ def pair_loop(
     meas
         ``(K,)`` measurement rows.
     gram, magnitude
-        ``(N, C, 2n + 1)`` per measurement and constraint, the arrowhead
+        ``(C, N, 2n + 1)`` per constraint and measurement, the arrowhead
         entries of ``F(theta)`` and of its term magnitudes, as
         ``F_00 .. F_(n-1)(n-1), F_0n .. F_(n-1)n, F_nn`` (a measurement's
-        entries are contiguous: one or two cache lines per pair).
+        entries are contiguous: one or two cache lines per constraint).
     is_ge
         ``(C,)`` the constraint is an inequality ``f >= 0`` (else ``f = 0``).
     g_data
@@ -179,8 +179,8 @@ def pair_loop(
             j = meas[k]
             for q in range(C):
                 for t in range(width):
-                    rows[k - start, q, t] = gram[j, q, t]
-                    mags[k - start, q, t] = magnitude[j, q, t]
+                    rows[k - start, q, t] = gram[q, j, t]
+                    mags[k - start, q, t] = magnitude[q, j, t]
         for k in range(start, stop):
             F = rows[k - start]
             A = mags[k - start]
@@ -405,7 +405,7 @@ def _warm_up(kernel: Callable[..., int]) -> None:
     """Call ``kernel`` on no pairs: numba types, compiles or loads it at the first call."""
     empty, none = np.zeros((0, 1)), np.zeros(0, dtype=np.int64)
     kernel(
-        empty, empty, none, none, np.zeros((0, 1, 3)), np.zeros((0, 1, 3)),
+        empty, empty, none, none, np.zeros((1, 0, 3)), np.zeros((1, 0, 3)),
         np.zeros(1, dtype=bool), np.zeros(1), np.zeros(1), True,
         np.zeros(0, dtype=bool), np.zeros(0, dtype=bool), np.zeros(4, dtype=np.int64),
     )  # fmt: skip

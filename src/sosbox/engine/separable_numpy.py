@@ -124,8 +124,9 @@ def pair_chunks(
     """
     n = lo.shape[1]
     # Coordinate-major: every per-coordinate array is (n, L), each row contiguous.
-    centre_of = (lo.T + hi.T) * 0.5
-    half_of = (hi.T - lo.T) * 0.5
+    lo_t, hi_t = np.ascontiguousarray(lo.T), np.ascontiguousarray(hi.T)
+    centre_of = (lo_t + hi_t) * 0.5
+    half_of = (hi_t - lo_t) * 0.5
     side_of = 1.0 + n * np.maximum(np.abs(lo), np.abs(hi)).max(axis=1)
     work = _Workspace(n, min(CHUNK, meas.size))
     out[:] = False
@@ -143,7 +144,7 @@ def pair_chunks(
             c = np.take(centre_of, boxes, axis=1, out=work.float(5, n, rows.size), mode="clip")
             h = np.take(half_of, boxes, axis=1, out=work.float(6, n, rows.size), mode="clip")
             found = _closed_form(
-                work, c, h, meas[rows], gram[:, q], bool(is_ge[q]), inside, rows, tallies
+                work, c, h, meas[rows], gram[q], bool(is_ge[q]), inside, rows, tallies
             )
             if found is None:
                 return NEEDS_REFERENCE
@@ -164,7 +165,7 @@ def pair_chunks(
             boxes = box[rows]
             verified = _verified(
                 s[sl], pd[:, sl], pc[:, sl], corner[sl], centre_of[:, boxes], half_of[:, boxes],
-                magnitude[meas[rows], q].T, float(g_data[q]), float(template[q]),
+                magnitude[q][meas[rows]].T, float(g_data[q]), float(template[q]),
                 side_of[boxes],
             )  # fmt: skip
             if verified is None:

@@ -32,6 +32,7 @@ call to when it holds a pair of extreme scale.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,11 +91,47 @@ def _congruence(F: Arrowhead, meas: IntArray, c: FloatArray, h: FloatArray) -> A
     return Arrowhead(a * h * h, h * ac_b, corner)
 
 
-def _stacked(parts: list[Arrowhead]) -> FloatArray:
-    """``(N, C, 2n + 1)``: per measurement and constraint, diagonal, last column, corner."""
-    return np.ascontiguousarray(
-        np.stack([np.concatenate([p.diag, p.col, p.corner[:, None]], axis=1) for p in parts], 1)
+def _spanned(
+    lo: FloatArray, hi: FloatArray, box: IntArray
+) -> tuple[FloatArray, FloatArray, IntArray]:
+    """The boxes ``box`` refers to, as few as cheaply possible: ``(lo, hi, box)`` again.
+
+    A batch refers to a run of the evaluated boxes (its entries are grouped
+    by box): the run's rows, a view, when it is at most twice the batch;
+    else the referenced rows themselves.  The numpy path's work per box
+    then follows the batch, not every box of the level.
+    """
+    if box.size == 0:
+        return lo[:0], hi[:0], box
+    first, last = int(box.min()), int(box.max())
+    if last - first < 2 * box.size:
+        return (
+            np.ascontiguousarray(lo[first : last + 1], np.float64),
+            np.ascontiguousarray(hi[first : last + 1], np.float64),
+            np.ascontiguousarray(box - first),
+        )
+    return (
+        np.ascontiguousarray(lo[box], np.float64),
+        np.ascontiguousarray(hi[box], np.float64),
+        np.arange(box.size, dtype=np.int64),
     )
+
+
+def _stacked(
+    grams: list[Callable[[FloatArray], FloatArray]], parameters: FloatArray, n: int
+) -> FloatArray:
+    """``(C, N, 2n + 1)``: per constraint and measurement, diagonal, last column, corner.
+
+    ``grams`` are evaluated one at a time (each is ``(N, n+1, n+1)``).
+    """
+    idx = np.arange(n)
+    out = np.empty((len(grams), parameters.shape[0], 2 * n + 1))
+    for q, gram in enumerate(grams):
+        F = gram(parameters)
+        out[q, :, :n] = F[:, idx, idx]
+        out[q, :, n : 2 * n] = F[:, idx, n]
+        out[q, :, 2 * n] = F[:, n, n]
+    return out
 
 
 class SeparablePairTest:
@@ -130,12 +167,13 @@ class SeparablePairTest:
         self.stats = stats
         self.kernel = kernel
         self.loader = loader
-        self.constraints = [_Constraint.of(c, parameters, family.dim) for c in family.constraints]
+        self.family = family
+        self._constraints: list[_Constraint] | None = None
         self.track_inside = all(c.kind == "ge" for c in family.constraints)
         n = family.dim
         self.is_ge = np.array([c.kind == "ge" for c in family.constraints], dtype=bool)
-        self.gram = _stacked([c.gram for c in self.constraints])
-        self.magnitude = _stacked([c.magnitude for c in self.constraints])
+        self.gram = _stacked([c.gram for c in family.constraints], parameters, n)
+        self.magnitude = _stacked([c.gram_abs for c in family.constraints], parameters, n)
         self.g_data = np.array([gamma(c.rounding_ops + 2 * n + 6) for c in family.constraints])
         # The underflow bound's template term, with the amplification over all
         # parameters (at least any pair's own): see separable_kernel.
@@ -146,6 +184,15 @@ class SeparablePairTest:
                 for c in family.constraints
             ]
         )
+
+    @property
+    def constraints(self) -> list[_Constraint]:
+        """The reference path's arrays (built at its first use: most searches never need it)."""
+        if self._constraints is None:
+            self._constraints = [
+                _Constraint.of(c, self.theta, self.family.dim) for c in self.family.constraints
+            ]
+        return self._constraints
 
     def __call__(
         self, lo: FloatArray, hi: FloatArray, meas: IntArray
@@ -172,8 +219,7 @@ class SeparablePairTest:
             return self._reference(lo[box], hi[box], meas)
         mode = None if self.kernel == "auto" else self.kernel
         run = self.loader.kernel(K, mode) or pair_chunks
-        lo, hi = np.ascontiguousarray(lo, np.float64), np.ascontiguousarray(hi, np.float64)
-        box = np.ascontiguousarray(box, np.int64)
+        lo, hi, box = _spanned(lo, hi, np.asarray(box, np.int64))
         meas = np.ascontiguousarray(meas, np.int64)
         out, inside = np.empty(K, dtype=bool), np.empty(K, dtype=bool)
         tallies = np.zeros(4, dtype=np.int64)
