@@ -5,7 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sosbox_range.localization.heading_arcs import Arcs, deepest, deepest_heading, range_arcs
+from sosbox_range.localization.heading_arcs import (
+    Arcs,
+    Ranges,
+    deepest,
+    deepest_heading,
+    range_arcs,
+)
 from sosbox_range.localization.heading_leaves import count_clusters, covering_arc, heading_set
 
 TWO_PI = 2 * np.pi
@@ -49,7 +55,7 @@ def test_every_pose_meeting_a_range_has_its_heading_in_the_arcs(seed: int) -> No
     beacons, offsets, band_lo, band_hi, centre = _random_case(rng, 6)
     half = rng.uniform(0.05, 4.0, (5, 2))
     lo, hi = centre - half, centre + half
-    arcs = range_arcs(lo, hi, beacons, offsets, band_lo, band_hi)
+    arcs = range_arcs(lo, hi, Ranges(beacons, offsets, band_lo, band_hi))
     depth = deepest(arcs)
     partial, checked = 0, 0
     for box in range(lo.shape[0]):
@@ -70,9 +76,8 @@ def test_every_pose_meeting_a_range_has_its_heading_in_the_arcs(seed: int) -> No
 def test_the_arcs_of_one_range_in_closed_form() -> None:
     """Beacon at the origin, point (5, 0), Delta = (2, 0): |p + R Delta|^2 = 29 + 20 cos theta."""
     point = np.array([[5.0, 0.0]])
-    arcs = range_arcs(
-        point, point, np.zeros((1, 2)), np.array([[2.0, 0.0]]), np.array([4.0]), np.array([6.0])
-    )
+    ranges = Ranges(np.zeros((1, 2)), np.array([[2.0, 0.0]]), np.array([4.0]), np.array([6.0]))
+    arcs = range_arcs(point, point, ranges)
     # 16 <= 29 + 20 cos <= 36: cos in [-0.65, 0.35]
     g1, g2 = np.arccos(0.35), np.arccos(-0.65)
     pieces = sorted(
@@ -90,7 +95,8 @@ def test_at_a_point_the_deepest_heading_is_a_pose_meeting_that_many(seed: int) -
     rng = np.random.default_rng(10 + seed)
     beacons, offsets, band_lo, band_hi, centre = _random_case(rng, 9)
     points = centre + rng.uniform(-2, 2, (200, 2))
-    depth, heading = deepest_heading(range_arcs(points, points, beacons, offsets, band_lo, band_hi))
+    ranges = Ranges(beacons, offsets, band_lo, band_hi)
+    depth, heading = deepest_heading(range_arcs(points, points, ranges))
     met = np.column_stack(
         [_meets(points, heading, beacons[j], offsets[j], band_lo[j], band_hi[j]) for j in range(9)]
     ).sum(axis=1)

@@ -42,11 +42,12 @@ count an arc's end as still open, which can only raise the depth.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ARC_MARGIN", "Arcs", "deepest", "deepest_heading", "range_arcs"]
+__all__ = ["ARC_MARGIN", "Arcs", "Ranges", "deepest", "deepest_heading", "range_arcs"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -95,46 +96,62 @@ def _box_distances(
     return np.asarray(near), _up(np.sqrt(np.einsum("mnk,mnk->mn", far, far)) * (1 + 4 * _EPS))
 
 
-def range_arcs(
-    lo: FloatArray,
-    hi: FloatArray,
-    beacons: FloatArray,
-    offsets: FloatArray,
-    band_lo: FloatArray,
-    band_hi: FloatArray,
-) -> Arcs:
-    """The headings at which each range may hold somewhere in each box.
+@dataclass(frozen=True)
+class Ranges:
+    """An epoch's ranges for :func:`range_arcs`: beacons ``b_j``, displacements ``Delta_j`` and
+    the distance intervals ``[lo_j, hi_j]``, with what every call needs of them."""
 
-    Parameters
-    ----------
-    lo, hi
-        ``(M, 2)`` boxes of positions.
-    beacons, offsets
-        ``(N, 2)`` beacon positions ``b_j`` and displacements ``Delta_j``.
-    band_lo, band_hi
-        ``(N,)`` the range's distance interval ``[lo_j, hi_j]``.
-    """
-    M, N = lo.shape[0], beacons.shape[0]
-    centre = (lo + hi) * 0.5
-    rho = _up(np.hypot(hi[:, 0] - lo[:, 0], hi[:, 1] - lo[:, 1]) * 0.5 * (1 + 4 * _EPS))
+    beacons: FloatArray
+    offsets: FloatArray
+    band_lo: FloatArray
+    band_hi: FloatArray
+
+    @cached_property
+    def length(self) -> FloatArray:
+        """``|Delta_j|``."""
+        return np.asarray(np.hypot(self.offsets[:, 0], self.offsets[:, 1]))
+
+    @cached_property
+    def fixed(self) -> IntArray:
+        """The ranges without a displacement."""
+        return np.flatnonzero(~(self.length > 0))
+
+    @cached_property
+    def moving(self) -> IntArray:
+        """The ranges with one."""
+        return np.flatnonzero(self.length > 0)
+
+    @cached_property
+    def alpha(self) -> FloatArray:
+        """The angles of the moving ranges' displacements."""
+        move = self.moving
+        return np.asarray(np.arctan2(self.offsets[move, 1], self.offsets[move, 0]))
+
+    def __len__(self) -> int:
+        return int(self.beacons.shape[0])
+
+
+def range_arcs(lo: FloatArray, hi: FloatArray, ranges: Ranges) -> Arcs:
+    """The headings at which each range may hold somewhere in each ``(M, 2)`` box ``[lo, hi]``."""
+    M, N = lo.shape[0], len(ranges)
     start = np.full((M, N, 4), _NO_START)
     end = np.full((M, N, 4), _NO_END)
-    length = np.hypot(offsets[:, 0], offsets[:, 1])
-    moving = length > 0
     full = np.zeros((M, N), dtype=bool)
     # Ranges without a displacement: the exact box distance, at every heading or none.
-    fixed = np.flatnonzero(~moving)
+    fixed = ranges.fixed
     if fixed.size:
-        near, far = _box_distances(lo, hi, beacons[fixed])
-        full[:, fixed] = (near <= band_hi[fixed]) & (far >= band_lo[fixed])
-    move = np.flatnonzero(moving)
+        near, far = _box_distances(lo, hi, ranges.beacons[fixed])
+        full[:, fixed] = (near <= ranges.band_hi[fixed]) & (far >= ranges.band_lo[fixed])
+    move = ranges.moving
     if move.size == 0:
         return Arcs(full, start, end)
-    v = centre[:, None, :] - beacons[None, move, :]  # (M, n, 2)
+    centre = (lo + hi) * 0.5
+    rho = _up(np.hypot(hi[:, 0] - lo[:, 0], hi[:, 1] - lo[:, 1]) * 0.5 * (1 + 4 * _EPS))
+    v = centre[:, None, :] - ranges.beacons[None, move, :]  # (M, n, 2)
     vn = np.hypot(v[..., 0], v[..., 1])
-    d = length[move][None, :]
-    inner = np.maximum(_down(band_lo[move][None, :] - rho[:, None]), 0.0)
-    outer = _up(band_hi[move][None, :] + rho[:, None])
+    d = ranges.length[move][None, :]
+    inner = np.maximum(_down(ranges.band_lo[move][None, :] - rho[:, None]), 0.0)
+    outer = _up(ranges.band_hi[move][None, :] + rho[:, None])
     a = vn * vn + d * d
     b = 2 * vn * d
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -143,42 +160,45 @@ def range_arcs(
         c_hi = (outer * outer - a) / b + slack
     # |v| too small for the angle: |v + R Delta| spans [| |v| - d |, |v| + d] over the headings.
     tiny = ~(b > 1e-300) | ~np.isfinite(c_lo) | ~np.isfinite(c_hi)
-    reach_lo = _down(np.abs(vn - d)) * (1 - 4 * _EPS)
-    reach_hi = _up(vn + d) * (1 + 4 * _EPS)
-    tiny_ok = (reach_lo <= outer) & (reach_hi >= inner)
+    if tiny.any():
+        reach_lo = _down(np.abs(vn - d)) * (1 - 4 * _EPS)
+        reach_hi = _up(vn + d) * (1 + 4 * _EPS)
+        tiny_ok = (reach_lo <= outer) & (reach_hi >= inner)
+    else:
+        tiny_ok = tiny
     every = (c_lo <= -1.0) & (c_hi >= 1.0)
     none = (c_hi < -1.0) | (c_lo > 1.0) | (c_lo > c_hi)
-    g1 = np.arccos(np.clip(c_hi, -1.0, 1.0)) - ARC_MARGIN  # gamma in [g1, g2] or [-g2, -g1]
-    g2 = np.arccos(np.clip(c_lo, -1.0, 1.0)) + ARC_MARGIN
-    whole = np.where(tiny, tiny_ok, every | ((g1 <= 0.0) & (g2 >= np.pi)))
-    empty = np.where(tiny, ~tiny_ok, none & ~every)
-    partial = ~whole & ~empty
-    full[:, move] = whole
-    # theta = gamma - alpha + beta
-    base = np.arctan2(v[..., 1], v[..., 0]) - np.arctan2(offsets[move, 1], offsets[move, 0])
+    partial = ~tiny & ~every & ~none
+    box, rng = np.nonzero(partial)  # only these get arcs
+    g1 = np.arccos(np.minimum(c_hi[box, rng], 1.0)) - ARC_MARGIN  # gamma in [g1, g2], [-g2, -g1]
+    g2 = np.arccos(np.maximum(c_lo[box, rng], -1.0)) + ARC_MARGIN
     one = g1 <= 0.0  # [-g2, g2]
     other = g2 >= np.pi  # [g1, 2 pi - g1]
+    both = one & other
+    whole = np.where(tiny, tiny_ok, every)
+    whole[box[both], rng[both]] = True
+    full[:, move] = whole
+    keep = ~both
+    box, rng, g1, g2, one, other = box[keep], rng[keep], g1[keep], g2[keep], one[keep], other[keep]
+    # theta = gamma - alpha + beta
+    base = np.arctan2(v[box, rng, 1], v[box, rng, 0]) - ranges.alpha[rng]
     s1 = np.where(one, -g2, g1)
     e1 = np.where(one, g2, np.where(other, _TWO_PI - g1, g2))
-    s2, e2 = -g2, -g1
-    two = partial & ~one & ~other
-    pieces = []
-    for s, e, used in ((s1, e1, partial), (s2, e2, two)):
+    column = move[rng]
+    two = ~one & ~other
+    for k, (s, e, used) in enumerate(((s1, e1, None), (-g2, -g1, two))):
         first = np.mod(s + base - ARC_MARGIN, _TWO_PI)
         stop = first + (e - s) + 2 * ARC_MARGIN
         wraps = stop > _TWO_PI
-        pieces.append(
-            (np.where(used, first, _NO_START), np.where(used, np.minimum(stop, _TWO_PI), _NO_END))
+        rows, cols, first, stop, wraps = (
+            (box, column, first, stop, wraps)
+            if used is None
+            else (box[used], column[used], first[used], stop[used], wraps[used])
         )
-        pieces.append(
-            (
-                np.where(used & wraps, 0.0, _NO_START),
-                np.where(used & wraps, stop - _TWO_PI, _NO_END),
-            )
-        )
-    for k, (s, e) in enumerate(pieces):
-        start[:, move, k] = s
-        end[:, move, k] = e
+        start[rows, cols, 2 * k] = first
+        end[rows, cols, 2 * k] = np.minimum(stop, _TWO_PI)
+        start[rows[wraps], cols[wraps], 2 * k + 1] = 0.0
+        end[rows[wraps], cols[wraps], 2 * k + 1] = stop[wraps] - _TWO_PI
     return Arcs(full, start, end)
 
 

@@ -27,12 +27,19 @@ import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
 
 from sosbox_range.localization.epochs import Anchor, anchored_ranges
-from sosbox_range.localization.heading_arcs import Arcs, deepest, deepest_heading, range_arcs
+from sosbox_range.localization.heading_arcs import (
+    Arcs,
+    Ranges,
+    deepest,
+    deepest_heading,
+    range_arcs,
+)
 from sosbox_range.localization.heading_leaves import count_clusters, covering_arc, heading_set
 from sosbox_range.localization.relative_odometry import RelativeOdometry
 from sosbox_range.models.bounds import default_box
@@ -67,15 +74,20 @@ class HeadingEpoch:
     def __len__(self) -> int:
         return int(self.ranges.size)
 
-    @property
+    @cached_property
     def band_lo(self) -> FloatArray:
         """``max(r - e, 0)``, rounded down."""
         return np.maximum(np.nextafter(self.ranges - self.bands, -np.inf), 0.0)
 
-    @property
+    @cached_property
     def band_hi(self) -> FloatArray:
         """``r + e``, rounded up."""
         return np.asarray(np.nextafter(self.ranges + self.bands, np.inf))
+
+    @cached_property
+    def arc_ranges(self) -> Ranges:
+        """The ranges as :func:`~sosbox_range.localization.heading_arcs.range_arcs` takes them."""
+        return Ranges(self.centres, self.offsets, self.band_lo, self.band_hi)
 
 
 @dataclass(frozen=True)
@@ -155,7 +167,7 @@ def pose_counts(epoch: HeadingEpoch, points: FloatArray, headings: FloatArray) -
 
 def best_poses(epoch: HeadingEpoch, points: FloatArray) -> tuple[IntArray, FloatArray]:
     """Per point, a heading from the sweep and the exact count of the pose there."""
-    arcs = range_arcs(points, points, epoch.centres, epoch.offsets, epoch.band_lo, epoch.band_hi)
+    arcs = range_arcs(points, points, epoch.arc_ranges)
     _, heading = deepest_heading(arcs)
     return pose_counts(epoch, points, heading), heading
 
@@ -212,9 +224,7 @@ def search_boxes(
     evaluated = 0
     while boxes_lo.shape[0]:
         evaluated += boxes_lo.shape[0]
-        arcs = range_arcs(
-            boxes_lo, boxes_hi, epoch.centres, epoch.offsets, epoch.band_lo, epoch.band_hi
-        )
+        arcs = range_arcs(boxes_lo, boxes_hi, epoch.arc_ranges)
         alive = deepest(arcs) >= need
         boxes_lo, boxes_hi = boxes_lo[alive], boxes_hi[alive]
         size = np.prod(boxes_hi - boxes_lo, axis=1)
@@ -259,7 +269,7 @@ class _Leaves:
 
 
 def _arcs(epoch: HeadingEpoch, lo: FloatArray, hi: FloatArray) -> Arcs:
-    return range_arcs(lo, hi, epoch.centres, epoch.offsets, epoch.band_lo, epoch.band_hi)
+    return range_arcs(lo, hi, epoch.arc_ranges)
 
 
 def _searched(epoch: HeadingEpoch, tolerated: int, min_size: float, before: int = 0) -> _Leaves:
