@@ -135,21 +135,31 @@ class RelativeOdometry:
         infinite bound.
         """
         t = np.asarray(times, dtype=np.float64).reshape(-1)
+        return self.between(np.full_like(t, t0), t)
+
+    def between(self, t0: FloatArray, t: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """:meth:`displacement` for pairs of times: ``Delta(t0[i], t[i])`` and its bound."""
+        t0 = np.asarray(t0, dtype=np.float64).reshape(-1)
+        t = np.asarray(t, dtype=np.float64).reshape(-1)
         q, _ = self.pose(t)
-        q0, phi0 = self.pose(np.array([t0]))
-        c, s = np.cos(phi0[0]), np.sin(phi0[0])
+        q0, phi0 = self.pose(t0)
+        c, s = np.cos(phi0), np.sin(phi0)
         moved = q - q0
         delta = np.column_stack(
             [c * moved[:, 0] + s * moved[:, 1], -s * moved[:, 0] + c * moved[:, 1]]
         )
-        travelled = self.odometry.travelled_between(np.full_like(t, t0), t)
-        odo_t = self.odometry.t
-        turned = np.abs(np.interp(t, odo_t, self._turned) - np.interp(t0, odo_t, self._turned))
+        odo = self.odometry
+        travelled = odo.travelled_between(t0, t)
+        turned = np.abs(np.interp(t, odo.t, self._turned) - np.interp(t0, odo.t, self._turned))
         heading_error = self.turn_error * turned + self.drift * np.abs(t - t0)
         bound = self.per_metre * travelled + self.floor + travelled * heading_error
         # a few ulps of rounding in the integration and the sums, rounded up generously
         bound = np.nextafter(bound * (1 + 1e-12) + 1e-12 * (np.abs(self._q).max() + 1.0), np.inf)
-        free = self.motion.radius(t0, t)
+        # the heading-free radius of OdometryBound.radius, for pairs
+        motion = self.motion
+        free = (1.0 + motion.per_metre) * travelled + motion.floor
+        lo, hi = odo.span
+        free = np.where((np.minimum(t0, t) < lo) | (np.maximum(t0, t) > hi), np.inf, free)
         heading_free = ~(bound < free)
         delta[heading_free] = 0.0
         bound = np.where(heading_free, free, bound)
