@@ -77,9 +77,9 @@ def start_headings(
         c, s = np.cos(phi[k]), np.sin(phi[k])
         offset[k] = (c * dot + s * cross, c * cross - s * dot)
     total = np.cumsum(np.vstack([np.zeros((1, 2)), offset]), axis=0)
-    lo = np.searchsorted(at, at - span)
-    hi = np.searchsorted(at, at + span, side="right")
-    mean = total[hi] - total[lo]
+    first = np.searchsorted(at, at - span)
+    last = np.searchsorted(at, at + span, side="right")
+    mean = total[last] - total[first]
     return np.asarray(phi + np.arctan2(mean[:, 1], mean[:, 0]), dtype=np.float64)
 
 
