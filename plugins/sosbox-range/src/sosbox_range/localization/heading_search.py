@@ -10,10 +10,15 @@ Boxes reaching ``min_size`` that survive are the leaves; the epoch's box is
 the hull of all of them (not of the best cluster), and its heading set the
 union of the leaves' headings where at least ``N - b`` ranges may hold.
 
-The budget ``b`` is given (a fraction) or chosen as in the heading-free
-search: ``c_hi + ceil(K sqrt(c_hi + 1))``, ``c_hi`` the fewest violated ranges
-at the best point of two grids (a witness: some pose violates that many,
-its heading from the same sweep at the point).
+The budget ``b`` is given (a fraction) or chosen by the heading-free
+search's rule, ``c_hi + ceil(K sqrt(c_hi + 1))`` with ``c_hi`` a witness
+count (some pose violates that many ranges, counted exactly).  The witnesses
+are the centres of the leaves, each with the heading of its deepest sweep
+segment: for ``c = 0, 1, 2, ...`` the search with the budget of ``c`` runs
+until its leaves hold a centre violating at most ``c`` ranges (``c_hi`` is
+that count, and the leaves are cut down to its budget: see
+``_Leaves.tightened``).  A search without leaves proves that every pose
+violates more than its budget, so ``c`` jumps past it.
 
 **The guarantee.**  Every pose ``(x, theta)`` violating at most ``b`` of the
 epoch's ranges (with their bands) has ``x`` in the box and ``theta`` in the
@@ -49,8 +54,6 @@ __all__ = ["HeadingBox", "HeadingEpoch", "heading_epochs_of", "heading_search"]
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-#: Points per axis of the witness grids.
-GRID = 17
 #: Most boxes a search evaluates before it stops (the box then holds every undecided one).
 MAX_BOXES = 2_000_000
 
@@ -170,22 +173,6 @@ def best_poses(epoch: HeadingEpoch, points: FloatArray) -> tuple[IntArray, Float
     arcs = range_arcs(points, points, epoch.arc_ranges)
     _, heading = deepest_heading(arcs)
     return pose_counts(epoch, points, heading), heading
-
-
-def _witness(epoch: HeadingEpoch, lo: FloatArray, hi: FloatArray) -> tuple[int, FloatArray]:
-    """The fewest violated ranges at the best pose of two grids, and that pose ``(x, y, theta)``."""
-    best_count, best = None, np.r_[(lo + hi) / 2, 0.0]
-    for _ in range(2):
-        axes = [np.linspace(a, b, GRID) for a, b in zip(lo, hi, strict=True)]
-        points = np.stack([m.ravel() for m in np.meshgrid(*axes, indexing="ij")], axis=1)
-        counts, heading = best_poses(epoch, points)
-        k = int(np.argmin(counts))
-        if best_count is None or counts[k] < best_count:
-            best_count, best = int(counts[k]), np.r_[points[k], heading[k]]
-        step = (hi - lo) / (GRID - 1)
-        lo, hi = best[:2] - 2 * step, best[:2] + 2 * step
-    assert best_count is not None
-    return best_count, best
 
 
 def _initial_box(epoch: HeadingEpoch, tolerated: int) -> tuple[FloatArray, FloatArray]:
@@ -321,23 +308,24 @@ def heading_search(
         tolerated = min(math.floor(outlier_fraction * n + 1e-9), most)
         leaves = _searched(epoch, tolerated, min_size)
     else:
-        # First the budget of a witness violating nothing; the leaves' centres are witnesses.
-        tolerated = budget(0)
-        leaves = _searched(epoch, tolerated, min_size)
-        c_hi, pose = _best_centre(epoch, leaves)
-        if c_hi is None or c_hi > 0:
-            count, point = _witness(epoch, *_initial_box(epoch, most))
-            if c_hi is None or count < c_hi:
-                c_hi, pose = count, point
-            if budget(c_hi) > tolerated:
-                tolerated = budget(c_hi)
-                first = leaves.evaluated
-                leaves = _searched(epoch, tolerated, min_size, first)
-                better, centre = _best_centre(epoch, leaves)
-                if better is not None and centre is not None and better < c_hi:
-                    c_hi, pose = better, centre
-                    leaves = leaves.tightened(epoch, budget(c_hi))
+        # The budgets of c = 0, 1, 2, ... in turn, until the best witness so far (a leaf's
+        # centre) violates at most c; a search without leaves proves c_hi > its budget.
+        c, evaluated = 0, 0
+        while True:
+            tolerated = budget(c)
+            leaves = _searched(epoch, tolerated, min_size, evaluated)
+            evaluated = leaves.evaluated
+            count, centre = _best_centre(epoch, leaves)
+            if count is not None and centre is not None and (c_hi is None or count < c_hi):
+                c_hi, pose = count, centre
+            if c_hi is not None and (c_hi <= c or tolerated >= most):
+                if budget(c_hi) < tolerated:
                     tolerated = budget(c_hi)
+                    leaves = leaves.tightened(epoch, tolerated)
+                break
+            if tolerated >= most:
+                break
+            c = c + 1 if count is not None else tolerated + 1
     leaves_lo, leaves_hi, arcs = leaves.lo, leaves.hi, leaves.arcs
     evaluated, stopped = leaves.evaluated, leaves.stopped
     witness = None if pose is None else (float(pose[0]), float(pose[1]))
